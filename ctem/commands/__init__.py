@@ -1,0 +1,1 @@
+"""One module per ``ctem`` subcommand; each defines ``register(subparsers)``."""

@@ -1,0 +1,425 @@
+"""Every parameter dataclass of a run, and loading them from TOML.
+
+Configs are TOML files (``tomllib``) parsed into frozen, keyword-only dataclasses
+whose field names carry their units. Loading is strict:
+
+* an unknown section or key is an error, with a "did you mean" suggestion;
+* every number is range-checked and every path is checked;
+* every error is one line naming the field (``surface.pixel_size_m``) and the
+  allowed range, raised as :class:`ctem.errors.UserError`.
+
+A field is declared with :func:`param`, which records its unit, description and
+allowed range in the field metadata; :class:`Section` validates them in
+``__post_init__`` and reads/writes plain dicts. The minimal schema of
+``../shared/interfaces.md`` is:
+
+``[surface]`` grid_size, pixel_size_m; ``[target]`` preset or explicit parameters;
+``[[craters]]`` explicit craters; ``[impactors]`` the random population;
+``[countability]`` mode and file; ``[run]`` seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ctem.errors import UserError
+
+_MISSING = dataclasses.MISSING
+
+
+def param(default=_MISSING, *, doc: str, unit: str = "", gt=None, ge=None, lt=None, le=None,
+          choices=None, default_factory=_MISSING, path: bool = False):
+    """Declare a config field with its unit, description and allowed range.
+
+    Parameters
+    ----------
+    default : object
+        Default value (omit for a required field).
+    doc : str
+        One-line description.
+    unit : str
+        SI unit of the value ("" for dimensionless).
+    gt, ge, lt, le : float, optional
+        Bounds: value > gt, >= ge, < lt, <= le.
+    choices : sequence, optional
+        The allowed values.
+    path : bool
+        The value is a file path that must exist (relative paths are taken relative
+        to the config file's folder).
+    """
+    meta = {"doc": doc, "unit": unit, "gt": gt, "ge": ge, "lt": lt, "le": le,
+            "choices": tuple(choices) if choices is not None else None, "path": path}
+    if default_factory is not _MISSING:
+        return field(default_factory=default_factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def suggest(word: str, candidates) -> str:
+    """Return ``" (did you mean 'x'?)"`` for the closest candidate, or ``""``.
+
+    Examples
+    --------
+    >>> suggest("pixel_sise_m", ["pixel_size_m", "grid_size"])
+    " (did you mean 'pixel_size_m'?)"
+    """
+    close = difflib.get_close_matches(str(word), [str(c) for c in candidates], n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def _range_text(meta) -> str:
+    parts = []
+    if meta.get("gt") is not None:
+        parts.append(f"> {meta['gt']}")
+    if meta.get("ge") is not None:
+        parts.append(f">= {meta['ge']}")
+    if meta.get("lt") is not None:
+        parts.append(f"< {meta['lt']}")
+    if meta.get("le") is not None:
+        parts.append(f"<= {meta['le']}")
+    return " and ".join(parts)
+
+
+def _base_type(tp):
+    """Return (python_type, optional) for an annotation like ``float | None``."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        return (args[0] if len(args) == 1 else tuple(args)), True
+    return tp, False
+
+
+def check_value(name: str, value, tp, meta):
+    """Coerce and range-check one value; return it or raise a one-line UserError."""
+    base, optional = _base_type(tp)
+    if value is None:
+        if optional:
+            return None
+        raise UserError(f"{name}: is required")
+    if base is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise UserError(f"{name}: must be a number (got {value!r})")
+        value = float(value)
+        if not math.isfinite(value):
+            raise UserError(f"{name}: must be a finite number (got {value!r})")
+    elif base is int:
+        if isinstance(value, bool) or not (isinstance(value, int) or (isinstance(value, float) and value.is_integer())):
+            raise UserError(f"{name}: must be an integer (got {value!r})")
+        value = int(value)
+    elif base is bool:
+        if not isinstance(value, bool):
+            raise UserError(f"{name}: must be true or false (got {value!r})")
+    elif base is str:
+        if not isinstance(value, str):
+            raise UserError(f"{name}: must be a string (got {value!r})")
+    if base in (int, float):
+        rng = _range_text(meta)
+        bad = ((meta.get("gt") is not None and not value > meta["gt"])
+               or (meta.get("ge") is not None and not value >= meta["ge"])
+               or (meta.get("lt") is not None and not value < meta["lt"])
+               or (meta.get("le") is not None and not value <= meta["le"]))
+        if bad:
+            raise UserError(f"{name}: must be {rng} (got {value})")
+    choices = meta.get("choices")
+    if choices is not None and value not in choices:
+        raise UserError(f"{name}: must be one of {', '.join(map(str, choices))} (got {value!r}){suggest(value, choices)}")
+    return value
+
+
+class Section:
+    """Mixin for config dataclasses: validation, ``from_dict`` and ``to_dict``.
+
+    Subclasses are ``@dataclass(frozen=True, kw_only=True)`` with fields declared by
+    :func:`param` (or nested :class:`Section` fields, or tuples of them). Their
+    ``_section`` class attribute names them in error messages.
+    """
+
+    _section: typing.ClassVar[str] = ""
+
+    def __post_init__(self):
+        hints = typing.get_type_hints(type(self))
+        for f in dataclasses.fields(self):
+            if not f.metadata:
+                continue
+            value = check_value(self._name(f.name), getattr(self, f.name), hints[f.name], f.metadata)
+            object.__setattr__(self, f.name, value)
+        self.validate()
+
+    def validate(self):
+        """Cross-field checks; override in subclasses (raise UserError)."""
+
+    @classmethod
+    def _name(cls, key):
+        return f"{cls._section}.{key}" if cls._section else key
+
+    @classmethod
+    def from_dict(cls, data, *, base_dir: Path | None = None, where: str | None = None):
+        """Build the section from a parsed TOML table, rejecting unknown keys."""
+        where = where or cls._section
+        if not isinstance(data, dict):
+            raise UserError(f"{where}: must be a table (got {type(data).__name__})")
+        hints = typing.get_type_hints(cls)
+        fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+        for key in data:
+            if key not in fields:
+                raise UserError(f"{where}: unknown key '{key}'{suggest(key, fields)}; allowed: {', '.join(fields)}")
+        kwargs = {}
+        for key, value in data.items():
+            tp = hints[key]
+            base, _ = _base_type(tp)
+            origin = typing.get_origin(base)
+            if isinstance(base, type) and issubclass(base, Section):
+                kwargs[key] = base.from_dict(value, base_dir=base_dir, where=f"{where}.{key}")
+            elif origin is tuple and typing.get_args(base) and isinstance(typing.get_args(base)[0], type) \
+                    and issubclass(typing.get_args(base)[0], Section):
+                item = typing.get_args(base)[0]
+                if not isinstance(value, list):
+                    raise UserError(f"{where}.{key}: must be an array of tables")
+                kwargs[key] = tuple(item.from_dict(v, base_dir=base_dir, where=f"{where}.{key}[{i}]")
+                                    for i, v in enumerate(value))
+            elif origin is tuple:
+                if not isinstance(value, list):
+                    raise UserError(f"{where}.{key}: must be an array (got {value!r})")
+                kwargs[key] = tuple(value)
+            else:
+                meta = fields[key].metadata
+                if meta.get("path") and isinstance(value, str):
+                    p = Path(value).expanduser()
+                    if not p.is_absolute() and base_dir is not None:
+                        p = base_dir / p
+                    if not p.exists():
+                        raise UserError(f"{where}.{key}: file {value!r} does not exist (looked at {p})")
+                    value = str(p.resolve())
+                kwargs[key] = value
+        try:
+            return cls(**kwargs)
+        except UserError as exc:
+            msg = str(exc)
+            if cls._section and where != cls._section and msg.startswith(cls._section):
+                msg = where + msg[len(cls._section):]
+            raise UserError(msg) from None
+
+    def to_dict(self) -> dict:
+        """Return the section as a TOML-ready dict (None values are left out)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            if isinstance(v, Section):
+                out[f.name] = v.to_dict()
+            elif isinstance(v, tuple) and v and isinstance(v[0], Section):
+                out[f.name] = [x.to_dict() for x in v]
+            elif isinstance(v, tuple):
+                out[f.name] = list(v)
+            else:
+                out[f.name] = v
+        return out
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, str, str, str]]:
+        """Rows (key, unit, allowed range, description) for documentation."""
+        rows = []
+        for f in dataclasses.fields(cls):
+            if f.metadata:
+                rng = _range_text(f.metadata)
+                if f.metadata.get("choices"):
+                    rng = " | ".join(map(str, f.metadata["choices"]))
+                rows.append((cls._name(f.name), f.metadata.get("unit", ""), rng, f.metadata["doc"]))
+        return rows
+
+
+# ------------------------------------------------------------------ the sections
+@dataclass(frozen=True, kw_only=True)
+class SurfaceConfig(Section):
+    """``[surface]``: the square periodic grid."""
+
+    _section: typing.ClassVar[str] = "surface"
+    grid_size: int = param(1000, doc="pixels per side of the square periodic grid", unit="px", ge=8, le=20000)
+    pixel_size_m: float = param(6.0, doc="side of one pixel", unit="m", gt=0.0, le=1e6)
+
+    @property
+    def side_m(self) -> float:
+        """Side of the domain [m]."""
+        return self.grid_size * self.pixel_size_m
+
+
+@dataclass(frozen=True, kw_only=True)
+class TargetConfig(Section):
+    """``[target]``: the target material, a preset of ``ctem targets`` or explicit values.
+
+    Explicit values override the preset's; without a preset all of gravity, density,
+    k1, mu and strength must be given.
+    """
+
+    _section: typing.ClassVar[str] = "target"
+    preset: str | None = param(None, doc="material preset name (see `ctem targets`)")
+    gravity_m_s2: float | None = param(None, doc="surface gravity", unit="m/s^2", gt=0.0, le=1000.0)
+    density_kg_m3: float | None = param(None, doc="target density", unit="kg/m^3", gt=0.0, le=30000.0)
+    k1: float | None = param(None, doc="Holsapple (1993) volume-scaling coefficient K1", gt=0.0, le=100.0)
+    mu: float | None = param(None, doc="Holsapple (1993) velocity exponent mu", gt=0.0, lt=1.0)
+    strength_pa: float | None = param(None, doc="effective target strength Ybar", unit="Pa", ge=0.0, le=1e10)
+    impactor_density_kg_m3: float = param(2500.0, doc="impactor density (the paper: 2500)", unit="kg/m^3",
+                                          gt=0.0, le=30000.0)
+
+    def validate(self):
+        if self.preset is None:
+            missing = [k for k in ("gravity_m_s2", "density_kg_m3", "k1", "mu", "strength_pa")
+                       if getattr(self, k) is None]
+            if missing:
+                raise UserError(f"target: give a preset or all of {', '.join(missing)}")
+        else:
+            from ctem import scaling  # noqa: PLC0415 (config sits left of scaling; name check only)
+
+            if self.preset not in scaling.TARGETS:
+                raise UserError(f"target.preset: must be one of {', '.join(scaling.TARGETS)} "
+                                f"(got {self.preset!r}){suggest(self.preset, scaling.TARGETS)}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CraterSpec(Section):
+    """One ``[[craters]]`` entry: an explicit crater, formed before the random ones.
+
+    Give either ``diameter_m`` (a final diameter) or ``impactor_diameter_m`` with
+    ``impact_velocity_m_s`` (and optionally ``impact_angle_deg``).
+    """
+
+    _section: typing.ClassVar[str] = "craters"
+    x_m: float = param(doc="centre x (column direction)", unit="m")
+    y_m: float = param(doc="centre y (row direction)", unit="m")
+    diameter_m: float | None = param(None, doc="final rim-to-rim diameter", unit="m", gt=0.0)
+    impactor_diameter_m: float | None = param(None, doc="impactor diameter", unit="m", gt=0.0)
+    impact_velocity_m_s: float | None = param(None, doc="impact speed", unit="m/s", gt=0.0, le=1e6)
+    impact_angle_deg: float = param(90.0, doc="impact angle from the horizontal", unit="deg", gt=0.0, le=90.0)
+
+    def validate(self):
+        by_d = self.diameter_m is not None
+        by_imp = self.impactor_diameter_m is not None
+        if by_d == by_imp:
+            raise UserError("craters: give either diameter_m or impactor_diameter_m (exactly one)")
+        if by_imp and self.impact_velocity_m_s is None:
+            raise UserError("craters.impact_velocity_m_s: required with impactor_diameter_m")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CountabilityConfig(Section):
+    """``[countability]``: how tallies treat uncountable craters, and the curves used."""
+
+    _section: typing.ClassVar[str] = "countability"
+    mode: str = param("remove", doc="'remove': tallies erase uncountable craters; 'measure': only cookie "
+                      "cutting erases", choices=("remove", "measure"))
+    file: str | None = param(None, doc="countability TOML file (default: the paper's Eqs. 15-16)", path=True)
+
+    def params(self):
+        """The :class:`ctem.countability.CountabilityParams` to use."""
+        from ctem.countability import PAPER, load_countability
+
+        return PAPER if self.file is None else load_countability(self.file)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunSection(Section):
+    """``[run]``: the seed, the only entropy of a run."""
+
+    _section: typing.ClassVar[str] = "run"
+    seed: int = param(1, doc="seed of numpy.random.default_rng", ge=0, le=2**63 - 1)
+
+
+def read_toml(path) -> dict:
+    """Parse a TOML file, with one-line errors for a missing or malformed file."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"config: {path} does not exist")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"config {path}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise UserError(f"config {path}: not a text file") from None
+
+
+def parse_sections(data: dict, sections: dict, *, base_dir: Path | None, where: str) -> dict:
+    """Parse top-level TOML tables with the Section classes in `sections` (name -> class).
+
+    A section whose class is wrapped in a ``tuple`` is an array of tables.
+    Unknown top-level names are errors with a suggestion.
+    """
+    out = {}
+    for key, value in data.items():
+        if key not in sections:
+            raise UserError(f"{where}: unknown section [{key}]{suggest(key, sections)}; allowed: {', '.join(sections)}")
+        cls = sections[key]
+        if isinstance(cls, tuple):
+            if not isinstance(value, list):
+                raise UserError(f"{key}: must be an array of tables ([[{key}]])")
+            out[key] = tuple(cls[0].from_dict(v, base_dir=base_dir, where=f"{key}[{i}]") for i, v in enumerate(value))
+        else:
+            out[key] = cls.from_dict(value, base_dir=base_dir, where=key)
+    return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimulationConfig:
+    """A whole ``ctem run`` configuration: the sections of interfaces.md.
+
+    ``craters`` is a tuple of :class:`CraterSpec` (possibly empty).
+    """
+
+    surface: SurfaceConfig = field(default_factory=SurfaceConfig)
+    target: TargetConfig = field(default_factory=lambda: TargetConfig(preset="lunar-hard-rock"))
+    craters: tuple[CraterSpec, ...] = ()
+    countability: CountabilityConfig = field(default_factory=CountabilityConfig)
+    run: RunSection = field(default_factory=RunSection)
+
+    #: top-level TOML tables and the classes that parse them
+    SECTIONS: typing.ClassVar[dict] = {
+        "surface": SurfaceConfig, "target": TargetConfig, "craters": (CraterSpec,),
+        "countability": CountabilityConfig, "run": RunSection,
+    }
+
+    def to_dict(self) -> dict:
+        """The complete resolved configuration as a TOML-ready dict."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, tuple):
+                if v:
+                    out[f.name] = [x.to_dict() for x in v]
+            else:
+                out[f.name] = v.to_dict()
+        return out
+
+    def replace(self, **changes) -> "SimulationConfig":
+        """Return a copy with some sections replaced."""
+        return dataclasses.replace(self, **changes)
+
+
+def parse_config(data: dict, *, base_dir: Path | None = None, where: str = "config") -> SimulationConfig:
+    """Build a :class:`SimulationConfig` from parsed TOML (unknown names are errors)."""
+    return SimulationConfig(**parse_sections(data, SimulationConfig.SECTIONS, base_dir=base_dir, where=where))
+
+
+def load_config(path) -> SimulationConfig:
+    """Read and validate a ``ctem run`` TOML config file.
+
+    Raises
+    ------
+    UserError
+        Missing or malformed file, unknown section or key (with a suggestion), a value
+        out of range, or a path that does not exist. One line each.
+    """
+    path = Path(path)
+    return parse_config(read_toml(path), base_dir=path.resolve().parent, where=str(path))
+
+
+__all__ = [
+    "SimulationConfig", "parse_config", "load_config",
+    "param", "suggest", "check_value", "Section", "SurfaceConfig", "TargetConfig", "CraterSpec",
+    "CountabilityConfig", "RunSection", "read_toml", "parse_sections",
+]
