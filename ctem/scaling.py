@@ -1,0 +1,607 @@
+"""Crater scaling: impactor -> transient -> simple/complex/basin final crater.
+
+The physics of a single impact before any surface exists (Minton, Richardson &
+Fassett 2015, hereafter MRF15, Sections 2.1-2.2):
+
+* the transient crater volume by the general gravity + strength solution of
+  Holsapple (1993) (MRF15 Eq. 6), using only the **vertical** component
+  ``v sin(angle)`` of the impact velocity (as CTEM did, ctem-as-coded 2.2);
+* ``V = pi D_t^3 / 24`` (Eq. 7), simple craters ``D_s = 1.25 D_t`` (Eq. 8),
+  the simple-to-complex transition ``D_tr = 16533.8 g^-1.0303`` m (Eq. 9),
+  complex craters ``D_c = D_s (D_s / D_tr)^0.179`` (Eq. 10) and the Pike (1977)
+  maximum floor depth ``h_max = 1.044 D_c^0.301`` km (Eq. 11);
+* basins (impactors larger than 35 km) through the crustal-annulus relations of
+  Potter et al. (2012) (Eqs. 12-14);
+* the ejection-velocity constants of Richardson (2007, 2009, 2011) (Eqs. 1-5),
+  used by :mod:`ctem.ejecta`.
+
+Everything is SI (m, s, kg, Pa) and vectorised over NumPy arrays; angles are in
+degrees from the horizontal (90 = vertical).
+"""
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ctem.errors import UserError
+
+#: Lunar surface gravity [m s^-2] (MRF15 Fig. 1 caption).
+LUNAR_GRAVITY_M_S2 = 1.62
+#: Impactor density [kg m^-3] (MRF15 Section 2.5, S-type asteroids, Britt et al. 2002).
+DEFAULT_IMPACTOR_DENSITY_KG_M3 = 2500.0
+#: ``D_s / D_t`` for simple craters (MRF15 Eq. 8; ctem-as-coded ``TRSIM``).
+SIMPLE_TO_TRANSIENT_RATIO = 1.25
+#: Coefficient [m] and exponent of the rock transition ``D_tr = 16533.8 g^-1.0303`` (MRF15 Eq. 9).
+TRANSITION_COEFFICIENT_M = 16533.8
+TRANSITION_EXPONENT = -1.0303
+#: Complex-crater exponent printed in MRF15 Eq. 10 (Croft 1985).
+COMPLEX_EXPONENT = 0.179
+#: Complex-crater exponent of the 2015-era code, ``1/0.85 - 1`` (ctem-as-coded 1.7 ``CXEXPS``).
+COMPLEX_EXPONENT_AS_CODED = 1.0 / 0.85 - 1.0
+#: Impactor diameter [m] above which basin scaling applies (MRF15 Section 2.2).
+BASIN_IMPACTOR_DIAMETER_M = 35e3
+#: Richardson (2009) constant ``C_Tg`` (the paper gives 0.8-0.9; ctem-as-coded ``KT = 0.85``).
+C_TG = 0.85
+
+#: Integer codes of the crater regimes returned by :func:`scale_impactors`.
+REGIME_SIMPLE, REGIME_COMPLEX, REGIME_BASIN = 0, 1, 2
+#: ``REGIME_NAMES[code]`` is the regime name used in the CLI and JSON output.
+REGIME_NAMES = ("simple", "complex", "basin")
+#: Potter et al. (2012) crustal-annulus relations of MRF15 Eqs. 12-13 (diameters in km):
+#: ``D_ca = a * D_t^b``, and MRF15 Eq. 14 ``D_c = f * D_ca``: ``{profile: (a, b, f)}``.
+POTTER_BASIN_CONSTANTS = {1: (0.0469, 1.613, 1.2), 2: (0.103, 1.389, 1.56)}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Target:
+    """Target body and material for crater scaling (MRF15 Eq. 6).
+
+    Values are checked in ``__post_init__``; a bad value raises
+    :class:`ctem.errors.UserError` naming the field and its allowed range.
+    """
+
+    name: str
+    """Preset name, or ``"custom"``."""
+    gravity_m_s2: float
+    """Surface gravitational acceleration ``g`` [m s^-2]."""
+    density_kg_m3: float
+    """Target bulk density ``rho_t`` [kg m^-3]."""
+    k1: float
+    """Holsapple (1993) volume-scaling coefficient ``K_1`` [dimensionless]."""
+    mu: float
+    """Holsapple (1993) velocity exponent ``mu`` [dimensionless], 0 < mu < 1."""
+    strength_pa: float
+    """Effective target strength ``Ybar`` [Pa]; 0 for a strengthless target."""
+    source: str = ""
+    """Where the values come from."""
+
+    def __post_init__(self):
+        _check_range("gravity_m_s2", self.gravity_m_s2, 0.0, 1e4, low_open=True)
+        _check_range("density_kg_m3", self.density_kg_m3, 0.0, 3e4, low_open=True)
+        _check_range("k1", self.k1, 0.0, 100.0, low_open=True)
+        _check_range("mu", self.mu, 0.0, 1.0, low_open=True, high_open=True)
+        _check_range("strength_pa", self.strength_pa, 0.0, 1e11)
+
+    def to_dict(self) -> dict:
+        """Plain dict of every field (JSON/TOML-safe)."""
+        return asdict(self)
+
+
+def _check_range(name, value, low, high, *, low_open=False, high_open=False):
+    ok_low = value > low if low_open else value >= low
+    ok_high = value < high if high_open else value <= high
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and ok_low and ok_high):
+        lo, hi = ("(" if low_open else "["), (")" if high_open else "]")
+        raise UserError(f"{name}: must be in {lo}{low:g}, {high:g}{hi} (got {value!r})")
+
+
+_HOLSAPPLE = "Holsapple (1993), Table as in Richardson (2009) Icarus 204, Table 1"
+TARGETS: dict[str, Target] = {
+    t.name: t
+    for t in (
+        Target(name="lunar-hard-rock", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2700.0,
+               k1=0.22, mu=0.55, strength_pa=18.0e6,
+               source="MRF15 Sec. 2.1 (K1 0.22, mu 0.55, 'hard rock'); density 2700 of the MRF15 "
+                      "Fig. 1/2 tests; Ybar 18 MPa = Holsapple (1993) hard rock (irrelevant above 20 km)"),
+        Target(name="ctem-lunar", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2250.0,
+               k1=0.20, mu=0.55, strength_pa=0.0,
+               source="original CTEM example inputs (MintonGroup/CTEM examples/*/ctem.in): "
+                      "KV 0.20, mu 0.55, rho 2250, Ybar 0"),
+        Target(name="dry-soil", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=1500.0,
+               k1=0.24, mu=0.41, strength_pa=0.18e6,
+               source=f"MRF15 Sec. 2.4 Sinus Medii test; {_HOLSAPPLE}"),
+        Target(name="sand", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=1750.0,
+               k1=0.24, mu=0.41, strength_pa=0.0, source=_HOLSAPPLE),
+        Target(name="wet-soil", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2000.0,
+               k1=0.20, mu=0.55, strength_pa=1.14e6, source=_HOLSAPPLE),
+        Target(name="soft-rock", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2250.0,
+               k1=0.20, mu=0.55, strength_pa=7.6e6, source=_HOLSAPPLE),
+        Target(name="hard-rock", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2500.0,
+               k1=0.20, mu=0.55, strength_pa=18.0e6, source=_HOLSAPPLE),
+        Target(name="water", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=1000.0,
+               k1=2.30, mu=0.55, strength_pa=0.0, source=_HOLSAPPLE),
+        Target(name="ice", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=900.0,
+               k1=15.625, mu=0.48, strength_pa=0.0, source="Kraus et al. (2011), as in cratermaker"),
+    )
+}
+
+
+def get_target(name: str) -> Target:
+    """Return the preset called `name`; unknown names raise :class:`UserError`."""
+    try:
+        return TARGETS[name]
+    except KeyError:
+        raise UserError(f"target: must be one of {', '.join(TARGETS)} (got {name!r})") from None
+
+
+def _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_density_kg_m3):
+    """Validate and broadcast impact parameters; return (a_m, U_m_s, rho_i)."""
+    d = np.asarray(impactor_diameter_m, dtype=float)
+    v = np.asarray(velocity_m_s, dtype=float)
+    ang = np.asarray(angle_deg, dtype=float)
+    for name, arr, cond, rng_text in (
+        ("impactor_diameter_m", d, lambda x: x > 0, "> 0"),
+        ("velocity_m_s", v, lambda x: x > 0, "> 0"),
+        ("angle_deg", ang, lambda x: (x > 0) & (x <= 90), "in (0, 90]"),
+    ):
+        bad = ~(np.isfinite(arr) & cond(arr))
+        if np.any(bad):
+            raise UserError(f"{name}: must be {rng_text} (got {arr[bad].flat[0]!r})")
+    _check_range("impactor_density_kg_m3", float(impactor_density_kg_m3), 0.0, 3e4, low_open=True)
+    vertical_m_s = v * np.sin(np.radians(ang))
+    return d / 2.0, vertical_m_s, float(impactor_density_kg_m3)
+
+
+def _volume_m3(radius_m, vertical_m_s, rho_i, target, strength_pa):
+    """MRF15 Eq. 6 with a given strength (Holsapple 1993, Eq. 19)."""
+    rho_t, mu = target.density_kg_m3, target.mu
+    mass_kg = rho_i * (4.0 / 3.0) * np.pi * radius_m**3
+    gravity_term = (target.gravity_m_s2 * radius_m / vertical_m_s**2) * (rho_t / rho_i) ** (-1.0 / 3.0)
+    strength_term = (strength_pa / (rho_t * vertical_m_s**2)) ** ((2.0 + mu) / 2.0)
+    return target.k1 * (mass_kg / rho_t) * (gravity_term + strength_term) ** (-3.0 * mu / (2.0 + mu))
+
+
+def transient_volume_m3(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
+                        impactor_density_kg_m3=DEFAULT_IMPACTOR_DENSITY_KG_M3):
+    """Transient crater volume by the general gravity + strength solution.
+
+    MRF15 Eq. 6 (Holsapple 1993, Eq. 19)::
+
+        V = K1 (m_i / rho_t) [ (g a_i / v_i^2) (rho_t / rho_i)^(-1/3)
+                               + (Ybar / (rho_t v_i^2))^((2 + mu)/2) ]^(-3 mu / (2 + mu))
+
+    with ``a_i`` the impactor radius, ``m_i = rho_i 4/3 pi a_i^3`` and ``v_i``
+    the vertical velocity component ``v sin(angle)`` (ctem-as-coded 2.2).
+
+    Parameters
+    ----------
+    impactor_diameter_m : float or array_like
+        Impactor diameter ``D_i = 2 a_i`` [m], > 0.
+    velocity_m_s : float or array_like
+        Impact speed [m s^-1], > 0.
+    angle_deg : float or array_like
+        Impact angle from the horizontal [deg], in (0, 90].
+    target : Target
+        Target material and gravity.
+    impactor_density_kg_m3 : float
+        Impactor density ``rho_i`` [kg m^-3].
+
+    Returns
+    -------
+    volume_m3 : ndarray
+        Transient crater volume [m^3], broadcast shape of the inputs.
+
+    Examples
+    --------
+    >>> t = TARGETS["ctem-lunar"]
+    >>> float(transient_volume_m3(1000.0, 20e3, 90.0, t))  # doctest: +ELLIPSIS
+    5.49...e+11
+    """
+    a, u, rho_i = _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_density_kg_m3)
+    return _volume_m3(a, u, rho_i, target, target.strength_pa)
+
+
+def _radius_from_volume_m(volume_m3):
+    """MRF15 Eq. 7: ``V = pi R_t^3 / 3`` (transient depth ~ D_t / 3)."""
+    return np.cbrt(3.0 * volume_m3 / np.pi)
+
+
+def transient_radius_m(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
+                       impactor_density_kg_m3=DEFAULT_IMPACTOR_DENSITY_KG_M3):
+    """Transient crater radius ``R_s`` with gravity and strength [m] (MRF15 Eqs. 6-7).
+
+    Same arguments as :func:`transient_volume_m3`; ``R_s = (3 V / pi)^(1/3)``.
+    """
+    return _radius_from_volume_m(transient_volume_m3(
+        impactor_diameter_m, velocity_m_s, angle_deg, target,
+        impactor_density_kg_m3=impactor_density_kg_m3))
+
+
+def gravity_transient_radius_m(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
+                               impactor_density_kg_m3=DEFAULT_IMPACTOR_DENSITY_KG_M3):
+    """Gravity-scaled transient radius ``R_g`` [m]: MRF15 Eqs. 6-7 with ``Ybar = 0``.
+
+    ``R_g`` is the radius the crater would have in a strengthless target (MRF15,
+    text after Eq. 2); it sets the ejection-velocity scale of Eq. 2.
+    """
+    a, u, rho_i = _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_density_kg_m3)
+    return _radius_from_volume_m(_volume_m3(a, u, rho_i, target, 0.0))
+
+
+def transition_diameter_m(gravity_m_s2):
+    """Simple-to-complex transition diameter ``D_tr = 16533.8 g^-1.0303`` [m] (MRF15 Eq. 9).
+
+    A fit to Schenk et al. (2004) Fig. 12.18 for silicate rock, with ``g`` in
+    m s^-2. For the Moon (g = 1.62) this is 10.06 km.
+
+    Examples
+    --------
+    >>> round(float(transition_diameter_m(1.62)), 1)
+    10057.9
+    """
+    g = np.asarray(gravity_m_s2, dtype=float)
+    if np.any(~(g > 0)):
+        raise UserError(f"gravity_m_s2: must be > 0 (got {g[~(g > 0)].flat[0]!r})")
+    return TRANSITION_COEFFICIENT_M * g**TRANSITION_EXPONENT
+
+
+def simple_diameter_m(transient_diameter_m):
+    """Simple crater diameter ``D_s = 1.25 D_t`` [m] (MRF15 Eq. 8)."""
+    return SIMPLE_TO_TRANSIENT_RATIO * np.asarray(transient_diameter_m, dtype=float)
+
+
+def final_diameter_m(simple_diameter_m, gravity_m_s2, *, complex_exponent=COMPLEX_EXPONENT):
+    """Final rim diameter of simple and complex craters [m] (MRF15 Eq. 10).
+
+    ``D_c = D_s`` for ``D_s <= D_tr`` and ``D_c = D_s (D_s / D_tr)^0.179``
+    above (Croft 1985). Continuous at ``D_tr``. `complex_exponent` may be set
+    to :data:`COMPLEX_EXPONENT_AS_CODED` (0.176, the 2015-era code).
+    """
+    ds = np.asarray(simple_diameter_m, dtype=float)
+    dtr = transition_diameter_m(gravity_m_s2)
+    ratio = np.maximum(ds / dtr, 1.0)
+    return ds * ratio**complex_exponent
+
+
+def pike_floor_depth_m(final_diameter_m):
+    """Maximum floor depth of complex craters ``h_max = 1.044 D_c^0.301`` (MRF15 Eq. 11).
+
+    Pike (1977), with ``D_c`` and ``h_max`` in km; converted here so that the
+    argument and the result are in metres: ``h_max_m = 1044 (D_c_m / 1000)^0.301``.
+
+    Examples
+    --------
+    >>> round(float(pike_floor_depth_m(100e3)), 1)
+    4278.6
+    """
+    d_km = np.asarray(final_diameter_m, dtype=float) / 1e3
+    return 1e3 * 1.044 * d_km**0.301
+
+
+def _profile_codes(thermal_profile, shape):
+    """Thermal profile(s) as an int array of 1 (TP1) / 2 (TP2)."""
+    if isinstance(thermal_profile, str):
+        names = {"TP1": 1, "TP2": 2}
+        if thermal_profile.upper() not in names:
+            raise UserError(f"thermal_profile: must be TP1 or TP2 (got {thermal_profile!r})")
+        return np.full(shape, names[thermal_profile.upper()], dtype=np.int8)
+    codes = np.broadcast_to(np.asarray(thermal_profile), shape).astype(np.int8)
+    if np.any((codes != 1) & (codes != 2)):
+        raise UserError("thermal_profile: must be TP1/TP2 or integer codes 1/2")
+    return codes
+
+
+def crustal_annulus_diameter_m(transient_diameter_m, thermal_profile):
+    """Crustal-annulus diameter of a basin [m], Potter et al. (2012) (MRF15 Eqs. 12-13).
+
+    ``D_ca,TP1 = 0.0469 D_t^1.613`` and ``D_ca,TP2 = 0.103 D_t^1.389`` with
+    diameters in km (converted here; arguments and results are in metres).
+
+    Parameters
+    ----------
+    transient_diameter_m : float or array_like
+        Transient crater diameter ``D_t`` [m].
+    thermal_profile : {"TP1", "TP2"} or array_like of int (1 or 2)
+        TP1: warm, weak upper mantle; TP2: cold, strong.
+    """
+    dt_km = np.asarray(transient_diameter_m, dtype=float) / 1e3
+    codes = _profile_codes(thermal_profile, dt_km.shape)
+    a = np.where(codes == 1, POTTER_BASIN_CONSTANTS[1][0], POTTER_BASIN_CONSTANTS[2][0])
+    b = np.where(codes == 1, POTTER_BASIN_CONSTANTS[1][1], POTTER_BASIN_CONSTANTS[2][1])
+    return 1e3 * a * dt_km**b
+
+
+def basin_final_diameter_m(transient_diameter_m, thermal_profile, *, variant="paper"):
+    """Final rim diameter of a basin [m] (MRF15 Eqs. 12-14; Potter et al. 2012).
+
+    ``D_c = 1.2 D_ca`` (TP1) or ``1.56 D_ca`` (TP2), from the rim/annulus ratios of
+    Imbrium and Orientale (MRF15 Eq. 14).
+
+    Parameters
+    ----------
+    transient_diameter_m : float or array_like
+        Transient crater diameter ``D_t`` [m] (MRF15 Eq. 7).
+    thermal_profile : {"TP1", "TP2"} or array_like of int (1 or 2)
+    variant : {"paper", "as-coded"}
+        ``"paper"``: Eqs. 12-13 applied to ``D_t`` as printed. ``"as-coded"``:
+        the 2015-era Fortran (ctem-as-coded 2.2), which evaluates the same
+        relations with the *simple* diameter ``D_s = 1.25 D_t`` in place of
+        ``D_t``: its ``2 f 71.8 m (R_s/km)^1.613`` equals ``f 0.0469 (D_s/km)^1.613`` km
+        because ``2 * 0.0718 / 2^1.613 = 0.0469`` (and likewise for TP2). This
+        makes basins ``1.25^b`` (1.43 for TP1, 1.36 for TP2) times larger.
+    """
+    dt_m = np.asarray(transient_diameter_m, dtype=float)
+    if variant == "paper":
+        argument_m = dt_m
+    elif variant == "as-coded":
+        argument_m = SIMPLE_TO_TRANSIENT_RATIO * dt_m
+    else:
+        raise UserError(f"basin_variant: must be 'paper' or 'as-coded' (got {variant!r})")
+    codes = _profile_codes(thermal_profile, dt_m.shape)
+    factor = np.where(codes == 1, POTTER_BASIN_CONSTANTS[1][2], POTTER_BASIN_CONSTANTS[2][2])
+    return factor * crustal_annulus_diameter_m(argument_m, codes)
+
+
+def scale_impactors(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
+                    impactor_density_kg_m3=DEFAULT_IMPACTOR_DENSITY_KG_M3,
+                    basin_impactor_diameter_m=BASIN_IMPACTOR_DIAMETER_M,
+                    thermal_profile=None, complex_exponent=COMPLEX_EXPONENT,
+                    basin_variant="paper", rng=None):
+    """Scale impactors to craters: transient, simple and final diameters, and regime.
+
+    Impactors with ``D_i > basin_impactor_diameter_m`` are basins (MRF15
+    Eqs. 12-14); the others are simple (``D_s <= D_tr``, Eq. 8) or complex (Eq. 10).
+
+    Parameters
+    ----------
+    impactor_diameter_m, velocity_m_s, angle_deg : float or array_like
+        Impactor diameter [m], impact speed [m s^-1] and angle from the horizontal
+        [deg]; broadcast together.
+    target : Target
+    impactor_density_kg_m3 : float
+        Impactor density [kg m^-3].
+    basin_impactor_diameter_m : float
+        Impactor diameter above which basin scaling applies [m] (MRF15: 35 km).
+    thermal_profile : None, {"TP1", "TP2"} or array_like of int
+        Basin thermal profile. None: TP1 or TP2 with probability 1/2 each, drawn
+        from `rng` for every element (so the stream used depends only on the size).
+    complex_exponent : float
+        Exponent of Eq. 10.
+    basin_variant : {"paper", "as-coded"}
+        See :func:`basin_final_diameter_m`.
+    rng : numpy.random.Generator, optional
+        Required when `thermal_profile` is None and any impactor is a basin.
+
+    Returns
+    -------
+    dict of ndarray
+        ``transient_diameter_m``, ``simple_diameter_m``, ``final_diameter_m`` [m];
+        ``regime`` (int8 codes, names in :data:`REGIME_NAMES`); ``transition_diameter_m``
+        [m]; ``gravity_transient_radius_m`` and ``transient_radius_m`` [m];
+        ``thermal_profile`` (int8: 1 or 2 for basins, 0 otherwise).
+    """
+    a, u, rho_i = _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_density_kg_m3)
+    a, u = np.broadcast_arrays(a, u)
+    _check_range("basin_impactor_diameter_m", float(basin_impactor_diameter_m), 0.0, math.inf,
+                 low_open=True)
+    rs = _radius_from_volume_m(_volume_m3(a, u, rho_i, target, target.strength_pa))
+    rg = _radius_from_volume_m(_volume_m3(a, u, rho_i, target, 0.0))
+    dt = 2.0 * rs
+    ds = simple_diameter_m(dt)
+    dtr = float(transition_diameter_m(target.gravity_m_s2))
+    dc = final_diameter_m(ds, target.gravity_m_s2, complex_exponent=complex_exponent)
+    regime = np.where(ds > dtr, REGIME_COMPLEX, REGIME_SIMPLE).astype(np.int8)
+    basin = 2.0 * a > basin_impactor_diameter_m
+    profile = np.zeros(dt.shape, dtype=np.int8)
+    if thermal_profile is None:
+        if rng is not None:
+            drawn = rng.integers(1, 3, size=dt.shape).astype(np.int8)
+        elif np.any(basin):
+            raise UserError("thermal_profile: give TP1 or TP2, or an rng to draw one per basin")
+        else:
+            drawn = profile
+    else:
+        drawn = _profile_codes(thermal_profile, dt.shape)
+    if np.any(basin):
+        dc = np.where(basin, basin_final_diameter_m(dt, np.where(basin, drawn, 1),
+                                                    variant=basin_variant), dc)
+        regime = np.where(basin, REGIME_BASIN, regime).astype(np.int8)
+        profile = np.where(basin, drawn, 0).astype(np.int8)
+    return {
+        "transient_diameter_m": dt,
+        "simple_diameter_m": ds,
+        "final_diameter_m": dc,
+        "regime": regime,
+        "transition_diameter_m": np.full(dt.shape, dtr),
+        "gravity_transient_radius_m": rg,
+        "transient_radius_m": rs,
+        "thermal_profile": profile,
+    }
+
+
+def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, target, *,
+                                   impactor_density_kg_m3=DEFAULT_IMPACTOR_DENSITY_KG_M3,
+                                   basin_impactor_diameter_m=BASIN_IMPACTOR_DIAMETER_M,
+                                   thermal_profile=None, complex_exponent=COMPLEX_EXPONENT,
+                                   basin_variant="paper"):
+    """Impactor diameter [m] that makes a crater of a given final diameter (inverse).
+
+    Solves ``final_diameter_m(D_i) = D_c`` by Brent's method on ``log D_i``,
+    separately on the non-basin branch (``D_i <= basin_impactor_diameter_m``)
+    and on the basin branch. Each branch is monotonic. Where both branches hold
+    a solution (possible near the branch switch) the non-basin one is returned;
+    where neither does, :class:`UserError` is raised.
+
+    Parameters
+    ----------
+    final_diameter_m : float or array_like
+        Final rim diameter ``D_c`` [m], > 0.
+    velocity_m_s, angle_deg, target, impactor_density_kg_m3, basin_impactor_diameter_m,
+    complex_exponent, basin_variant
+        As in :func:`scale_impactors`.
+    thermal_profile : None or {"TP1", "TP2"}
+        Needed only when the answer is a basin impactor.
+
+    Returns
+    -------
+    impactor_diameter_m : ndarray
+    """
+    from scipy.optimize import brentq  # noqa: PLC0415 (keep `import ctem` light)
+
+    dc = np.asarray(final_diameter_m, dtype=float)
+    bad = ~(np.isfinite(dc) & (dc > 0))
+    if np.any(bad):
+        raise UserError(f"crater_diameter_m: must be > 0 (got {dc[bad].flat[0]!r})")
+    dc, v, ang = np.broadcast_arrays(dc, np.asarray(velocity_m_s, float), np.asarray(angle_deg, float))
+    _impact_arrays(1.0, v, ang, impactor_density_kg_m3)  # validate once
+    out = np.empty(dc.shape)
+    lo_m, hi_m = 1e-9, 1e8
+    bound_m = float(basin_impactor_diameter_m)
+
+    def log_crater(log_di, vi, ai, profile):
+        res = scale_impactors(np.exp(log_di), vi, ai, target,
+                              impactor_density_kg_m3=impactor_density_kg_m3,
+                              basin_impactor_diameter_m=bound_m,
+                              thermal_profile=profile or "TP1", complex_exponent=complex_exponent,
+                              basin_variant=basin_variant)
+        return float(np.log(res["final_diameter_m"]))
+
+    for idx in np.ndindex(dc.shape):
+        goal, vi, ai = math.log(dc[idx]), float(v[idx]), float(ang[idx])
+        f_small = log_crater(math.log(lo_m), vi, ai, None) - goal
+        f_bound = log_crater(math.log(bound_m), vi, ai, None) - goal
+        if f_small <= 0.0 <= f_bound:
+            out[idx] = math.exp(brentq(lambda x: log_crater(x, vi, ai, None) - goal,
+                                       math.log(lo_m), math.log(bound_m), xtol=1e-12, rtol=1e-13))
+            continue
+        if f_small > 0.0:
+            raise UserError(f"crater_diameter_m: too small for impactors >= {lo_m:g} m (got {dc[idx]:g})")
+        if thermal_profile is None:
+            raise UserError("--thermal-profile: required for basin-sized craters (TP1 or TP2)")
+        g_bound = log_crater(math.log(bound_m * (1 + 1e-12)), vi, ai, thermal_profile) - goal
+        g_big = log_crater(math.log(hi_m), vi, ai, thermal_profile) - goal
+        if not g_bound <= 0.0 <= g_big:
+            raise UserError(f"crater_diameter_m: no impactor in ({lo_m:g}, {hi_m:g}) m gives "
+                            f"{dc[idx]:g} m with these settings")
+        out[idx] = math.exp(brentq(lambda x: log_crater(x, vi, ai, thermal_profile) - goal,
+                                   math.log(bound_m * (1 + 1e-12)), math.log(hi_m),
+                                   xtol=1e-12, rtol=1e-13))
+    return out
+
+
+# --- Ejection velocities (MRF15 Eqs. 1-5; Richardson 2007, 2009, 2011) ------------------
+
+#: Ejection-velocity exponent conventions of :func:`ejection_velocity_m_s`.
+EJECTION_EXPONENTS = {"paper": 2.0, "as-coded": 6.0}
+
+
+def c_vpg(mu, *, c_tg=C_TG):
+    """Gravity ejection-velocity constant ``C_vpg = sqrt(2)/C_Tg * mu/(mu+1)`` (MRF15 Eq. 3).
+
+    Dimensionless (Richardson 2007, Sec. 2.2). For mu = 0.55 and C_Tg = 0.85 this is 0.5903.
+
+    Examples
+    --------
+    >>> round(c_vpg(0.55), 4)
+    0.5903
+    """
+    return math.sqrt(2.0) / c_tg * mu / (mu + 1.0)
+
+
+def transition_strength_pa(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
+                           impactor_density_kg_m3=DEFAULT_IMPACTOR_DENSITY_KG_M3):
+    """Transition strength ``Y_t`` between gravity and strength cratering [Pa] (MRF15 Eq. 5).
+
+    ``Y_t = rho_t v_i^2 [ (g a_i / v_i^2) (rho_i / rho_t)^(1/3) ]^(2/(2+mu))`` with
+    ``v_i`` the vertical velocity. It is the strength at which the two terms of
+    Eq. 6 are equal.
+    """
+    a, u, rho_i = _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_density_kg_m3)
+    rho_t, mu = target.density_kg_m3, target.mu
+    pi2 = target.gravity_m_s2 * a / u**2 * (rho_i / rho_t) ** (1.0 / 3.0)
+    return rho_t * u**2 * pi2 ** (2.0 / (2.0 + mu))
+
+
+def c_vps(target, *, gravity_transient_radius_m, transient_radius_m, transition_strength_pa,
+          c_tg=C_TG, convention="paper"):
+    """Strength ejection-velocity constant ``C_vps`` (MRF15 Eq. 4), dimensionless.
+
+    ``C_vps = C_vpg [rho_t g R_g / (Ybar + Y_t)]^(1/2) (R_g / R_s)^(n/(2 mu))`` with
+    ``n = 2`` (``convention="paper"``, Eq. 4 as printed) or ``n = 6`` (``"as-coded"``,
+    ctem-as-coded 2.4). See :func:`ejection_velocity_m_s` for the evidence.
+    """
+    n = _exponent(convention)
+    rg = np.asarray(gravity_transient_radius_m, dtype=float)
+    rs = np.asarray(transient_radius_m, dtype=float)
+    bracket = target.density_kg_m3 * target.gravity_m_s2 * rg / (target.strength_pa + transition_strength_pa)
+    return c_vpg(target.mu, c_tg=c_tg) * np.sqrt(bracket) * (rg / rs) ** (n / (2.0 * target.mu))
+
+
+def _exponent(convention):
+    if convention not in EJECTION_EXPONENTS:
+        raise UserError(f"ejection_convention: must be one of {', '.join(EJECTION_EXPONENTS)} "
+                        f"(got {convention!r})")
+    return EJECTION_EXPONENTS[convention]
+
+
+def ejection_velocity_m_s(launch_radius_m, *, gravity_transient_radius_m, transient_radius_m,
+                          target, transition_strength_pa, c_tg=C_TG, convention="paper"):
+    """Effective ejection speed at launch radius ``r`` [m s^-1] (MRF15 Eqs. 1-2).
+
+    ``v_ef = [v_e^2 - C_vpg^2 g r - C_vps^2 Ybar / rho_t]^(1/2)``, 0 where the
+    bracket is negative, with ``v_e = C_vpg sqrt(g R_g) (r / R_g)^(-1/mu)``
+    (Housen et al. 1983).
+
+    Parameters
+    ----------
+    launch_radius_m : float or array_like
+        Distance ``r`` of the launch point from the impact centre [m], > 0.
+    gravity_transient_radius_m, transient_radius_m : float
+        ``R_g`` and ``R_s`` [m] (:func:`gravity_transient_radius_m`, :func:`transient_radius_m`).
+    target : Target
+    transition_strength_pa : float
+        ``Y_t`` [Pa] (:func:`transition_strength_pa`).
+    c_tg : float
+        ``C_Tg`` (MRF15: 0.8-0.9).
+    convention : {"paper", "as-coded"}
+        ``"paper"`` (default): ``v_e^2 ~ (R_g/r)^(2/mu)``, Eq. 2 as printed.
+        ``"as-coded"``: ``v_e^2 ~ (R_g/r)^(6/mu)`` as ctem-as-coded 2.4 reports
+        for ``ejecta_blanket_func`` (and the same power in ``C_vps``).
+
+    Notes
+    -----
+    Why the paper's exponent is the default: (1) point-source scaling gives
+    ``v / sqrt(g R) ~ (r / R)^(-1/mu)`` (Housen, Schmidt & Holsapple 1983;
+    Housen & Holsapple 2011, whose Eq. 14 has the same ``-1/mu``), so
+    ``v^2 ~ r^(-2/mu)``; the as-coded power makes ``v ~ r^(-3/mu)`` (``r^-5.5``
+    for mu = 0.55), far steeper than any measured ejecta-velocity law. (2) With
+    ``2/mu`` and ``Ybar = 0`` the speed falls exactly to zero at the rim,
+    ``v_ef(R_g) = 0``, and with strength Eq. 4 is built so that ``v_ef`` is
+    close to zero at ``R_s`` (exactly zero when ``(2+mu)/2 -> 1``); with ``6/mu``
+    the strength term no longer matches Eq. 6. Both conventions agree at ``r = R_g``.
+    """
+    n = _exponent(convention)
+    r = np.asarray(launch_radius_m, dtype=float)
+    if np.any(~(r > 0)):
+        raise UserError("launch_radius_m: must be > 0")
+    g, rg = target.gravity_m_s2, float(gravity_transient_radius_m)
+    c1 = c_vpg(target.mu, c_tg=c_tg)
+    c2 = c_vps(target, gravity_transient_radius_m=rg, transient_radius_m=transient_radius_m,
+               transition_strength_pa=transition_strength_pa, c_tg=c_tg, convention=convention)
+    ve2 = c1**2 * g * rg * (rg / r) ** (n / target.mu)
+    bracket = ve2 - c1**2 * g * r - c2**2 * target.strength_pa / target.density_kg_m3
+    return np.sqrt(np.maximum(bracket, 0.0))
+
+
+__all__ = [
+    "LUNAR_GRAVITY_M_S2", "DEFAULT_IMPACTOR_DENSITY_KG_M3", "SIMPLE_TO_TRANSIENT_RATIO",
+    "TRANSITION_COEFFICIENT_M", "TRANSITION_EXPONENT", "COMPLEX_EXPONENT",
+    "COMPLEX_EXPONENT_AS_CODED", "BASIN_IMPACTOR_DIAMETER_M", "C_TG", "REGIME_SIMPLE",
+    "REGIME_COMPLEX", "REGIME_BASIN", "REGIME_NAMES", "POTTER_BASIN_CONSTANTS", "Target",
+    "TARGETS", "get_target", "transient_volume_m3", "transient_radius_m",
+    "gravity_transient_radius_m", "transition_diameter_m", "simple_diameter_m",
+    "final_diameter_m", "pike_floor_depth_m", "crustal_annulus_diameter_m",
+    "basin_final_diameter_m", "scale_impactors", "impactor_diameter_for_crater_m",
+    "EJECTION_EXPONENTS", "c_vpg", "transition_strength_pa", "c_vps", "ejection_velocity_m_s",
+]
