@@ -196,7 +196,7 @@ def transient_volume_m3(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
     --------
     >>> t = TARGETS["ctem-lunar"]
     >>> float(transient_volume_m3(1000.0, 20e3, 90.0, t))  # doctest: +ELLIPSIS
-    5.49...e+11
+    549534255046.8...
     """
     a, u, rho_i = _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_density_kg_m3)
     return _volume_m3(a, u, rho_i, target, target.strength_pa)
@@ -273,7 +273,7 @@ def pike_floor_depth_m(final_diameter_m):
     Examples
     --------
     >>> round(float(pike_floor_depth_m(100e3)), 1)
-    4278.6
+    4175.4
     """
     d_km = np.asarray(final_diameter_m, dtype=float) / 1e3
     return 1e3 * 1.044 * d_km**0.301
@@ -499,12 +499,12 @@ EJECTION_EXPONENTS = {"paper": 2.0, "as-coded": 6.0}
 def c_vpg(mu, *, c_tg=C_TG):
     """Gravity ejection-velocity constant ``C_vpg = sqrt(2)/C_Tg * mu/(mu+1)`` (MRF15 Eq. 3).
 
-    Dimensionless (Richardson 2007, Sec. 2.2). For mu = 0.55 and C_Tg = 0.85 this is 0.5903.
+    Dimensionless (Richardson 2007, Sec. 2.2). For mu = 0.55 and C_Tg = 0.85 this is 0.5904.
 
     Examples
     --------
     >>> round(c_vpg(0.55), 4)
-    0.5903
+    0.5904
     """
     return math.sqrt(2.0) / c_tg * mu / (mu + 1.0)
 
