@@ -1,0 +1,101 @@
+"""Config loading: the minimal interfaces.md schema, strictness, ranges, paths."""
+
+import textwrap
+
+import pytest
+
+from ctem.config import CountabilityConfig, SurfaceConfig, load_config, parse_config, suggest
+from ctem.errors import UserError
+
+MINIMAL = """
+[surface]
+grid_size = 1000
+pixel_size_m = 6.0
+
+[target]
+preset = "lunar-hard-rock"
+
+[[craters]]
+x_m = 3000.0
+y_m = 3000.0
+diameter_m = 1000.0
+
+[countability]
+mode = "remove"
+
+[run]
+seed = 1
+"""
+
+
+def write(tmp_path, text, name="c.toml"):
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def test_minimal_interfaces_schema_loads(tmp_path):
+    cfg = load_config(write(tmp_path, MINIMAL))
+    assert cfg.surface.grid_size == 1000
+    assert cfg.surface.pixel_size_m == 6.0
+    assert cfg.surface.side_m == 6000.0
+    assert cfg.target.preset == "lunar-hard-rock"
+    assert len(cfg.craters) == 1 and cfg.craters[0].diameter_m == 1000.0
+    assert cfg.countability.mode == "remove"
+    assert cfg.run.seed == 1
+
+
+def test_round_trip_through_to_dict(tmp_path):
+    cfg = load_config(write(tmp_path, MINIMAL))
+    again = parse_config(cfg.to_dict())
+    assert again == cfg
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("[surface]\npixel_sise_m = 6.0\n", "surface: unknown key 'pixel_sise_m' (did you mean 'pixel_size_m'?)"),
+        ("[surface]\npixel_size_m = -6.0\n", "surface.pixel_size_m: must be > 0.0"),
+        ("[surface]\ngrid_size = 3\n", "surface.grid_size: must be >= 8"),
+        ("[surfce]\ngrid_size = 30\n", "unknown section [surfce] (did you mean 'surface'?)"),
+        ("[countability]\nmode = \"remov\"\n", "countability.mode: must be one of remove, measure"),
+        ("[countability]\nfile = \"missing.toml\"\n", "countability.file: file 'missing.toml' does not exist"),
+        ("[[craters]]\nx_m = 1.0\ny_m = 2.0\n", "craters[0]: give either diameter_m or impactor_diameter_m"),
+        ("[[craters]]\nx_m = 1.0\ny_m = 2.0\ndiameter_m = -5.0\n", "craters[0].diameter_m: must be > 0.0"),
+        ("[run]\nseed = \"one\"\n", "run.seed: must be an integer"),
+        ("[surface\n", "not valid TOML"),
+    ],
+)
+def test_bad_configs_give_one_clear_line(tmp_path, text, expected):
+    with pytest.raises(UserError) as err:
+        load_config(write(tmp_path, text))
+    msg = str(err.value)
+    assert expected in msg
+    assert "\n" not in msg
+
+
+def test_missing_config_file(tmp_path):
+    with pytest.raises(UserError, match="does not exist"):
+        load_config(tmp_path / "nope.toml")
+
+
+def test_relative_paths_resolve_against_the_config_folder(tmp_path):
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "curves.toml").write_text("[score]\nthreshold = 0.4\n")
+    cfg = load_config(write(tmp_path / "sub", '[countability]\nfile = "curves.toml"\n'))
+    assert cfg.countability.params().threshold == 0.4
+
+
+def test_integers_are_accepted_for_floats_and_bools_are_not():
+    assert SurfaceConfig(grid_size=16, pixel_size_m=2).pixel_size_m == 2.0
+    with pytest.raises(UserError, match="must be a number"):
+        SurfaceConfig(grid_size=16, pixel_size_m=True)
+
+
+def test_suggest():
+    assert suggest("seeed", ["seed"]) == " (did you mean 'seed'?)"
+    assert suggest("zzz", ["seed"]) == ""
+
+
+def test_default_countability_is_the_paper():
+    assert CountabilityConfig().params().threshold == 0.5
