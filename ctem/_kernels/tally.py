@@ -1,0 +1,213 @@
+"""Compiled measurement of every tracked crater (R_d, sigma, R_sigma) and tag erasure.
+
+Kernel rules (docs/architecture.md): arguments are only ndarrays and scalars, outputs
+are passed in and filled in place, no random numbers. The tally kernels scan the whole
+tag grid once (that is their job), and allocate only per-entry work arrays (one int64
+per stored tag), never a grid. Pure-NumPy twins with the same names are in
+``tests/reference/tally.py``.
+
+The measurement follows ctem-as-coded 2.8 (``crater_tally_observed.f90@1945b54``) and the
+paper's Section 2.4 (Eqs. 11-14 of the tex source: ``e:Rddef``, ``e:Rsigdef``,
+``e:sigmadef``, ``e:mudef``). For one crater, with ``b`` its stored (rim-raised) baseline:
+
+* rim pixels: ``rim_k = elevation - b``; mean rim height ``h_rim = mean(rim_k)`` [m];
+* bowl pixels: current depth below the mean rim ``x_k = h_rim - (elevation - b)`` [m] and
+  original depth ``o_k`` (``tag_original_depth_m``) [m];
+* the originally deepest ``n_sel = max(1, ceil(bowl_fraction * n_bowl))`` bowl pixels
+  (largest ``o_k``; ties broken by scan order, row-major then layer): ``current_depth_m =
+  mean x_k``, ``original_depth_m = mean o_k`` over them;
+* ``R_d = current_depth_m / original_depth_m`` (paper Eq. ``e:Rddef``);
+* ``sigma_m`` = standard deviation over **all** bowl pixels of ``x_k - o_k`` (paper Eq.
+  ``e:sigmadef``), with divisor ``n_bowl - sigma_ddof`` (0: the paper's 1/N; 1: the
+  code's 1/(n-1));
+* ``R_sigma = log10(sigma_m / current_depth_m)`` (paper Eq. ``e:Rsigdef``).
+
+Status codes (``STATUS_*``) and the defined values of the degenerate cases, never 0/0:
+
+* ``STATUS_MEASURED`` (0): as above. ``sigma_m = 0`` gives ``R_sigma = -inf`` (a pristine
+  crater); ``current_depth_m <= 0`` (filled to or above its mean rim) gives ``R_sigma =
+  +inf`` and ``R_d <= 0``.
+* ``STATUS_TOO_FEW_PIXELS`` (1): ``n_rim + n_bowl <= min_pixels`` (v1.1
+  ``SMALLESTCOUNTABLE = 10``), including craters with no tag left.
+* ``STATUS_NO_RIM_OR_BOWL`` (2): no rim pixel, or fewer than 2 bowl pixels, or no more
+  bowl pixels than ``sigma_ddof`` (v1.1: ``n_bowl <= 1 or n_rim = 0``).
+* ``STATUS_NO_ORIGINAL_DEPTH`` (3): ``original_depth_m <= 0`` (the crater never was a
+  depression below its rim, so R_d has no meaning).
+
+For status 1-3, ``r_d``, ``r_sigma``, ``sigma_m`` and the depths are NaN.
+
+The v1.1 code did not handle ``n_bowl <= 5`` (``ceil(0.2 n) = 1``; its walk stores the
+depths at ``i == ntot`` but starts at ``i = 2``, leaving ``R_d = 0/0``). Here those
+craters use their single deepest bowl pixel, which is the definition applied to one.
+"""
+
+import numpy as np
+
+from ctem._numba import jit
+
+STATUS_MEASURED = 0
+STATUS_TOO_FEW_PIXELS = 1
+STATUS_NO_RIM_OR_BOWL = 2
+STATUS_NO_ORIGINAL_DEPTH = 3
+
+#: Columns of the ``measures`` output of :func:`measure_craters`.
+MEASURE_COLUMNS = ("r_d", "r_sigma", "sigma_m", "current_depth_m", "original_depth_m")
+#: Columns of the ``counts`` output of :func:`measure_craters`.
+COUNT_COLUMNS = ("n_rim", "n_bowl", "status")
+
+
+@jit
+def measure_craters(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, elevation_m,
+                    bowl_fraction, min_pixels, sigma_ddof, measures, counts):
+    """Measure R_d, sigma and R_sigma of every crater id, filling `measures` and `counts`.
+
+    Parameters
+    ----------
+    tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m : (n, n, L) ndarrays
+        The tag layers (int32, uint8, float32, float32); read only.
+    elevation_m : (n, n) float64 ndarray
+        Current elevation [m].
+    bowl_fraction : float
+        Fraction of the bowl pixels, originally deepest first, in the depth measure
+        [dimensionless] (v1.1 ``BOWLFRAC = 0.2``).
+    min_pixels : int
+        A crater needs more than this many tagged pixels to be measured (v1.1: 10).
+    sigma_ddof : int
+        Delta degrees of freedom of sigma: 0 (paper Eq. ``e:sigmadef``) or 1 (as coded).
+    measures : (num_ids, 5) float64 ndarray
+        Output, one row per crater id (row 0 unused): :data:`MEASURE_COLUMNS`.
+        Overwritten in full.
+    counts : (num_ids, 3) int64 ndarray
+        Output: :data:`COUNT_COLUMNS` (rim pixels, bowl pixels, status). Overwritten.
+
+    Notes
+    -----
+    Precondition (checked by :func:`ctem.tally.measure`): every stored id is < num_ids.
+    Cost: one pass over the ``n*n*L`` slots, then sum over craters of
+    ``n_bowl log n_bowl`` for the sort by original depth.
+    """
+    n = tag_id.shape[0]
+    num_layers = tag_id.shape[2]
+    num_ids = measures.shape[0]
+    # CSR grouping of the stored tags by crater id.
+    start = np.zeros(num_ids + 1, dtype=np.int64)
+    for row in range(n):
+        for col in range(n):
+            for k in range(num_layers):
+                cid = tag_id[row, col, k]
+                if cid != 0:
+                    start[cid + 1] += 1
+    for cid in range(num_ids):
+        start[cid + 1] += start[cid]
+    slot = np.empty(start[num_ids], dtype=np.int64)
+    fill = start[:num_ids].copy()
+    for row in range(n):
+        for col in range(n):
+            for k in range(num_layers):
+                cid = tag_id[row, col, k]
+                if cid != 0:
+                    slot[fill[cid]] = (row * n + col) * num_layers + k
+                    fill[cid] += 1
+
+    max_entries = 0
+    for cid in range(num_ids):
+        max_entries = max(max_entries, start[cid + 1] - start[cid])
+    cur = np.empty(max_entries, dtype=np.float64)
+    orig = np.empty(max_entries, dtype=np.float64)
+    for cid in range(num_ids):
+        for c in range(measures.shape[1]):
+            measures[cid, c] = np.nan
+        n_rim = 0
+        n_bowl = 0
+        rim_sum = 0.0
+        for e in range(start[cid], start[cid + 1]):
+            s = slot[e]
+            k = s % num_layers
+            pix = s // num_layers
+            row = pix // n
+            col = pix % n
+            height_m = elevation_m[row, col] - tag_baseline_m[row, col, k]
+            if tag_is_rim[row, col, k] != 0:
+                rim_sum += height_m
+                n_rim += 1
+            else:
+                cur[n_bowl] = height_m
+                orig[n_bowl] = tag_original_depth_m[row, col, k]
+                n_bowl += 1
+        counts[cid, 0] = n_rim
+        counts[cid, 1] = n_bowl
+        if n_rim + n_bowl <= min_pixels:
+            counts[cid, 2] = STATUS_TOO_FEW_PIXELS
+            continue
+        if n_rim == 0 or n_bowl < 2 or n_bowl <= sigma_ddof:
+            counts[cid, 2] = STATUS_NO_RIM_OR_BOWL
+            continue
+        rim_mean_m = rim_sum / n_rim
+        # Change in depth of every bowl pixel; its mean and spread (two-pass, exact
+        # equivalent of the code's Welford recurrence).
+        diff_sum = 0.0
+        for b in range(n_bowl):
+            cur[b] = rim_mean_m - cur[b]  # now the current depth below the mean rim
+            diff_sum += cur[b] - orig[b]
+        diff_mean = diff_sum / n_bowl
+        sq_sum = 0.0
+        for b in range(n_bowl):
+            d = cur[b] - orig[b] - diff_mean
+            sq_sum += d * d
+        sigma_m = np.sqrt(sq_sum / (n_bowl - sigma_ddof))
+        # The originally deepest n_sel bowl pixels (stable sort: ties in scan order).
+        n_sel = max(1, int(np.ceil(bowl_fraction * n_bowl)))
+        order = np.argsort(-orig[:n_bowl], kind="mergesort")
+        cur_sum = 0.0
+        orig_sum = 0.0
+        for i in range(n_sel):
+            cur_sum += cur[order[i]]
+            orig_sum += orig[order[i]]
+        current_depth_m = cur_sum / n_sel
+        original_depth_m = orig_sum / n_sel
+        if not original_depth_m > 0.0:
+            counts[cid, 2] = STATUS_NO_ORIGINAL_DEPTH
+            continue
+        counts[cid, 2] = STATUS_MEASURED
+        measures[cid, 0] = current_depth_m / original_depth_m
+        if current_depth_m <= 0.0:
+            measures[cid, 1] = np.inf
+        elif sigma_m == 0.0:
+            measures[cid, 1] = -np.inf
+        else:
+            measures[cid, 1] = np.log10(sigma_m / current_depth_m)
+        measures[cid, 2] = sigma_m
+        measures[cid, 3] = current_depth_m
+        measures[cid, 4] = original_depth_m
+
+
+@jit
+def erase_craters(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, erase):
+    """Erase, in place, every tag of the craters flagged in `erase`; return the slots freed.
+
+    Parameters
+    ----------
+    tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m : (n, n, L) ndarrays
+        The tag layers. Modified in place: erased slots become empty (all fields 0).
+    erase : (num_ids,) uint8 ndarray
+        1 for each crater id whose tags go. Every stored id must be < num_ids.
+
+    Returns
+    -------
+    num_slots : int
+        Number of (pixel, layer) tags erased. Topography is never touched.
+    """
+    n = tag_id.shape[0]
+    num_layers = tag_id.shape[2]
+    num_slots = 0
+    for row in range(n):
+        for col in range(n):
+            for k in range(num_layers):
+                cid = tag_id[row, col, k]
+                if cid != 0 and erase[cid] != 0:
+                    tag_id[row, col, k] = 0
+                    tag_is_rim[row, col, k] = 0
+                    tag_baseline_m[row, col, k] = 0.0
+                    tag_original_depth_m[row, col, k] = 0.0
+                    num_slots += 1
+    return num_slots

@@ -1,0 +1,274 @@
+"""Measuring tracked craters (R_d, R_sigma), scoring them, and removing uncountable ones.
+
+The tally is the paper's Section 2.4 counting step as the v1.1 code ran it
+(ctem-as-coded 2.8): every crater that still has tags is measured from the tag layers
+(:mod:`ctem._kernels.tally` gives the exact definitions and the degenerate cases), its
+p-score ``min(p_d(R_d), p_sigma(R_sigma))`` is computed with the countability
+parameters (:mod:`ctem.countability`; default the paper's Eqs. 15-16), and it is
+countable when ``p >= threshold``.
+
+Two modes (interfaces.md, ``[countability] mode``):
+
+* ``"remove"``: every uncountable crater loses all its tags for good (the topography is
+  untouched), so it can never be mistaken later for a new crater of similar size and
+  place (paper Section 2.4, last paragraph). Craters with too few tagged pixels to be
+  measured are uncountable and are removed too, as in v1.1.
+* ``"measure"``: nothing is erased here; only cookie cutting erases tags, and every
+  tracked crater is measured (surfaces made for human calibration).
+
+Sigma uses the paper's population divisor 1/N (Eq. ``e:sigmadef``) by default; the v1.1
+code divided by n - 1 (``sigma_ddof=1``). The v1.1 threshold was lowered for craters
+above twice the simple-to-complex transition, ``threshold * min(2 D_tr / D, 1)``; pass
+``transition_diameter_m`` to switch that on (off by default: the paper does not
+describe it).
+
+Tally cadence (used by the run loop)
+------------------------------------
+v1.1 tallied every ``cadence`` craters, starting at 5000 and adapting after each tally
+(:func:`next_tally_after`); the 2024 code tallies whenever the craters formed since the
+last tally cover ``TALLY_COVERAGE = 1 %`` of the grid (:func:`tally_due_by_coverage`).
+The recommended policy is the coverage one: it ties the interval to how much the surface
+can have changed, whatever the size distribution, whereas the adaptive count can double
+repeatedly while nothing is removed and then leave long gaps. A crater's state only
+changes between tallies through new craters, so a tally's outcome depends on the
+cadence only for craters whose p-score crosses the threshold and crosses back between
+two tallies; at 1 % coverage that is rare, and tests/ctem/test_tally.py shows that the
+final countable count does not depend on the coverage step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ctem._kernels import tally as _kernel
+from ctem.countability import PAPER, CountabilityParams, p_depth, p_shape
+from ctem.errors import UserError
+from ctem.tags import TagLayers
+
+#: v1.1 ``BOWLFRAC``: fraction of bowl pixels, originally deepest first, in R_d.
+BOWL_FRACTION = 0.2
+#: v1.1 ``SMALLESTCOUNTABLE``: a crater needs more than this many tagged pixels.
+MIN_PIXELS = 10
+#: v1.1 ``TALLYSTART``: craters before the first tally with the adaptive cadence.
+TALLY_START = 5000
+#: v1.1 ``TALLYTARGET``: removed craters per px^2 per tally aimed at by the adaptive cadence.
+TALLY_TARGET_PER_PX2 = 1e-4
+#: 2024 ``TALLYCOVERAGE``: crater area formed since the last tally, as a grid fraction.
+TALLY_COVERAGE = 0.01
+MODES = ("remove", "measure")
+
+STATUS_MEASURED = _kernel.STATUS_MEASURED
+STATUS_TOO_FEW_PIXELS = _kernel.STATUS_TOO_FEW_PIXELS
+STATUS_NO_RIM_OR_BOWL = _kernel.STATUS_NO_RIM_OR_BOWL
+STATUS_NO_ORIGINAL_DEPTH = _kernel.STATUS_NO_ORIGINAL_DEPTH
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class TallyResult:
+    """Per-crater outcome of one tally: one entry per formed crater id, in id order.
+
+    Attributes
+    ----------
+    crater_id : int64 ndarray
+        Ids of every crater formed so far (``crater_diameter_m > 0``).
+    n_pixels, n_rim, n_bowl : int64 ndarrays
+        Tagged pixels in all, rim and bowl.
+    status : int64 ndarray
+        ``STATUS_*`` of :mod:`ctem._kernels.tally` (0 = measured).
+    r_d, r_sigma : float64 ndarrays
+        Depth ratio [dimensionless] and ``log10(sigma / depth)`` [dimensionless];
+        NaN where not measured, ``r_sigma = -inf`` for sigma = 0.
+    sigma_m, current_depth_m, original_depth_m : float64 ndarrays
+        The measured quantities [m]; NaN where not measured.
+    p_d, p_sigma, p_score : float64 ndarrays
+        Paper Eqs. 15-16 and their minimum [dimensionless]; 0 where not measured.
+    threshold : float64 ndarray
+        Threshold each crater was held to [dimensionless].
+    countable : bool ndarray
+        ``status == 0 and p_score >= threshold``.
+    erased : bool ndarray
+        The crater had lost all its tags before this tally (cookie cutting, full
+        layers, or an earlier tally): the truth.csv ``erased`` column.
+    erased_now : bool ndarray
+        This tally erased its tags (``mode="remove"`` only).
+    num_slots_erased : int
+        (pixel, layer) tags freed by this tally.
+    """
+
+    crater_id: np.ndarray
+    n_pixels: np.ndarray
+    n_rim: np.ndarray
+    n_bowl: np.ndarray
+    status: np.ndarray
+    r_d: np.ndarray
+    r_sigma: np.ndarray
+    sigma_m: np.ndarray
+    current_depth_m: np.ndarray
+    original_depth_m: np.ndarray
+    p_d: np.ndarray
+    p_sigma: np.ndarray
+    p_score: np.ndarray
+    threshold: np.ndarray
+    countable: np.ndarray
+    erased: np.ndarray
+    erased_now: np.ndarray
+    num_slots_erased: int
+
+    def observed_columns(self) -> dict[str, np.ndarray]:
+        """The truth.csv observed columns (``ctem.catalog.TRUTH_OBSERVED``), by crater id order."""
+        return {"r_d": self.r_d, "r_sigma": self.r_sigma, "p_d": self.p_d,
+                "p_sigma": self.p_sigma, "p_score": self.p_score,
+                "countable": self.countable, "erased": self.erased}
+
+
+def measure(layers: TagLayers, elevation_m: np.ndarray, *, bowl_fraction: float = BOWL_FRACTION,
+            min_pixels: int = MIN_PIXELS, sigma_ddof: int = 0):
+    """Measure every crater id in `layers` (all ids, formed or not, with row 0 unused).
+
+    Returns
+    -------
+    measures : (num_ids, 5) float64 ndarray
+        Columns ``r_d, r_sigma, sigma_m, current_depth_m, original_depth_m``.
+    counts : (num_ids, 3) int64 ndarray
+        Columns ``n_rim, n_bowl, status``.
+    """
+    if not 0.0 < bowl_fraction <= 1.0:
+        raise UserError(f"bowl_fraction: must be in (0, 1] (got {bowl_fraction!r})")
+    if not (int(min_pixels) == min_pixels and min_pixels >= 0):
+        raise UserError(f"min_pixels: must be an integer >= 0 (got {min_pixels!r})")
+    if sigma_ddof not in (0, 1):
+        raise UserError(f"sigma_ddof: must be 0 (paper) or 1 (as coded) (got {sigma_ddof!r})")
+    if elevation_m.shape != layers.tag_id.shape[:2]:
+        raise ValueError(f"elevation_m shape {elevation_m.shape} != tag grid {layers.tag_id.shape[:2]}")
+    num_ids = layers.crater_diameter_m.shape[0]
+    if layers.tag_id.size and int(layers.tag_id.max()) >= num_ids:
+        raise ValueError("tag_id holds an id beyond crater_diameter_m; call ensure_capacity")
+    measures = np.empty((num_ids, len(_kernel.MEASURE_COLUMNS)), dtype=np.float64)
+    counts = np.empty((num_ids, len(_kernel.COUNT_COLUMNS)), dtype=np.int64)
+    _kernel.measure_craters(layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m,
+                            layers.tag_original_depth_m,
+                            np.ascontiguousarray(elevation_m, dtype=np.float64),
+                            float(bowl_fraction), int(min_pixels), int(sigma_ddof), measures, counts)
+    return measures, counts
+
+
+def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityParams = PAPER,
+          mode: str = "remove", min_pixels: int = MIN_PIXELS, bowl_fraction: float = BOWL_FRACTION,
+          sigma_ddof: int = 0, transition_diameter_m: float | None = None) -> TallyResult:
+    """Measure and score every tracked crater; in ``mode="remove"`` erase the uncountable ones.
+
+    Modifies `layers` in place in ``"remove"`` mode (tags and ``layers.erased``); the
+    topography is never touched.
+
+    Parameters
+    ----------
+    layers : TagLayers
+        The tag layers.
+    elevation_m : (n, n) float64 ndarray
+        Current elevation [m].
+    params : CountabilityParams
+        p_d, p_sigma curves and threshold (default the paper's, ``ctem.countability.PAPER``).
+    mode : {"remove", "measure"}
+        See the module docstring.
+    min_pixels : int
+        Craters with this many tagged pixels or fewer are not measured (v1.1: 10).
+    bowl_fraction : float
+        Originally deepest fraction of the bowl in the depth measure (v1.1: 0.2).
+    sigma_ddof : {0, 1}
+        0: the paper's 1/N sigma; 1: the code's 1/(n-1).
+    transition_diameter_m : float, optional
+        Simple-to-complex transition diameter D_tr [m]. If given, the threshold is
+        ``threshold * min(2 D_tr / D, 1)`` (v1.1 ``complex_correction``); off by default.
+
+    Returns
+    -------
+    TallyResult
+    """
+    if mode not in MODES:
+        raise UserError(f"countability.mode: must be 'remove' or 'measure' (got {mode!r})")
+    if transition_diameter_m is not None and not transition_diameter_m > 0:
+        raise UserError(f"transition_diameter_m: must be > 0 (got {transition_diameter_m!r})")
+    measures, counts = measure(layers, elevation_m, bowl_fraction=bowl_fraction,
+                               min_pixels=min_pixels, sigma_ddof=sigma_ddof)
+    ids = np.nonzero(layers.crater_diameter_m > 0)[0]
+    ids = ids[ids > 0]
+    m, c = measures[ids], counts[ids]
+    status = c[:, 2]
+    measured = status == STATUS_MEASURED
+    r_d, r_sigma = m[:, 0], m[:, 1]
+    p_d = np.where(measured, p_depth(np.where(measured, r_d, 0.0), params), 0.0)
+    p_sigma = np.where(measured, p_shape(np.where(measured, r_sigma, 0.0), params), 0.0)
+    p = np.minimum(p_d, p_sigma)
+    threshold = np.full(ids.shape, params.threshold)
+    if transition_diameter_m is not None:
+        threshold *= np.minimum(2.0 * transition_diameter_m / layers.crater_diameter_m[ids], 1.0)
+    countable = measured & (p >= threshold)
+    n_pixels = c[:, 0] + c[:, 1]
+    erased_before = layers.erased[ids] | (n_pixels == 0)
+    layers.erased[ids] = erased_before
+    erased_now = np.zeros(ids.shape, dtype=bool)
+    num_slots = 0
+    if mode == "remove":
+        erased_now = ~countable & ~erased_before
+        if erased_now.any():
+            flag = np.zeros(layers.crater_diameter_m.shape[0], dtype=np.uint8)
+            flag[ids[erased_now]] = 1
+            num_slots = int(_kernel.erase_craters(layers.tag_id, layers.tag_is_rim,
+                                                  layers.tag_baseline_m,
+                                                  layers.tag_original_depth_m, flag))
+            layers.erased[ids[erased_now]] = True
+    return TallyResult(
+        crater_id=ids.astype(np.int64), n_pixels=n_pixels, n_rim=c[:, 0], n_bowl=c[:, 1],
+        status=status, r_d=r_d, r_sigma=r_sigma, sigma_m=m[:, 2], current_depth_m=m[:, 3],
+        original_depth_m=m[:, 4], p_d=p_d, p_sigma=p_sigma, p_score=p, threshold=threshold,
+        countable=countable, erased=erased_before, erased_now=erased_now,
+        num_slots_erased=num_slots,
+    )
+
+
+def next_tally_after(cadence: int, num_erased: int, grid_size: int, *,
+                     target_per_px2: float = TALLY_TARGET_PER_PX2) -> int:
+    """The v1.1 adaptive cadence: craters to form before the next tally (ctem-as-coded 1.3).
+
+    If the last tally removed nothing, the cadence doubles; otherwise it becomes
+    ``cadence * target / (num_erased / n^2)`` so that the next tally removes about
+    ``target * n^2`` craters. Never below 1. The first cadence is :data:`TALLY_START`.
+
+    Examples
+    --------
+    >>> next_tally_after(5000, 0, 1000), next_tally_after(5000, 200, 1000)
+    (10000, 2500)
+    """
+    if cadence < 1:
+        raise UserError(f"cadence: must be >= 1 (got {cadence!r})")
+    if num_erased <= 0:
+        return 2 * int(cadence)
+    return max(1, int(cadence * target_per_px2 / (num_erased / float(grid_size) ** 2)))
+
+
+def tally_due_by_coverage(area_since_tally_m2: float, grid_area_m2: float, *,
+                          coverage: float = TALLY_COVERAGE) -> bool:
+    """The 2024 coverage cadence: True once the craters formed since the last tally cover
+    ``coverage`` of the grid (sum of ``pi D^2 / 4`` of the new craters; ctem-as-coded 1.3).
+
+    Examples
+    --------
+    >>> tally_due_by_coverage(9.0e3, 1.0e6), tally_due_by_coverage(1.0e4, 1.0e6)
+    (False, True)
+    """
+    if not 0.0 < coverage:
+        raise UserError(f"countability.tally_coverage: must be > 0 (got {coverage!r})")
+    return area_since_tally_m2 >= coverage * grid_area_m2
+
+
+def crater_area_m2(diameter_m) -> np.ndarray:
+    """Area of crater disks ``pi D^2 / 4`` [m^2], for :func:`tally_due_by_coverage`."""
+    d = np.asarray(diameter_m, dtype=float)
+    return np.pi * d * d / 4.0
+
+
+__all__ = ["TallyResult", "measure", "tally", "next_tally_after", "tally_due_by_coverage",
+           "crater_area_m2", "BOWL_FRACTION", "MIN_PIXELS", "TALLY_START",
+           "TALLY_TARGET_PER_PX2", "TALLY_COVERAGE", "MODES"]
