@@ -325,22 +325,25 @@ def basin_final_diameter_m(transient_diameter_m, thermal_profile, *, variant="pa
     thermal_profile : {"TP1", "TP2"} or array_like of int (1 or 2)
     variant : {"paper", "as-coded"}
         ``"paper"``: Eqs. 12-13 applied to ``D_t`` as printed. ``"as-coded"``:
-        the 2015-era Fortran (ctem-as-coded 2.2), which evaluates the same
-        relations with the *simple* diameter ``D_s = 1.25 D_t`` in place of
-        ``D_t``: its ``2 f 71.8 m (R_s/km)^1.613`` equals ``f 0.0469 (D_s/km)^1.613`` km
-        because ``2 * 0.0718 / 2^1.613 = 0.0469`` (and likewise for TP2). This
-        makes basins ``1.25^b`` (1.43 for TP1, 1.36 for TP2) times larger.
+        the 2015-era Fortran (ctem-as-coded 2.2), ``D_c = 2 f 71.8 m (R_s/km)^1.613``
+        (TP1) or ``2 f 135.4 m (R_s/km)^1.389`` (TP2) with ``R_s = D_s / 2`` the
+        *simple* crater radius. These are Potter et al.'s relations in radius form
+        (``2 * 0.0718 / 2^1.613 = 0.04695``, ``2 * 0.1354 / 2^1.389 = 0.1034``, the
+        paper's 0.0469 and 0.103 rounded) evaluated at ``D_s = 1.25 D_t`` instead of
+        ``D_t``, which makes basins about ``1.25^b`` (1.43 for TP1, 1.36 for TP2)
+        times larger.
     """
     dt_m = np.asarray(transient_diameter_m, dtype=float)
-    if variant == "paper":
-        argument_m = dt_m
-    elif variant == "as-coded":
-        argument_m = SIMPLE_TO_TRANSIENT_RATIO * dt_m
-    else:
-        raise UserError(f"basin_variant: must be 'paper' or 'as-coded' (got {variant!r})")
     codes = _profile_codes(thermal_profile, dt_m.shape)
     factor = np.where(codes == 1, POTTER_BASIN_CONSTANTS[1][2], POTTER_BASIN_CONSTANTS[2][2])
-    return factor * crustal_annulus_diameter_m(argument_m, codes)
+    if variant == "paper":
+        return factor * crustal_annulus_diameter_m(dt_m, codes)
+    if variant != "as-coded":
+        raise UserError(f"basin_variant: must be 'paper' or 'as-coded' (got {variant!r})")
+    radius_km = 0.5 * SIMPLE_TO_TRANSIENT_RATIO * dt_m / 1e3
+    coefficient_m = np.where(codes == 1, 71.8, 135.4)
+    exponent = np.where(codes == 1, POTTER_BASIN_CONSTANTS[1][1], POTTER_BASIN_CONSTANTS[2][1])
+    return 2.0 * factor * coefficient_m * radius_km**exponent
 
 
 def scale_impactors(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
