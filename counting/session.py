@@ -1,0 +1,524 @@
+"""State of one counting session: one counter's marks on one surface, never lost.
+
+Pure Python: importable without Qt or napari. Owns the marks, the gestures' effect on
+them (add, move, resize, set confidence, delete), the undo/redo stack, the autosave
+after every change, resuming an earlier session, and the time spent. It owns no
+display code; the file formats belong to :mod:`ctem.io` (counts CSV, atomic writes)
+and :mod:`counting.io` (packages, craterstats export).
+
+Conventions
+-----------
+Positions are physical, in metres: pixel ``(row, col)`` has its centre at
+``x_m = col * pixel_size_m``, ``y_m = row * pixel_size_m`` (interfaces.md). On a
+periodic surface every centre is wrapped into ``[0, side)`` and distances are
+minimum-image distances. ``diameter_m`` is the rim-to-rim diameter of the mark.
+
+Files (beside the package, written atomically after every change)
+------------------------------------------------------------------
+``counts-<counter>.csv``
+    The counts table of interfaces.md: ``mark_id, surface_id, x_m, y_m, diameter_m,
+    counter, created_utc`` plus the optional ``confidence`` (empty when not given)
+    and ``modified_utc``.
+``counts-<counter>.session.json``
+    ``counter``, ``surface_id``, ``time_spent_s`` (active time, see
+    :class:`CountingSession`), ``num_marks``, ``started_utc``, ``last_saved_utc``,
+    ``num_openings`` and ``format``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import re
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from ctem import io as ctem_io
+from ctem.catalog import COUNTS_COLUMNS, COUNTS_OPTIONAL
+from ctem.errors import UserError
+
+#: Version tag written into the session sidecar.
+SESSION_FORMAT = "ctem-counting-session/1"
+
+#: Smallest countable crater when ``surface.json`` does not give one, in pixels across.
+#: 10 px follows the original CTEM's ``SMALLESTCOUNTABLE = 10`` (pixels a crater must
+#: cover before it is measured at all; ../shared/ctem-as-coded.md, constants table),
+#: used here as a diameter, the usual rule of thumb for what a DEM resolves.
+DEFAULT_SMALLEST_COUNTED_PX = 10.0
+
+#: A gap between two actions longer than this is counted as this long when adding up
+#: the time spent [s]: a counter who leaves the window open over lunch has not
+#: been counting.
+DEFAULT_IDLE_LIMIT_S = 300.0
+
+_COUNTER_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_OPTIONAL_COLUMNS = tuple(c.name for c in COUNTS_OPTIONAL)
+
+
+def validate_counter_name(counter) -> str:
+    """Return `counter` if it is a valid counter name, else raise :class:`UserError`.
+
+    A name is 1-64 characters, letters, digits, ``_``, ``.`` and ``-``, starting with a
+    letter or digit, so that ``counts-<counter>.csv`` is a safe file name everywhere.
+
+    Examples
+    --------
+    >>> validate_counter_name("alice_2")
+    'alice_2'
+    """
+    if not isinstance(counter, str) or not _COUNTER_RE.match(counter):
+        raise UserError(
+            "counter: a name is required, 1-64 characters from letters, digits, '_', '.', '-' "
+            f"(got {counter!r})"
+        )
+    return counter
+
+
+def counts_path(directory, counter) -> Path:
+    """Path of the counts file of `counter` in `directory`: ``counts-<counter>.csv``."""
+    return Path(directory) / f"counts-{validate_counter_name(counter)}.csv"
+
+
+def session_path(directory, counter) -> Path:
+    """Path of the session sidecar of `counter`: ``counts-<counter>.session.json``."""
+    return Path(directory) / f"counts-{validate_counter_name(counter)}.session.json"
+
+
+def utc_now_iso() -> str:
+    """Current UTC time as ISO 8601 with milliseconds and a ``Z``, e.g. ``2024-05-01T12:00:00.000Z``."""
+    now = _dt.datetime.now(_dt.timezone.utc)
+    return now.strftime("%Y-%m-%dT%H:%M:%S.") + f"{now.microsecond // 1000:03d}Z"
+
+
+@dataclass(frozen=True, kw_only=True)
+class SurfaceInfo:
+    """What a session needs to know about the counted surface (from ``surface.json``)."""
+
+    surface_id: str
+    """Identity of the counted surface, copied into every counts row."""
+    pixel_size_m: float
+    """Grid spacing [m]."""
+    shape: tuple[int, int]
+    """Grid size ``(n_rows, n_cols)`` [px]."""
+    periodic: bool = True
+    """Whether the surface wraps around (mark centres are then wrapped into the grid)."""
+    smallest_counted_diameter_m: float | None = None
+    """Smallest diameter worth counting [m]; ``None``: :data:`DEFAULT_SMALLEST_COUNTED_PX` pixels."""
+
+    def __post_init__(self):
+        if not isinstance(self.surface_id, str) or not self.surface_id:
+            raise UserError(f"surface_id: must be a non-empty string (got {self.surface_id!r})")
+        if not (isinstance(self.pixel_size_m, (int, float)) and math.isfinite(self.pixel_size_m)
+                and self.pixel_size_m > 0):
+            raise UserError(f"pixel_size_m: must be > 0 (got {self.pixel_size_m!r})")
+        if len(self.shape) != 2 or min(self.shape) < 1:
+            raise UserError(f"shape: must be (n_rows, n_cols) >= 1 (got {self.shape!r})")
+        object.__setattr__(self, "shape", (int(self.shape[0]), int(self.shape[1])))
+        sm = self.smallest_counted_diameter_m
+        if sm is not None and not sm > 0:
+            raise UserError(f"smallest_counted_diameter_m: must be > 0 (got {sm!r})")
+
+    @classmethod
+    def from_meta(cls, meta: dict) -> SurfaceInfo:
+        """Build from a validated ``surface.json`` dict (:func:`ctem.io.read_surface_json`)."""
+        return cls(
+            surface_id=meta["surface_id"],
+            pixel_size_m=float(meta["pixel_size_m"]),
+            shape=tuple(meta["shape"]),
+            periodic=bool(meta["periodic"]),
+            smallest_counted_diameter_m=meta.get("smallest_counted_diameter_m"),
+        )
+
+    @property
+    def width_m(self) -> float:
+        """Extent along x (columns) [m]."""
+        return self.shape[1] * self.pixel_size_m
+
+    @property
+    def height_m(self) -> float:
+        """Extent along y (rows) [m]."""
+        return self.shape[0] * self.pixel_size_m
+
+    @property
+    def area_m2(self) -> float:
+        """Counted area [m^2]: the whole grid."""
+        return self.width_m * self.height_m
+
+    @property
+    def min_countable_diameter_m(self) -> float:
+        """Smallest countable diameter [m]: from ``surface.json`` or 10 pixels."""
+        if self.smallest_counted_diameter_m is not None:
+            return float(self.smallest_counted_diameter_m)
+        return DEFAULT_SMALLEST_COUNTED_PX * self.pixel_size_m
+
+
+@dataclass(frozen=True, kw_only=True)
+class Mark:
+    """One crater marked by a counter (one row of the counts table)."""
+
+    mark_id: int
+    """Identity within the counts file, 1, 2, ...; never reused within a session."""
+    x_m: float
+    """Centre x (column direction) [m]."""
+    y_m: float
+    """Centre y (row direction) [m]."""
+    diameter_m: float
+    """Marked rim-to-rim diameter [m]."""
+    confidence: float | None
+    """Counter's confidence in [0, 1] [dimensionless], or ``None`` if not given."""
+    created_utc: str
+    """ISO 8601 UTC time the mark was made."""
+    modified_utc: str
+    """ISO 8601 UTC time of its last change."""
+
+
+class CountingSession:
+    """The marks one counter made on one surface, with undo/redo and autosave.
+
+    Every change (add, move, resize, confidence, delete, undo, redo) is written at once
+    to ``counts-<counter>.csv`` and its session sidecar, each atomically (temporary
+    file, flush, fsync, rename; :func:`ctem.io.atomic_write_text`), so a process killed
+    at any moment leaves the last completed change on disk. Use :meth:`open` to start
+    or resume a session.
+
+    Time spent is the sum of the gaps between consecutive actions since the session
+    was opened, each gap capped at `idle_limit_s`, added to the time recorded by
+    earlier sessions.
+
+    Parameters
+    ----------
+    surface : SurfaceInfo
+        The counted surface.
+    counter : str
+        Counter's name (see :func:`validate_counter_name`).
+    directory : path-like
+        Folder the counts file goes to (beside the package's ``dem.tif``).
+    clock : callable, keyword-only
+        Monotonic clock in seconds (``time.monotonic``); injectable for tests.
+    idle_limit_s : float, keyword-only
+        Cap on one gap between actions when adding up the time spent [s].
+    """
+
+    def __init__(self, surface, counter, directory, *, clock=time.monotonic,
+                 idle_limit_s=DEFAULT_IDLE_LIMIT_S):
+        self.surface = surface
+        self.counter = validate_counter_name(counter)
+        self.directory = Path(directory)
+        self.counts_path = counts_path(self.directory, self.counter)
+        self.session_path = session_path(self.directory, self.counter)
+        if not idle_limit_s > 0:
+            raise UserError(f"idle_limit_s: must be > 0 (got {idle_limit_s!r})")
+        self._clock = clock
+        self._idle_limit_s = float(idle_limit_s)
+        self._marks: dict[int, Mark] = {}
+        self._next_id = 1
+        self._undo: list[tuple[Mark | None, Mark | None]] = []
+        self._redo: list[tuple[Mark | None, Mark | None]] = []
+        self._time_before_s = 0.0
+        self._time_now_s = 0.0
+        self._last_action = clock()
+        self._started_utc = utc_now_iso()
+        self._num_openings = 1
+
+    # ------------------------------------------------------------------ opening
+    @classmethod
+    def open(cls, surface, counter, directory, *, clock=time.monotonic,
+             idle_limit_s=DEFAULT_IDLE_LIMIT_S):
+        """Start a new session, or resume the one saved in `directory` for `counter`.
+
+        A new session writes an empty counts file at once, so the file exists from
+        the first moment. A resumed session reloads every mark, continues the mark ids
+        and adds to the recorded time spent; the undo history of earlier sessions is
+        not kept.
+
+        Raises
+        ------
+        UserError
+            Bad counter name; an existing counts file that does not parse, belongs to
+            another surface or counter; an unreadable session sidecar.
+        """
+        session = cls(surface, counter, directory, clock=clock, idle_limit_s=idle_limit_s)
+        if session.counts_path.exists():
+            session._load()
+        session._save()
+        return session
+
+    def _load(self):
+        table = ctem_io.read_counts(self.counts_path)
+        path = self.counts_path
+        if len(table):
+            surfaces = sorted(set(table["surface_id"]))
+            if surfaces != [self.surface.surface_id]:
+                raise UserError(
+                    f"counts: {path} belongs to surface_id {', '.join(surfaces)}, not "
+                    f"{self.surface.surface_id}; move it away or open the right package"
+                )
+            counters = sorted(set(table["counter"]))
+            if counters != [self.counter]:
+                raise UserError(f"counts: {path} holds marks of counter {', '.join(counters)}, "
+                                f"not {self.counter}")
+        for row in table.itertuples(index=False):
+            conf = getattr(row, "confidence", None)
+            conf = None if conf is None or _isnan(conf) else float(conf)
+            if conf is not None and not 0.0 <= conf <= 1.0:
+                raise UserError(f"counts: {path} column confidence must be in [0, 1] "
+                                f"(mark_id {row.mark_id}: {conf})")
+            modified = getattr(row, "modified_utc", None)
+            mark = Mark(
+                mark_id=int(row.mark_id), x_m=float(row.x_m), y_m=float(row.y_m),
+                diameter_m=float(row.diameter_m), confidence=conf,
+                created_utc=str(row.created_utc),
+                modified_utc=str(row.created_utc) if modified is None or _isnan(modified)
+                else str(modified),
+            )
+            self._marks[mark.mark_id] = mark
+        self._next_id = max(self._marks, default=0) + 1
+        if self.session_path.exists():
+            try:
+                info = json.loads(self.session_path.read_text())
+                self._time_before_s = float(info["time_spent_s"])
+                self._started_utc = str(info["started_utc"])
+                self._num_openings = int(info.get("num_openings", 1)) + 1
+            except (ValueError, KeyError, TypeError) as exc:
+                raise UserError(f"session: {self.session_path} is not a valid session file "
+                                f"({exc.__class__.__name__}); move it away to start the clock afresh"
+                                ) from None
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def marks(self) -> list[Mark]:
+        """The current marks, in mark_id order."""
+        return [self._marks[k] for k in sorted(self._marks)]
+
+    def mark(self, mark_id) -> Mark:
+        """The mark with `mark_id`; :class:`UserError` if there is none."""
+        try:
+            return self._marks[int(mark_id)]
+        except (KeyError, TypeError, ValueError):
+            raise UserError(f"mark_id: no mark {mark_id!r} in this session") from None
+
+    def __len__(self):
+        return len(self._marks)
+
+    @property
+    def can_undo(self) -> bool:
+        """Whether there is a change to undo."""
+        return bool(self._undo)
+
+    @property
+    def can_redo(self) -> bool:
+        """Whether there is an undone change to redo."""
+        return bool(self._redo)
+
+    @property
+    def time_spent_s(self) -> float:
+        """Active counting time over all sessions so far [s]."""
+        return self._time_before_s + self._time_now_s
+
+    def is_below_smallest(self, diameter_m) -> bool:
+        """Whether a diameter [m] is below the smallest countable size of the surface."""
+        return float(diameter_m) < self.surface.min_countable_diameter_m
+
+    def distance_m(self, y1_m, x1_m, y2_m, x2_m) -> float:
+        """Distance between two positions [m]; minimum-image on a periodic surface."""
+        dy = float(y2_m) - float(y1_m)
+        dx = float(x2_m) - float(x1_m)
+        if self.surface.periodic:
+            h, w = self.surface.height_m, self.surface.width_m
+            dy = (dy + h / 2.0) % h - h / 2.0
+            dx = (dx + w / 2.0) % w - w / 2.0
+        return math.hypot(dy, dx)
+
+    def find_mark(self, y_m, x_m, *, tolerance_m=0.0):
+        """The mark under a position, or ``None``.
+
+        A mark is under the position when the position lies within its circle widened by
+        `tolerance_m`; of several, the smallest (so a small crater inside a big one can
+        be picked), and of equal sizes the nearest.
+        """
+        best, best_score = None, (math.inf, math.inf)
+        for mark in self._marks.values():
+            radius_m = mark.diameter_m / 2.0
+            dist_m = self.distance_m(y_m, x_m, mark.y_m, mark.x_m)
+            if dist_m <= radius_m + tolerance_m:
+                score = (mark.diameter_m, dist_m)
+                if best is None or score < best_score:
+                    best, best_score = mark.mark_id, score
+        return best
+
+    def to_table(self):
+        """The marks as a counts table (pandas DataFrame, interfaces.md columns)."""
+        import pandas as pd
+
+        rows = [
+            {
+                "mark_id": m.mark_id, "surface_id": self.surface.surface_id,
+                "x_m": m.x_m, "y_m": m.y_m, "diameter_m": m.diameter_m,
+                "counter": self.counter, "created_utc": m.created_utc,
+                "confidence": m.confidence, "modified_utc": m.modified_utc,
+            }
+            for m in self.marks
+        ]
+        columns = list(COUNTS_COLUMNS) + list(_OPTIONAL_COLUMNS)
+        table = pd.DataFrame(rows, columns=columns)
+        table["mark_id"] = table["mark_id"].astype("int64")
+        for col in ("x_m", "y_m", "diameter_m", "confidence"):
+            table[col] = table[col].astype("float64")
+        return table
+
+    # ------------------------------------------------------------------ changes
+    def add(self, x_m, y_m, diameter_m, *, confidence=None) -> Mark:
+        """Record a new mark, save, and return it.
+
+        Raises
+        ------
+        UserError
+            Non-finite position, a diameter that is not > 0 or not smaller than the
+            surface, a confidence outside [0, 1], or (non-periodic surface) a centre
+            outside the image.
+        """
+        x_m, y_m = self._checked_position(x_m, y_m)
+        now = utc_now_iso()
+        mark = Mark(mark_id=self._next_id, x_m=x_m, y_m=y_m,
+                    diameter_m=self._checked_diameter(diameter_m),
+                    confidence=_checked_confidence(confidence),
+                    created_utc=now, modified_utc=now)
+        self._next_id += 1
+        self._apply(None, mark)
+        return mark
+
+    def move(self, mark_id, x_m, y_m) -> Mark:
+        """Move a mark's centre to ``(x_m, y_m)`` [m], save, and return the new mark."""
+        x_m, y_m = self._checked_position(x_m, y_m)
+        return self._change(mark_id, x_m=x_m, y_m=y_m)
+
+    def resize(self, mark_id, diameter_m) -> Mark:
+        """Set a mark's diameter [m], save, and return the new mark."""
+        return self._change(mark_id, diameter_m=self._checked_diameter(diameter_m))
+
+    def set_confidence(self, mark_id, confidence) -> Mark:
+        """Set (or, with ``None``, clear) a mark's confidence, save, and return the new mark."""
+        return self._change(mark_id, confidence=_checked_confidence(confidence))
+
+    def delete(self, mark_id) -> Mark:
+        """Delete a mark, save, and return the deleted mark."""
+        old = self.mark(mark_id)
+        self._apply(old, None)
+        return old
+
+    def undo(self):
+        """Revert the most recent change and save; return the affected mark id, or ``None``."""
+        if not self._undo:
+            return None
+        before, after = self._undo.pop()
+        self._set(before, after, before)
+        self._redo.append((before, after))
+        self._save()
+        return (before or after).mark_id
+
+    def redo(self):
+        """Re-apply the most recently undone change and save; return its mark id, or ``None``."""
+        if not self._redo:
+            return None
+        before, after = self._redo.pop()
+        self._set(before, after, after)
+        self._undo.append((before, after))
+        self._save()
+        return (before or after).mark_id
+
+    def touch(self) -> None:
+        """Note activity that changes no mark (e.g. panning) for the time spent; saves nothing."""
+        self._tick()
+
+    def close(self) -> None:
+        """Add the time since the last action and save the sidecar (idempotent)."""
+        self._save()
+
+    # ------------------------------------------------------------------ internals
+    def _change(self, mark_id, **fields) -> Mark:
+        old = self.mark(mark_id)
+        new = replace(old, modified_utc=utc_now_iso(), **fields)
+        self._apply(old, new)
+        return new
+
+    def _apply(self, before, after):
+        self._set(before, after, after)
+        self._undo.append((before, after))
+        self._redo.clear()
+        self._save()
+
+    def _set(self, before, after, state):
+        mark_id = (before or after).mark_id
+        if state is None:
+            self._marks.pop(mark_id, None)
+        else:
+            self._marks[mark_id] = state
+
+    def _tick(self):
+        now = self._clock()
+        self._time_now_s += min(max(now - self._last_action, 0.0), self._idle_limit_s)
+        self._last_action = now
+
+    def _save(self):
+        self._tick()
+        # Counts first: they are what matters; the sidecar only carries bookkeeping.
+        ctem_io.write_counts(self.counts_path, self.to_table())
+        info = {
+            "format": SESSION_FORMAT,
+            "counter": self.counter,
+            "surface_id": self.surface.surface_id,
+            "time_spent_s": round(self.time_spent_s, 3),
+            "num_marks": len(self._marks),
+            "started_utc": self._started_utc,
+            "last_saved_utc": utc_now_iso(),
+            "num_openings": self._num_openings,
+        }
+        ctem_io.atomic_write_text(self.session_path, json.dumps(info, indent=2) + "\n")
+
+    def _checked_position(self, x_m, y_m):
+        x_m, y_m = float(x_m), float(y_m)
+        if not (math.isfinite(x_m) and math.isfinite(y_m)):
+            raise UserError(f"mark position: x_m and y_m must be finite (got {x_m!r}, {y_m!r})")
+        s = self.surface
+        if s.periodic:
+            x_m %= s.width_m
+            y_m %= s.height_m
+        else:
+            half_m = s.pixel_size_m / 2.0
+            if not (-half_m <= x_m < s.width_m - half_m and -half_m <= y_m < s.height_m - half_m):
+                raise UserError(
+                    f"mark position: must lie on the image, x_m in [{-half_m}, {s.width_m - half_m}),"
+                    f" y_m in [{-half_m}, {s.height_m - half_m}) (got {x_m:.3f}, {y_m:.3f})")
+        return x_m, y_m
+
+    def _checked_diameter(self, diameter_m):
+        diameter_m = float(diameter_m)
+        largest_m = min(self.surface.width_m, self.surface.height_m)
+        if not (math.isfinite(diameter_m) and 0.0 < diameter_m <= largest_m):
+            raise UserError(f"diameter_m: must be > 0 and <= {largest_m:g} m, the surface's "
+                            f"side (got {diameter_m!r})")
+        return diameter_m
+
+
+def _checked_confidence(confidence):
+    if confidence is None:
+        return None
+    confidence = float(confidence)
+    if not 0.0 <= confidence <= 1.0:
+        raise UserError(f"confidence: must be in [0, 1] or empty (got {confidence!r})")
+    return confidence
+
+
+def _isnan(value) -> bool:
+    try:
+        return math.isnan(float(value))
+    except (TypeError, ValueError):
+        return False
+
+
+__all__ = [
+    "SESSION_FORMAT", "DEFAULT_SMALLEST_COUNTED_PX", "DEFAULT_IDLE_LIMIT_S", "SurfaceInfo", "Mark",
+    "CountingSession", "validate_counter_name", "counts_path", "session_path", "utc_now_iso",
+]

@@ -1,0 +1,280 @@
+"""Counting sessions (counting.session): every change on disk at once, undo/redo, resume."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from counting.session import (
+    DEFAULT_IDLE_LIMIT_S,
+    CountingSession,
+    SurfaceInfo,
+    counts_path,
+    validate_counter_name,
+)
+from ctem import io as ctem_io
+from ctem.catalog import COUNTS_COLUMNS
+from ctem.errors import UserError
+
+SURFACE = SurfaceInfo(surface_id="pkg-0007", pixel_size_m=10.0, shape=(64, 64), periodic=True)
+SIDE_M = 640.0
+
+
+class FakeClock:
+    """A monotonic clock the test advances by hand [s]."""
+
+    def __init__(self):
+        self.t = 1000.0
+
+    def __call__(self):
+        return self.t
+
+
+def on_disk(session):
+    """The marks in the session's counts file, as {mark_id: (x_m, y_m, diameter_m, conf)}."""
+    table = ctem_io.read_counts(session.counts_path)
+    out = {}
+    for row in table.itertuples(index=False):
+        conf = None if math.isnan(row.confidence) else row.confidence
+        out[int(row.mark_id)] = (row.x_m, row.y_m, row.diameter_m, conf)
+    return out
+
+
+def in_memory(session):
+    return {m.mark_id: (m.x_m, m.y_m, m.diameter_m, m.confidence) for m in session.marks}
+
+
+def assert_saved(session):
+    disk = on_disk(session)
+    mem = in_memory(session)
+    assert disk.keys() == mem.keys()
+    for k in mem:
+        # ctem.io writes floats with 6 decimals.
+        np.testing.assert_allclose(np.array(disk[k][:3]), np.array(mem[k][:3]), atol=1e-6)
+        assert (disk[k][3] is None) == (mem[k][3] is None)
+
+
+def test_new_session_writes_an_empty_counts_file_at_once(tmp_path):
+    s = CountingSession.open(SURFACE, "alice", tmp_path)
+    assert s.counts_path == tmp_path / "counts-alice.csv"
+    table = ctem_io.read_counts(s.counts_path)
+    assert len(table) == 0
+    assert list(table.columns[: len(COUNTS_COLUMNS)]) == list(COUNTS_COLUMNS)
+    info = json.loads(s.session_path.read_text())
+    assert info["counter"] == "alice" and info["surface_id"] == "pkg-0007"
+
+
+def test_add_move_resize_confidence_delete_each_saved(tmp_path):
+    s = CountingSession.open(SURFACE, "alice", tmp_path)
+    a = s.add(100.0, 200.0, 150.0)
+    assert_saved(s)
+    b = s.add(300.0, 50.0, 80.0, confidence=0.5)
+    assert (a.mark_id, b.mark_id) == (1, 2)
+    assert_saved(s)
+    s.move(a.mark_id, 110.0, 210.0)
+    assert on_disk(s)[1][:2] == pytest.approx((110.0, 210.0))
+    s.resize(a.mark_id, 175.0)
+    assert on_disk(s)[1][2] == pytest.approx(175.0)
+    s.set_confidence(a.mark_id, 0.9)
+    assert on_disk(s)[1][3] == pytest.approx(0.9)
+    s.delete(b.mark_id)
+    assert set(on_disk(s)) == {1}
+    table = ctem_io.read_counts(s.counts_path)
+    assert table["surface_id"].tolist() == ["pkg-0007"]
+    assert table["counter"].tolist() == ["alice"]
+    assert table["modified_utc"].iloc[0] >= table["created_utc"].iloc[0]
+    assert table["created_utc"].iloc[0].endswith("Z")
+
+
+def test_undo_redo_walks_the_history_and_saves_each_step(tmp_path):
+    s = CountingSession.open(SURFACE, "bob", tmp_path)
+    s.add(10.0, 10.0, 100.0)
+    s.add(20.0, 20.0, 120.0)
+    s.move(1, 30.0, 40.0)
+    s.resize(2, 90.0)
+    s.delete(1)
+    states = [in_memory(s)]
+    for _ in range(5):
+        assert s.can_undo
+        s.undo()
+        assert_saved(s)
+        states.append(in_memory(s))
+    assert not s.can_undo and s.undo() is None
+    assert states[-1] == {}
+    assert states[1][1][:2] == (30.0, 40.0)            # delete undone: mark 1 is back, moved
+    assert states[3][1][:2] == (10.0, 10.0)            # move undone
+    for expected in reversed(states[:-1]):
+        s.redo()
+        assert_saved(s)
+        assert in_memory(s) == expected
+    assert not s.can_redo and s.redo() is None
+
+
+def test_a_new_change_clears_the_redo_stack_and_ids_are_not_reused(tmp_path):
+    s = CountingSession.open(SURFACE, "bob", tmp_path)
+    s.add(10.0, 10.0, 100.0)
+    s.undo()
+    assert s.can_redo
+    c = s.add(50.0, 50.0, 100.0)
+    assert not s.can_redo
+    assert c.mark_id == 2
+
+
+def test_positions_wrap_on_a_periodic_surface(tmp_path):
+    s = CountingSession.open(SURFACE, "carol", tmp_path)
+    m = s.add(-5.0, SIDE_M + 15.0, 100.0)
+    assert (m.x_m, m.y_m) == pytest.approx((SIDE_M - 5.0, 15.0))
+    # Minimum-image distance across the edge.
+    assert s.distance_m(1.0, 1.0, 1.0, SIDE_M - 1.0) == pytest.approx(2.0)
+    assert s.find_mark(20.0, 10.0) == m.mark_id              # across the x edge
+    assert s.find_mark(320.0, 320.0) is None
+
+
+def test_find_mark_prefers_the_small_crater_inside_a_big_one(tmp_path):
+    s = CountingSession.open(SURFACE, "carol", tmp_path)
+    big = s.add(300.0, 300.0, 400.0)
+    small = s.add(360.0, 300.0, 40.0)
+    assert s.find_mark(300.0, 362.0) == small.mark_id
+    assert s.find_mark(300.0, 250.0) == big.mark_id
+    assert s.find_mark(300.0, 385.0, tolerance_m=10.0) == small.mark_id
+
+
+def test_smallest_countable_size_from_surface_or_ten_pixels():
+    assert SURFACE.min_countable_diameter_m == 100.0
+    s2 = SurfaceInfo(surface_id="x", pixel_size_m=2.0, shape=(8, 8), smallest_counted_diameter_m=33.0)
+    assert s2.min_countable_diameter_m == 33.0
+
+
+def test_below_smallest_flag(tmp_path):
+    s = CountingSession.open(SURFACE, "dave", tmp_path)
+    assert s.is_below_smallest(99.9) and not s.is_below_smallest(100.0)
+
+
+@pytest.mark.parametrize("args, match", [
+    ((float("nan"), 1.0, 10.0), "x_m and y_m must be finite"),
+    ((1.0, 1.0, 0.0), "diameter_m: must be > 0"),
+    ((1.0, 1.0, -3.0), "diameter_m: must be > 0"),
+    ((1.0, 1.0, 1000.0), "diameter_m: must be > 0 and <= 640"),
+])
+def test_bad_marks_are_refused_and_nothing_is_written(tmp_path, args, match):
+    s = CountingSession.open(SURFACE, "erin", tmp_path)
+    before = s.counts_path.read_bytes()
+    with pytest.raises(UserError, match=match):
+        s.add(*args)
+    assert s.counts_path.read_bytes() == before
+    assert not s.can_undo
+
+
+def test_bad_confidence_and_unknown_mark(tmp_path):
+    s = CountingSession.open(SURFACE, "erin", tmp_path)
+    with pytest.raises(UserError, match=r"confidence: must be in \[0, 1\]"):
+        s.add(1.0, 1.0, 100.0, confidence=1.5)
+    with pytest.raises(UserError, match="mark_id: no mark 7"):
+        s.move(7, 1.0, 1.0)
+
+
+def test_non_periodic_surface_refuses_marks_off_the_image(tmp_path):
+    surface = SurfaceInfo(surface_id="dem", pixel_size_m=1.0, shape=(10, 10), periodic=False)
+    s = CountingSession.open(surface, "erin", tmp_path)
+    s.add(9.4, 0.0, 2.0)
+    with pytest.raises(UserError, match="must lie on the image"):
+        s.add(9.6, 0.0, 2.0)
+
+
+@pytest.mark.parametrize("name", ["", "a b", "../x", "-lead", "x" * 65, None, "ä"])
+def test_counter_names_are_validated(name):
+    with pytest.raises(UserError, match="counter: a name is required"):
+        validate_counter_name(name)
+
+
+def test_resume_continues_marks_ids_and_time(tmp_path):
+    clock = FakeClock()
+    s = CountingSession.open(SURFACE, "frank", tmp_path, clock=clock)
+    s.add(100.0, 100.0, 120.0, confidence=0.25)
+    clock.t += 30.0
+    s.add(200.0, 200.0, 130.0)
+    clock.t += 10.0
+    s.close()
+    assert s.time_spent_s == pytest.approx(40.0)
+    marks_before = in_memory(s)
+
+    clock2 = FakeClock()
+    r = CountingSession.open(SURFACE, "frank", tmp_path, clock=clock2)
+    assert in_memory(r).keys() == marks_before.keys()
+    for k, v in marks_before.items():
+        assert in_memory(r)[k] == pytest.approx(v)
+    assert r.marks[0].confidence == pytest.approx(0.25) and r.marks[1].confidence is None
+    assert not r.can_undo                                  # history of earlier sessions is not kept
+    clock2.t += 5.0
+    m = r.add(300.0, 300.0, 140.0)
+    assert m.mark_id == 3
+    assert r.time_spent_s == pytest.approx(45.0)
+    info = json.loads(r.session_path.read_text())
+    assert info["time_spent_s"] == pytest.approx(45.0) and info["num_openings"] == 2
+    assert info["num_marks"] == 3
+
+
+def test_idle_gaps_are_capped_in_the_time_spent(tmp_path):
+    clock = FakeClock()
+    s = CountingSession.open(SURFACE, "gina", tmp_path, clock=clock, idle_limit_s=60.0)
+    clock.t += 3600.0                                      # an hour away from the desk
+    s.add(1.0, 1.0, 100.0)
+    clock.t += 20.0
+    s.touch()
+    clock.t += 5.0
+    s.add(2.0, 2.0, 100.0)
+    assert s.time_spent_s == pytest.approx(60.0 + 25.0)
+    assert DEFAULT_IDLE_LIMIT_S == 300.0
+
+
+def test_resume_refuses_another_surface_or_counter(tmp_path):
+    s = CountingSession.open(SURFACE, "hank", tmp_path)
+    s.add(1.0, 1.0, 100.0)
+    other = SurfaceInfo(surface_id="pkg-9999", pixel_size_m=10.0, shape=(64, 64))
+    with pytest.raises(UserError, match="belongs to surface_id pkg-0007, not pkg-9999"):
+        CountingSession.open(other, "hank", tmp_path)
+    # A file renamed by hand to another counter is refused too.
+    (tmp_path / "counts-ivy.csv").write_bytes(s.counts_path.read_bytes())
+    with pytest.raises(UserError, match="holds marks of counter hank, not ivy"):
+        CountingSession.open(SURFACE, "ivy", tmp_path)
+
+
+@pytest.mark.parametrize("text, match", [
+    ("not,a,counts,file\n1,2,3,4\n", "lacks column"),
+    ("mark_id,surface_id,x_m,y_m,diameter_m,counter,created_utc\n"
+     "1,pkg-0007,abc,1,1,jo,2024\n", "column x_m must be a finite number"),
+    ("mark_id,surface_id,x_m,y_m,diameter_m,counter,created_utc\n"
+     "1,pkg-0007,1,1,-4,jo,2024\n", "column diameter_m must be > 0"),
+    ("mark_id,surface_id,x_m,y_m,diameter_m,counter,created_utc,confidence\n"
+     "1,pkg-0007,1,1,4,jo,2024,3\n", r"confidence must be in \[0, 1\]"),
+    ("", "is empty"),
+])
+def test_a_damaged_counts_file_is_refused_and_left_untouched(tmp_path, text, match):
+    path = counts_path(tmp_path, "jo")
+    path.write_text(text)
+    with pytest.raises(UserError, match=match):
+        CountingSession.open(SURFACE, "jo", tmp_path)
+    assert path.read_text() == text
+
+
+def test_a_damaged_session_sidecar_is_refused(tmp_path):
+    s = CountingSession.open(SURFACE, "kim", tmp_path)
+    s.session_path.write_text("{not json")
+    with pytest.raises(UserError, match="not a valid session file"):
+        CountingSession.open(SURFACE, "kim", tmp_path)
+
+
+def test_same_gestures_same_file_contents_apart_from_times(tmp_path):
+    """Two sessions fed the same gestures write the same marks (determinism)."""
+    tables = []
+    for name in ("lee", "max"):
+        s = CountingSession.open(SURFACE, name, tmp_path)
+        s.add(10.0, 20.0, 110.0)
+        s.add(30.0, 40.0, 120.0, confidence=1.0)
+        s.move(1, 15.0, 25.0)
+        s.undo()
+        s.redo()
+        tables.append(ctem_io.read_counts(s.counts_path)[["mark_id", "x_m", "y_m", "diameter_m",
+                                                           "confidence"]])
+    assert tables[0].equals(tables[1])
