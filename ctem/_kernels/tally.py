@@ -14,8 +14,10 @@ paper's Section 2.4 (Eqs. 11-14 of the tex source: ``e:Rddef``, ``e:Rsigdef``,
 * bowl pixels: current depth below the mean rim ``x_k = h_rim - (elevation - b)`` [m] and
   original depth ``o_k`` (``tag_original_depth_m``) [m];
 * the originally deepest ``n_sel = max(1, ceil(bowl_fraction * n_bowl))`` bowl pixels
-  (largest ``o_k``; ties broken by scan order, row-major then layer): ``current_depth_m =
-  mean x_k``, ``original_depth_m = mean o_k`` over them;
+  (largest ``o_k``), together with any pixel tied with the last of them, so that the
+  result does not depend on the order pixels are scanned in (symmetric craters have
+  many equal original depths): ``current_depth_m = mean x_k``, ``original_depth_m =
+  mean o_k`` over them;
 * ``R_d = current_depth_m / original_depth_m`` (paper Eq. ``e:Rddef``);
 * ``sigma_m`` = standard deviation over **all** bowl pixels of ``x_k - o_k`` (paper Eq.
   ``e:sigmadef``), with divisor ``n_bowl - sigma_ddof`` (0: the paper's 1/N; 1: the
@@ -155,16 +157,23 @@ def measure_craters(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, el
             d = cur[b] - orig[b] - diff_mean
             sq_sum += d * d
         sigma_m = np.sqrt(sq_sum / (n_bowl - sigma_ddof))
-        # The originally deepest n_sel bowl pixels (stable sort: ties in scan order).
+        # The originally deepest n_sel bowl pixels.
         n_sel = max(1, int(np.ceil(bowl_fraction * n_bowl)))
-        order = np.argsort(-orig[:n_bowl], kind="mergesort")
+        order = np.argsort(-orig[:n_bowl])
+        # Pixels tied with the last selected one are all included, so the selection (and
+        # the measure) does not depend on the order in which pixels are scanned.
+        cutoff_m = orig[order[n_sel - 1]]
         cur_sum = 0.0
         orig_sum = 0.0
-        for i in range(n_sel):
+        n_deep = 0
+        for i in range(n_bowl):
+            if orig[order[i]] < cutoff_m:
+                break
             cur_sum += cur[order[i]]
             orig_sum += orig[order[i]]
-        current_depth_m = cur_sum / n_sel
-        original_depth_m = orig_sum / n_sel
+            n_deep += 1
+        current_depth_m = cur_sum / n_deep
+        original_depth_m = orig_sum / n_deep
         if not original_depth_m > 0.0:
             counts[cid, 2] = STATUS_NO_ORIGINAL_DEPTH
             continue

@@ -16,7 +16,7 @@ def measure_craters(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, el
     counts[:] = 0
     height_m = elevation_m[:, :, None] - tag_baseline_m.astype(np.float64)
     for cid in range(1, measures.shape[0]):
-        mine = tag_id == cid  # C order: row, col, layer (the kernel's scan order)
+        mine = tag_id == cid
         rim = mine & (tag_is_rim == 1)
         bowl = mine & (tag_is_rim == 0)
         n_rim, n_bowl = int(rim.sum()), int(bowl.sum())
@@ -32,7 +32,8 @@ def measure_craters(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, el
         then_m = tag_original_depth_m[bowl].astype(np.float64)
         sigma_m = np.std(now_m - then_m, ddof=sigma_ddof)
         n_sel = max(1, int(np.ceil(bowl_fraction * n_bowl)))
-        deepest = np.argsort(-then_m, kind="stable")[:n_sel]
+        cutoff_m = np.sort(then_m)[::-1][n_sel - 1]
+        deepest = then_m >= cutoff_m  # the n_sel deepest and any tied with the last
         current_m, original_m = now_m[deepest].mean(), then_m[deepest].mean()
         if not original_m > 0:
             counts[cid, 2] = 3
