@@ -96,7 +96,7 @@ def _check_range(name, value, low, high, *, low_open=False, high_open=False):
         raise UserError(f"{name}: must be in {lo}{low:g}, {high:g}{hi} (got {value!r})")
 
 
-_HOLSAPPLE = "Holsapple (1993), Table as in Richardson (2009) Icarus 204, Table 1"
+_HOLSAPPLE = "Holsapple (1993), as tabulated in Richardson (2009) Icarus 204, Table 1"
 TARGETS: dict[str, Target] = {
     t.name: t
     for t in (
