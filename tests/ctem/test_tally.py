@@ -300,3 +300,25 @@ def test_coverage_cadence_converges_and_one_percent_is_converged():
         assert finals[0.0025] >= 40
         assert abs(finals[0.01] - finals[0.0025]) <= 0.05 * finals[0.0025]
         assert finals[None] > finals[0.01]
+
+
+def test_figure_1_cookie_cutting_erases_the_covered_crater_and_keeps_the_partly_cut_one():
+    # Paper Fig. 1: 1000^2 px at 6 m/px; two 1.0 km craters, one at the centre and one
+    # offset to the left, then a 2.48 km crater at the centre. The caption's 100 m offset
+    # cannot give the figure: the 2.48 km crater's footprint (radius 1.05 x 1.24 km =
+    # 1.302 km) covers all of a 1 km crater (footprint radius 0.525 km) whose centre is
+    # within 0.777 km of its own. An offset of 1.0 km gives the partial overlap shown.
+    n, px = 1000, 6.0
+    centre_m = n * px / 2
+    layers = TagLayers.empty(n, num_layers=3, max_num_craters=3)
+    z = np.zeros((n, n))
+    form(layers, z, px, centre_m, centre_m, 1000.0, 1)
+    form(layers, z, px, centre_m - 1000.0, centre_m, 1000.0, 2)
+    before = tally(layers, z, mode="remove")
+    assert before.countable.all()  # Fig. 1A: both counted (equal sizes do not cookie-cut)
+    n2 = before.n_pixels[1]
+    form(layers, z, px, centre_m, centre_m, 2480.0, 3)
+    after = tally(layers, z, mode="remove")
+    assert after.erased[0] and after.n_pixels[0] == 0 and not after.countable[0]
+    assert 0 < after.n_pixels[1] < 0.5 * n2
+    assert after.countable[1] and after.countable[2]
