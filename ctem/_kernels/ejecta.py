@@ -1,0 +1,153 @@
+"""Compiled ejecta-blanket kernels: thickness on a crater window, then emplacement.
+
+Kernel rules (docs/architecture.md): only ndarrays and scalars, outputs modified in
+place, only the wrapped window of the crater, no grid allocated, no random numbers (the
+ray reaches are drawn by the caller). Twins in ``tests/reference/ejecta.py``.
+
+The blanket is computed into a window (see :func:`ctem._kernels.stamp.window_spec`): a
+float64 scratch array of at least ``(height, width)``. Window cell ``(i, j)`` is grid
+pixel ``((row0 + i) mod n, (col0 + j) mod n)``. When the ejecta reach exceeds half the
+grid the window is the whole periodic grid and the thickness of every periodic image of
+the crater within the reach is summed into it.
+
+Thickness profile. ``profile[0]`` is ``ln(l_0 / R_t)`` of the first bin centre,
+``profile[1]`` the bin width in ``ln(l / R_t)``, ``profile[2:]`` the dimensionless
+thickness ``T_hat`` at the bin centres (:func:`ctem.ejecta.ejecta_table`). At landing
+distance ``l`` the continuous-blanket thickness is
+``params[EJ_THICKNESS_SCALE_M] * T_hat(ln(l / params[EJ_TRANSIENT_RADIUS_M]))``,
+interpolated linearly between bin centres, 0 outside ``[R, l_max]``.
+
+Rays. Beyond the continuous radius ``l_c`` the azimuth is split into ``N =
+len(ray_reach_m)`` equal sectors (v1.1 ``ejecta_emplace``, 20 rays, ctem-as-coded 2.4).
+Sector ``j`` (azimuth ``phi`` from ``-pi + j 2 pi/N``, measured with ``atan2(dy, dx)``)
+holds a ray reaching ``L_j`` on its centre line and tapering linearly to ``l_c`` at the
+sector edges. A pixel at ``l`` inside a ray gets ``T(l) / c(l)``, where
+``c(l) = (1/N) sum_j max(0, 1 - (l - l_c)/(L_j - l_c))`` is the fraction of the azimuth
+the rays cover at ``l`` (floored at ``1/N``), so the rays carry the volume the
+continuous profile puts in that annulus instead of discarding the gaps between them.
+"""
+
+import numpy as np
+
+from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH, offset_range
+from ctem._numba import jit
+
+# Layout of the ``params`` vector of :func:`ejecta_window`.
+EJ_TRANSIENT_RADIUS_M = 0  #: R_t, the length unit of the profile [m]
+EJ_THICKNESS_SCALE_M = 1  #: thickness unit of the profile [m]
+EJ_INNER_RADIUS_M = 2  #: final rim radius R; no ejecta inside [m]
+EJ_CONTINUOUS_RADIUS_M = 3  #: outer radius of the continuous blanket l_c [m]
+EJ_MAX_RADIUS_M = 4  #: truncation radius l_max (>= every ray reach) [m]
+EJ_SIZE = 5
+
+
+@jit
+def profile_thickness(profile, log_ratio):
+    """Dimensionless thickness at ``log_ratio = ln(l / R_t)`` (linear between bin centres)."""
+    num_bins = profile.shape[0] - 2
+    t = (log_ratio - profile[0]) / profile[1]
+    if t <= 0.0:
+        return profile[2]
+    if t >= num_bins - 1:
+        return profile[num_bins + 1]
+    i = int(t)
+    w = t - i
+    return (1.0 - w) * profile[2 + i] + w * profile[3 + i]
+
+
+@jit
+def ray_coverage(ray_reach_m, continuous_m, l_m):
+    """Azimuthal fraction covered by the rays at distance ``l_m`` [dimensionless], >= 1/N."""
+    num_rays = ray_reach_m.shape[0]
+    total = 0.0
+    for j in range(num_rays):
+        span = ray_reach_m[j] - continuous_m
+        if span > 0.0:
+            total += max(0.0, 1.0 - (l_m - continuous_m) / span)
+    return max(total / num_rays, 1.0 / num_rays)
+
+
+@jit
+def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_reach_m):
+    """Ejecta thickness [m] of one crater on its window; overwrites ``window[:h, :w]``.
+
+    Parameters
+    ----------
+    window : ndarray (>= height, >= width) float64
+        Scratch, overwritten with the thickness [m] (cells outside the blanket are 0).
+    spec : ndarray (WIN_SIZE,) int64
+        Window (:func:`ctem._kernels.stamp.window_spec` with reach ``l_max``, margin 1).
+    pixel_size_m, x_m, y_m : float
+        Pixel side and crater centre [m].
+    params : ndarray (EJ_SIZE,) float64
+        Indexed by the ``EJ_*`` constants.
+    profile : ndarray float64
+        Dimensionless profile (module docstring).
+    ray_reach_m : ndarray (N,) float64
+        Reach of each ray [m], in ``[l_c, l_max]``.
+
+    Returns
+    -------
+    num_updates : int
+        Pixels that received ejecta.
+    """
+    n = spec[WIN_N]
+    row0 = spec[WIN_ROW0]
+    col0 = spec[WIN_COL0]
+    height = spec[WIN_HEIGHT]
+    width = spec[WIN_WIDTH]
+    window[:height, :width] = 0.0
+    rt_m = params[EJ_TRANSIENT_RADIUS_M]
+    scale_m = params[EJ_THICKNESS_SCALE_M]
+    inner_m = params[EJ_INNER_RADIUS_M]
+    cont_m = params[EJ_CONTINUOUS_RADIUS_M]
+    max_m = params[EJ_MAX_RADIUS_M]
+    num_rays = ray_reach_m.shape[0]
+    sector = 2.0 * np.pi / num_rays
+    log_rt = np.log(rt_m)
+    row_c = y_m / pixel_size_m
+    col_c = x_m / pixel_size_m
+    row_f = int(np.floor(row_c))
+    col_f = int(np.floor(col_c))
+    reach_px = max_m / pixel_size_m
+    a_lo, a_hi, _, _ = offset_range(row_c, reach_px, n)
+    b_lo, b_hi, _, _ = offset_range(col_c, reach_px, n)
+    r2_in = (inner_m / pixel_size_m) ** 2
+    r2_max = reach_px * reach_px
+    num_updates = 0
+    for k in range(a_lo, a_hi + 1):
+        dy = k - (row_c - row_f)
+        i = (row_f + k - row0) % n
+        for l in range(b_lo, b_hi + 1):
+            dx = l - (col_c - col_f)
+            r2 = dx * dx + dy * dy
+            if r2 < r2_in or r2 > r2_max:
+                continue
+            l_m = np.sqrt(r2) * pixel_size_m
+            thick_m = scale_m * profile_thickness(profile, np.log(l_m) - log_rt)
+            if l_m > cont_m:
+                phi = np.arctan2(dy, dx) + np.pi
+                j = min(int(phi / sector), num_rays - 1)
+                u = abs(phi - (j + 0.5) * sector) / (0.5 * sector)
+                if l_m > cont_m + (ray_reach_m[j] - cont_m) * (1.0 - u):
+                    continue
+                thick_m /= ray_coverage(ray_reach_m, cont_m, l_m)
+            window[i, (col_f + l - col0) % n] += thick_m
+            num_updates += 1
+    return num_updates
+
+
+@jit
+def add_window(elevation_m, ejecta_thickness_m, spec, window):
+    """Add ``window`` [m] to ``elevation_m`` and ``ejecta_thickness_m`` in place."""
+    n = spec[WIN_N]
+    row0 = spec[WIN_ROW0]
+    col0 = spec[WIN_COL0]
+    for i in range(spec[WIN_HEIGHT]):
+        row = (row0 + i) % n
+        for j in range(spec[WIN_WIDTH]):
+            v = window[i, j]
+            if v != 0.0:
+                col = (col0 + j) % n
+                elevation_m[row, col] += v
+                ejecta_thickness_m[row, col] += v
