@@ -15,7 +15,10 @@ allowed range in the field metadata; :class:`Section` validates them in
 
 ``[surface]`` grid_size, pixel_size_m; ``[target]`` preset or explicit parameters;
 ``[[craters]]`` explicit craters; ``[impactors]`` the random population;
-``[countability]`` mode and file; ``[run]`` seed.
+``[countability]`` mode and file; ``[run]`` seed. The engine extends it with
+``[ejecta]``, ``[degradation]``, ``[tally]``, ``[output]``, more ``[run]`` keys and
+``[provenance]`` (written by ``ctem run`` into the resolved ``config.toml``, so that
+file loads again as a config). Every key, unit and range: :func:`describe_all`.
 """
 
 from __future__ import annotations
@@ -323,12 +326,200 @@ class CountabilityConfig(Section):
         return PAPER if self.file is None else load_countability(self.file)
 
 
+#: Impactor populations of ``[impactors] population``.
+POPULATIONS = ("power-law", "gault-steps", "tabulated")
+#: Velocity models of ``[impactors] velocity``.
+VELOCITY_MODELS = ("fixed", "lunar-mba", "file")
+#: Angle models of ``[impactors] angle``.
+ANGLE_MODELS = ("isotropic", "vertical", "fixed")
+#: Treatments of craters below the resolution (``[impactors] subresolution``).
+SUBRESOLUTION_MODES = ("skip", "diffuse")
+#: rms speed of the shipped lunar main-belt impact speeds (datasets, 18.3 km/s); the default
+#: stated speed at which craters given by diameter are inverted to impactors.
+LUNAR_RMS_VELOCITY_M_S = 18300.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class ImpactorsConfig(Section):
+    """``[impactors]``: the random impact population of a run.
+
+    Sizes come from one of three populations:
+
+    * ``power-law``: cumulative ``N(>D) ~ D^-slope`` between ``min_diameter_m`` and
+      ``max_diameter_m`` (of impactors or of craters, see ``size_of``);
+    * ``gault-steps``: discrete classes ``class_diameters_m`` (largest first), each
+      class ``class_ratio`` (Gault's ``k``) times as numerous as the next larger one
+      (Gault 1970; MRF15 Sec. 2.4);
+    * ``tabulated``: a production file of two columns, impactor diameter [m] and the
+      cumulative number larger than it per m^2 (per unit time, times ``exposure``);
+      the default file is the shipped 2015-era lunar production.
+
+    How many: ``num_impacts``, or ``density_per_m2`` (impacts per m^2 at or above the
+    smallest size), or for ``tabulated`` the ``exposure`` multiplying the table.
+    Craters given by diameter (``size_of = "crater"``, ``gault-steps`` and
+    ``[[craters]]`` with ``diameter_m``) get their impactor by inverting the scaling at
+    ``velocity_m_s`` and a vertical impact, stated in the run's config.toml.
+    """
+
+    _section: typing.ClassVar[str] = "impactors"
+    population: str = param("power-law", doc="size population", choices=POPULATIONS)
+    size_of: str = param("impactor", doc="the diameters of the population are of 'impactor's or "
+                         "final 'crater's", choices=("impactor", "crater"))
+    slope: float = param(3.25, doc="power-law cumulative exponent p of N(>D) ~ D^-p (MRF15 Sinus "
+                         "Medii: 3.25)", gt=0.0, le=10.0)
+    min_diameter_m: float | None = param(None, doc="smallest diameter of the power law / table",
+                                         unit="m", gt=0.0)
+    max_diameter_m: float | None = param(None, doc="largest diameter of the power law / table",
+                                         unit="m", gt=0.0)
+    class_diameters_m: tuple[float, ...] = param((), doc="gault-steps: class diameters, largest "
+                                                 "first", unit="m")
+    class_ratio: float = param(6.0, doc="gault-steps: each class is this many times as numerous "
+                               "as the next larger one (Gault's k)", ge=1.0, le=1000.0)
+    file: str | None = param(None, doc="tabulated: production file (impactor diameter m, N(>D) "
+                             "per m^2 [per unit time])", path=True)
+    exposure: float = param(1.0, doc="tabulated: multiplier of the table's N(>D) (e.g. years)",
+                            gt=0.0)
+    num_impacts: int | None = param(None, doc="number of random impacts", ge=0, le=10**9)
+    density_per_m2: float | None = param(None, doc="random impacts per m^2 at or above the "
+                                         "smallest size", unit="1/m^2", ge=0.0)
+    velocity: str = param("lunar-mba", doc="impact speeds: 'fixed' (velocity_m_s), 'lunar-mba' "
+                          "(shipped distribution) or 'file'", choices=VELOCITY_MODELS)
+    velocity_m_s: float = param(LUNAR_RMS_VELOCITY_M_S, doc="fixed impact speed, and the stated "
+                                "speed of the inversion of craters given by diameter", unit="m/s",
+                                gt=0.0, le=1e6)
+    velocity_file: str | None = param(None, doc="speed distribution: columns v (m/s), weight, "
+                                      "cumulative fraction", path=True)
+    angle: str = param("isotropic", doc="impact angles: 'isotropic' (sin^2 law, most likely 45), "
+                       "'vertical' or 'fixed'", choices=ANGLE_MODELS)
+    angle_deg: float = param(45.0, doc="fixed impact angle from the horizontal", unit="deg",
+                             gt=0.0, le=90.0)
+    min_crater_px: float = param(1.0, doc="craters below this diameter whose ejecta also stays "
+                                 "below min_ejecta_px leave no resolvable mark (CTEM v1.1: 1)",
+                                 unit="px", ge=0.0, le=100.0)
+    min_ejecta_px: float = param(1.5, doc="ejecta reach below which it has no effect (CTEM v1.1 "
+                                 "SMALLESTEJECTA: 1.5)", unit="px", ge=0.0, le=100.0)
+    subresolution: str = param("skip", doc="craters that leave no resolvable mark: 'skip' them, "
+                               "or 'diffuse' them as background diffusion at each tally",
+                               choices=SUBRESOLUTION_MODES)
+
+    def validate(self):
+        if self.num_impacts is not None and self.density_per_m2 is not None:
+            raise UserError("impactors: give num_impacts or density_per_m2, not both")
+        if self.population == "power-law":
+            if self.min_diameter_m is None or self.max_diameter_m is None:
+                raise UserError("impactors.min_diameter_m: power-law needs min_diameter_m and "
+                                "max_diameter_m")
+        if self.min_diameter_m is not None and self.max_diameter_m is not None \
+                and not self.max_diameter_m > self.min_diameter_m:
+            raise UserError(f"impactors.max_diameter_m: must be > min_diameter_m "
+                            f"({self.min_diameter_m}) (got {self.max_diameter_m})")
+        if self.population == "gault-steps":
+            d = self.class_diameters_m
+            if not d:
+                raise UserError("impactors.class_diameters_m: gault-steps needs at least one class")
+            for i, v in enumerate(d):
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                    raise UserError(f"impactors.class_diameters_m[{i}]: must be a number > 0 (got {v!r})")
+            if any(not d[i] > d[i + 1] for i in range(len(d) - 1)):
+                raise UserError("impactors.class_diameters_m: must be strictly decreasing (largest first)")
+            object.__setattr__(self, "class_diameters_m", tuple(float(v) for v in d))
+        elif self.class_diameters_m:
+            raise UserError("impactors.class_diameters_m: only for population = 'gault-steps'")
+        if self.population != "tabulated" and self.file is not None:
+            raise UserError("impactors.file: only for population = 'tabulated'")
+        if self.velocity == "file" and self.velocity_file is None:
+            raise UserError("impactors.velocity_file: required with velocity = 'file'")
+
+    @property
+    def crater_sizes(self) -> bool:
+        """True when the population's diameters are final crater diameters."""
+        return self.population == "gault-steps" or self.size_of == "crater"
+
+
+@dataclass(frozen=True, kw_only=True)
+class EjectaConfig(Section):
+    """``[ejecta]``: ballistic ejecta emplacement and ejecta-blanketing diffusion (MRF15 Sec. 2.3)."""
+
+    _section: typing.ClassVar[str] = "ejecta"
+    enabled: bool = param(True, doc="emplace ejecta blankets")
+    truncation_radii: float = param(4.0, doc="ejecta modelled out to this many crater radii "
+                                    "(CTEM 2024 EJECTA_TRUNCATION; the peer's 4)", gt=1.0, le=100.0)
+    blanketing: bool = param(True, doc="diffuse the terrain under fresh ejecta (MRF15 Sec. 2.3.4)")
+    soften_factor: float = param(2.5, doc="K_d = soften_factor * b_e * l_px (MRF15 Sec. 2.3.4: "
+                                 "2.5)", gt=0.0, le=100.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DegradationConfig(Section):
+    """``[degradation]``: slope collapse and background diffusion."""
+
+    _section: typing.ClassVar[str] = "degradation"
+    slope_collapse: bool = param(True, doc="collapse slopes steeper than critical_slope (CTEM "
+                                 "DOCOLLAPSE)")
+    critical_slope: float = param(0.7, doc="critical slope tan(theta) (CTEM CRITSLP: 0.7)",
+                                  gt=0.0, le=10.0)
+    background_diffusivity_m2: float = param(0.0, doc="uniform diffusion applied to the whole grid "
+                                             "at each tally (CTEM v1.1 DIFFUSION_CONST)", unit="m^2",
+                                             ge=0.0)
+    subresolution_factor: float = param(1.6, doc="diffuse mode: kappa = factor*(D/2)^slope per "
+                                        "sub-resolution crater (CTEM SOFTEN_FACTOR, idl/ctem.in)",
+                                        ge=0.0, le=1000.0)
+    subresolution_slope: float = param(1.8, doc="diffuse mode: exponent of kappa (CTEM "
+                                       "SOFTEN_SLOPE)", ge=0.0, le=4.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TallyConfig(Section):
+    """``[tally]``: tag layers, cookie cutting and the tally cadence (ctem-as-coded 1.3, 1.4)."""
+
+    _section: typing.ClassVar[str] = "tally"
+    num_layers: int = param(10, doc="tag layers per pixel (CTEM NUMLAYERS: 10)", ge=1, le=64)
+    cookie_cut_ratio: float = param(1.0, doc="a new crater erases the tags of craters smaller than "
+                                    "this times its diameter (MRF15: 1; CTEM v1.1 COOKIESIZE: 3)",
+                                    ge=0.0, le=100.0)
+    cadence: int = param(5000, doc="impacts between tallies, initially (CTEM TALLYSTART)", ge=1,
+                         le=10**9)
+    adaptive: bool = param(True, doc="adapt the cadence to target_kills_per_px2 (CTEM v1.1)")
+    min_cadence: int = param(100, doc="the adaptive cadence never drops below this (v1.1 had no floor, "
+                             "which on small grids tallies after every impact)", ge=1)
+    target_kills_per_px2: float = param(1e-4, doc="kills per px^2 per tally that the adaptive "
+                                        "cadence aims at (CTEM TALLYTARGET)", unit="1/px^2", gt=0.0)
+    smallest_countable_px: int = param(10, doc="fewest tagged pixels a crater needs to be measured "
+                                       "(CTEM v1.1 SMALLESTCOUNTABLE)", unit="px", ge=1)
+
+
+@dataclass(frozen=True, kw_only=True)
+class OutputConfig(Section):
+    """``[output]``: what a run writes besides the interfaces.md files."""
+
+    _section: typing.ClassVar[str] = "output"
+    snapshots: int = param(0, doc="number of evenly spaced DEM snapshots (snapshots/dem_NNNN.tif)",
+                           ge=0, le=10000)
+    rplots: bool = param(True, doc="write R-plot tables and PNGs of produced, tracked and "
+                         "countable craters")
+    checkpoint_every: int = param(0, doc="impacts between checkpoints (0: none)", ge=0)
+
+
 @dataclass(frozen=True, kw_only=True)
 class RunSection(Section):
-    """``[run]``: the seed, the only entropy of a run."""
+    """``[run]``: the seed, the only entropy of a run, and loop settings."""
 
     _section: typing.ClassVar[str] = "run"
     seed: int = param(1, doc="seed of numpy.random.default_rng", ge=0, le=2**63 - 1)
+    batch_size: int = param(20000, doc="impacts per compiled batch (progress granularity)", ge=1,
+                            le=10**8)
+    progress: bool = param(True, doc="show a progress bar on stderr")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ProvenanceSection(Section):
+    """``[provenance]``: written by ``ctem run`` into the resolved config.toml; ignored on input."""
+
+    _section: typing.ClassVar[str] = "provenance"
+    ctem_version: str | None = param(None, doc="package version that wrote the run")
+    git_revision: str | None = param(None, doc="git revision of the package, if known")
+    command: str | None = param(None, doc="command that made the run")
+    crater_inversion: str | None = param(None, doc="how craters given by diameter got impactors")
 
 
 def read_toml(path) -> dict:
@@ -374,13 +565,21 @@ class SimulationConfig:
     surface: SurfaceConfig = field(default_factory=SurfaceConfig)
     target: TargetConfig = field(default_factory=lambda: TargetConfig(preset="lunar-hard-rock"))
     craters: tuple[CraterSpec, ...] = ()
+    impactors: ImpactorsConfig | None = None
+    ejecta: EjectaConfig = field(default_factory=EjectaConfig)
+    degradation: DegradationConfig = field(default_factory=DegradationConfig)
+    tally: TallyConfig = field(default_factory=TallyConfig)
     countability: CountabilityConfig = field(default_factory=CountabilityConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
     run: RunSection = field(default_factory=RunSection)
+    provenance: ProvenanceSection = field(default_factory=ProvenanceSection)
 
     #: top-level TOML tables and the classes that parse them
     SECTIONS: typing.ClassVar[dict] = {
         "surface": SurfaceConfig, "target": TargetConfig, "craters": (CraterSpec,),
-        "countability": CountabilityConfig, "run": RunSection,
+        "impactors": ImpactorsConfig, "ejecta": EjectaConfig, "degradation": DegradationConfig,
+        "tally": TallyConfig, "countability": CountabilityConfig, "output": OutputConfig,
+        "run": RunSection, "provenance": ProvenanceSection,
     }
 
     def to_dict(self) -> dict:
@@ -388,16 +587,28 @@ class SimulationConfig:
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
+            if v is None:
+                continue
             if isinstance(v, tuple):
                 if v:
                     out[f.name] = [x.to_dict() for x in v]
             else:
-                out[f.name] = v.to_dict()
+                d = v.to_dict()
+                if d:
+                    out[f.name] = d
         return out
 
     def replace(self, **changes) -> "SimulationConfig":
         """Return a copy with some sections replaced."""
         return dataclasses.replace(self, **changes)
+
+
+def describe_all() -> list[tuple[str, str, str, str]]:
+    """Rows (key, unit, allowed range, description) of every config key, for the docs."""
+    rows = []
+    for cls in SimulationConfig.SECTIONS.values():
+        rows.extend((cls[0] if isinstance(cls, tuple) else cls).describe())
+    return rows
 
 
 def parse_config(data: dict, *, base_dir: Path | None = None, where: str = "config") -> SimulationConfig:
@@ -418,8 +629,53 @@ def load_config(path) -> SimulationConfig:
     return parse_config(read_toml(path), base_dir=path.resolve().parent, where=str(path))
 
 
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"cannot write a non-finite number to TOML ({value!r})")
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def to_toml(data: dict) -> str:
+    """Write a config dict (tables of scalars and arrays, arrays of tables) as TOML text.
+
+    Floats are written with ``repr`` so that reading the text back gives the same
+    numbers bit for bit.
+
+    Examples
+    --------
+    >>> text = to_toml({"surface": {"grid_size": 64, "pixel_size_m": 0.1}})
+    >>> tomllib.loads(text)["surface"]["pixel_size_m"]
+    0.1
+    """
+    lines = []
+    for name, table in data.items():
+        if isinstance(table, list):
+            for item in table:
+                lines.append(f"[[{name}]]")
+                lines.extend(f"{k} = {_toml_value(v)}" for k, v in item.items())
+                lines.append("")
+        else:
+            lines.append(f"[{name}]")
+            lines.extend(f"{k} = {_toml_value(v)}" for k, v in table.items())
+            lines.append("")
+    return "\n".join(lines)
+
+
 __all__ = [
     "SimulationConfig", "parse_config", "load_config",
     "param", "suggest", "check_value", "Section", "SurfaceConfig", "TargetConfig", "CraterSpec",
-    "CountabilityConfig", "RunSection", "read_toml", "parse_sections",
+    "CountabilityConfig", "RunSection", "read_toml", "parse_sections", "ImpactorsConfig",
+    "EjectaConfig", "DegradationConfig", "TallyConfig", "OutputConfig", "ProvenanceSection",
+    "POPULATIONS", "VELOCITY_MODELS", "ANGLE_MODELS", "SUBRESOLUTION_MODES", "to_toml",
+    "describe_all",
 ]
