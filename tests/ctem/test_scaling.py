@@ -298,3 +298,17 @@ def test_transition_strength_equalises_the_two_terms_of_eq6():
     v_g = float(scaling.transient_volume_m3(500.0, 12e3, 90.0, t0))
     v_both = float(scaling.transient_volume_m3(500.0, 12e3, 90.0, dataclasses.replace(t0, strength_pa=yt)))
     assert v_both / v_g == pytest.approx(2.0 ** (-3 * 0.55 / 2.55), rel=1e-12)
+
+
+def test_validation_section_runs_and_reports_the_papers_numbers():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "validation" / "scaling.py"
+    spec = importlib.util.spec_from_file_location("validation_scaling", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    text = module.section()
+    assert text.startswith("## ")
+    for quoted in ("930", "2033", "1355", "2.48", "18.3", "~100"):
+        assert quoted in text
