@@ -569,8 +569,9 @@ def ejection_velocity_m_s(launch_radius_m, *, gravity_transient_radius_m, transi
         ``C_Tg`` (MRF15: 0.8-0.9).
     convention : {"paper", "as-coded"}
         ``"paper"`` (default): ``v_e^2 ~ (R_g/r)^(2/mu)``, Eq. 2 as printed.
-        ``"as-coded"``: ``v_e^2 ~ (R_g/r)^(6/mu)`` as ctem-as-coded 2.4 reports
-        for ``ejecta_blanket_func`` (and the same power in ``C_vps``).
+        ``"as-coded"``: ``v_e^2 ~ (R_g/r)^(6/mu)``, as the Fortran does
+        (``p = 6.0_DP / mu`` in ``MintonGroup/CTEM:src/ejecta/ejecta_blanket.f90@10db508``,
+        used for ``vej1sq`` and for ``ce2sq``; ctem-as-coded 2.4).
 
     Notes
     -----

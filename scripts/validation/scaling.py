@@ -239,7 +239,8 @@ def section() -> str:
     out += [_table(["case", "convention", "v(0.1 R_s) m/s", "v(0.5 R_s) m/s", "v(R_s) m/s",
                     "d log v / d log r"], rows), ""]
     out += [
-        "ctem-as-coded 2.4 reports v^2 ~ (R_g/r)^(6/mu) for the code, while Eq. 2 (Housen et al. "
+        "The Fortran uses v^2 ~ (R_g/r)^(6/mu) (`p = 6.0_DP / mu` in "
+        "`MintonGroup/CTEM:src/ejecta/ejecta_blanket.f90@10db508`; ctem-as-coded 2.4), while Eq. 2 (Housen et al. "
         "1983; Richardson 2007) has v ~ (r/R_g)^(-1/mu), i.e. v^2 ~ (R_g/r)^(2/mu). Point-source "
         f"scaling requires the latter (slope -1/mu = {-1 / 0.55:.2f} for mu = 0.55, "
         f"{-1 / 0.41:.2f} for mu = 0.41); the code's power gives -3/mu = {-3 / 0.55:.2f}. With 2/mu the "
