@@ -187,28 +187,28 @@ class TabulatedSFD:
     ...). Outside the table the nearest segment's power law is extrapolated.
     """
 
-    diameter_m: np.ndarray = field(repr=False)
+    diameters_m: np.ndarray = field(repr=False)
     """Diameters [m], strictly increasing."""
     cumulative_number: np.ndarray = field(repr=False)
     """``N(>D)`` at each diameter, strictly decreasing and > 0."""
     name: str = ""
 
     def __post_init__(self):
-        d = np.asarray(self.diameter_m, dtype=float)
+        d = np.asarray(self.diameters_m, dtype=float)
         n = np.asarray(self.cumulative_number, dtype=float)
         if d.ndim != 1 or d.shape != n.shape or d.size < 2:
             raise UserError("sfd table: needs two equal-length columns of at least 2 rows")
         if np.any(~(d > 0)) or np.any(np.diff(d) <= 0):
-            raise UserError("sfd diameter_m: must be > 0 and strictly increasing")
+            raise UserError("sfd diameters_m: must be > 0 and strictly increasing")
         if np.any(~(n > 0)) or np.any(np.diff(n) >= 0):
             raise UserError("sfd cumulative_number: must be > 0 and strictly decreasing")
-        object.__setattr__(self, "diameter_m", d)
+        object.__setattr__(self, "diameters_m", d)
         object.__setattr__(self, "cumulative_number", n)
 
     def number_larger(self, diameter_m):
         """``N(>D)`` at `diameter_m` [m], interpolated linearly in ``log D`` vs ``log N``."""
         x = np.log(np.asarray(diameter_m, dtype=float))
-        lx, ly = np.log(self.diameter_m), np.log(self.cumulative_number)
+        lx, ly = np.log(self.diameters_m), np.log(self.cumulative_number)
         i = np.clip(np.searchsorted(lx, x) - 1, 0, lx.size - 2)
         slope = (ly[i + 1] - ly[i]) / (lx[i + 1] - lx[i])
         return np.exp(ly[i] + slope * (x - lx[i]))
@@ -216,7 +216,7 @@ class TabulatedSFD:
     def diameter_at_number(self, cumulative_number):
         """Inverse of :meth:`number_larger`: the diameter [m] where ``N(>D)`` equals the value."""
         y = np.log(np.asarray(cumulative_number, dtype=float))
-        lx, ly = np.log(self.diameter_m)[::-1], np.log(self.cumulative_number)[::-1]
+        lx, ly = np.log(self.diameters_m)[::-1], np.log(self.cumulative_number)[::-1]
         i = np.clip(np.searchsorted(ly, y) - 1, 0, ly.size - 2)
         slope = (lx[i + 1] - lx[i]) / (ly[i + 1] - ly[i])
         return np.exp(lx[i] + slope * (y - ly[i]))
@@ -229,8 +229,8 @@ class TabulatedSFD:
         ``1 + 1e-3 u`` jitter that the Fortran needed for diameters as IDs).
         """
         n = _count("n", n)
-        lo = float(self.diameter_m[0] if d_min_m is None else _positive("d_min_m", d_min_m))
-        hi = float(self.diameter_m[-1] if d_max_m is None else d_max_m)
+        lo = float(self.diameters_m[0] if d_min_m is None else _positive("d_min_m", d_min_m))
+        hi = float(self.diameters_m[-1] if d_max_m is None else d_max_m)
         if not hi > lo:
             raise UserError(f"d_max_m: must be > d_min_m = {lo:g} (got {hi!r})")
         n_lo, n_hi = float(self.number_larger(lo)), float(self.number_larger(hi))
@@ -246,7 +246,7 @@ def lunar_production_sfd():
     from ctem import datasets  # noqa: PLC0415
 
     t = datasets.lunar_production()
-    return TabulatedSFD(diameter_m=t["impactor_diameter_m"].to_numpy(),
+    return TabulatedSFD(diameters_m=t["impactor_diameter_m"].to_numpy(),
                         cumulative_number=t["cumulative_number_per_m2_yr"].to_numpy(),
                         name="lunar production (per m^2 per yr)")
 
@@ -256,7 +256,7 @@ def main_belt_sfd():
     from ctem import datasets  # noqa: PLC0415
 
     t = datasets.marchi2014_sfd()
-    return TabulatedSFD(diameter_m=t["asteroid_diameter_m"].to_numpy(),
+    return TabulatedSFD(diameters_m=t["asteroid_diameter_m"].to_numpy(),
                         cumulative_number=t["cumulative_number"].to_numpy(),
                         name="main belt (Marchi et al. 2014)")
 

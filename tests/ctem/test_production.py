@@ -92,7 +92,7 @@ def test_gault_cumulative_fraction():
 
 def _tabulated_power_law(p=2.5):
     d = np.geomspace(1.0, 1e3, 31)
-    return production.TabulatedSFD(diameter_m=d, cumulative_number=1e6 * d**-p)
+    return production.TabulatedSFD(diameters_m=d, cumulative_number=1e6 * d**-p)
 
 
 def test_tabulated_log_log_interpolation_is_exact_for_power_laws():
@@ -119,14 +119,14 @@ def test_tabulated_sampler_ks_against_main_belt_table(rng):
 
 def test_tabulated_validation():
     with pytest.raises(UserError, match="increasing"):
-        production.TabulatedSFD(diameter_m=[2.0, 1.0], cumulative_number=[2.0, 1.0])
+        production.TabulatedSFD(diameters_m=[2.0, 1.0], cumulative_number=[2.0, 1.0])
     with pytest.raises(UserError, match="decreasing"):
-        production.TabulatedSFD(diameter_m=[1.0, 2.0], cumulative_number=[1.0, 2.0])
+        production.TabulatedSFD(diameters_m=[1.0, 2.0], cumulative_number=[1.0, 2.0])
 
 
 def test_shipped_tables_load():
     lp = production.lunar_production_sfd()
-    assert lp.diameter_m[0] == pytest.approx(1e-3, rel=0.01) and lp.diameter_m[-1] > 5e5
+    assert lp.diameters_m[0] == pytest.approx(1e-3, rel=0.01) and lp.diameters_m[-1] > 5e5
     mb = production.main_belt_sfd()
     assert float(mb.number_larger(913e3)) == pytest.approx(1.0)
 
