@@ -430,11 +430,13 @@ def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, ta
                                    basin_variant="paper"):
     """Impactor diameter [m] that makes a crater of a given final diameter (inverse).
 
-    Solves ``final_diameter_m(D_i) = D_c`` by Brent's method on ``log D_i``,
-    separately on the non-basin branch (``D_i <= basin_impactor_diameter_m``)
-    and on the basin branch. Each branch is monotonic. Where both branches hold
-    a solution (possible near the branch switch) the non-basin one is returned;
-    where neither does, :class:`UserError` is raised.
+    Solves ``final_diameter(D_i) = D_c`` by bisection on ``log D_i``, vectorised
+    over the array (100 halvings of the bracket ``[1e-9 m, 1e8 m]``: relative error
+    below 1e-13), separately on the non-basin branch (``D_i <= basin_impactor_diameter_m``)
+    and on the basin branch. Each branch is strictly increasing. The switch to basin
+    scaling is a downward jump (the basin laws give smaller craters than the complex
+    law at 35 km), so craters between the two have two impactors; the non-basin one
+    is returned. Where neither branch holds a solution :class:`UserError` is raised.
 
     Parameters
     ----------
@@ -444,53 +446,51 @@ def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, ta
     complex_exponent, basin_variant
         As in :func:`scale_impactors`.
     thermal_profile : None or {"TP1", "TP2"}
-        Needed only when the answer is a basin impactor.
+        Needed only where the answer is a basin impactor.
 
     Returns
     -------
     impactor_diameter_m : ndarray
     """
-    from scipy.optimize import brentq  # noqa: PLC0415 (keep `import ctem` light)
-
     dc = np.asarray(final_diameter_m, dtype=float)
     bad = ~(np.isfinite(dc) & (dc > 0))
     if np.any(bad):
         raise UserError(f"crater_diameter_m: must be > 0 (got {dc[bad].flat[0]!r})")
     dc, v, ang = np.broadcast_arrays(dc, np.asarray(velocity_m_s, float), np.asarray(angle_deg, float))
     _impact_arrays(1.0, v, ang, impactor_density_kg_m3)  # validate once
-    out = np.empty(dc.shape)
-    lo_m, hi_m = 1e-9, 1e8
     bound_m = float(basin_impactor_diameter_m)
+    _check_range("basin_impactor_diameter_m", bound_m, 0.0, 1e8, low_open=True)
+    lo_m, hi_m = 1e-9, 1e8
+    kw = dict(impactor_density_kg_m3=impactor_density_kg_m3, complex_exponent=complex_exponent,
+              basin_variant=basin_variant)
 
-    def log_crater(log_di, vi, ai, profile):
-        res = scale_impactors(np.exp(log_di), vi, ai, target,
-                              impactor_density_kg_m3=impactor_density_kg_m3,
-                              basin_impactor_diameter_m=bound_m,
-                              thermal_profile=profile or "TP1", complex_exponent=complex_exponent,
-                              basin_variant=basin_variant)
-        return float(np.log(res["final_diameter_m"]))
+    def crater(d_i, profile):
+        # profile None: the non-basin laws for every d_i; else the basin laws for every d_i
+        return scale_impactors(d_i, v, ang, target, thermal_profile=profile or "TP1",
+                               basin_impactor_diameter_m=hi_m * 10 if profile is None else lo_m / 10,
+                               **kw)["final_diameter_m"]
 
-    for idx in np.ndindex(dc.shape):
-        goal, vi, ai = math.log(dc[idx]), float(v[idx]), float(ang[idx])
-        f_small = log_crater(math.log(lo_m), vi, ai, None) - goal
-        f_bound = log_crater(math.log(bound_m), vi, ai, None) - goal
-        if f_small <= 0.0 <= f_bound:
-            out[idx] = math.exp(brentq(lambda x: log_crater(x, vi, ai, None) - goal,
-                                       math.log(lo_m), math.log(bound_m), xtol=1e-12, rtol=1e-13))
-            continue
-        if f_small > 0.0:
-            raise UserError(f"crater_diameter_m: too small for impactors >= {lo_m:g} m (got {dc[idx]:g})")
-        if thermal_profile is None:
-            raise UserError("--thermal-profile: required for basin-sized craters (TP1 or TP2)")
-        g_bound = log_crater(math.log(bound_m * (1 + 1e-12)), vi, ai, thermal_profile) - goal
-        g_big = log_crater(math.log(hi_m), vi, ai, thermal_profile) - goal
-        if not g_bound <= 0.0 <= g_big:
-            raise UserError(f"crater_diameter_m: no impactor in ({lo_m:g}, {hi_m:g}) m gives "
-                            f"{dc[idx]:g} m with these settings")
-        out[idx] = math.exp(brentq(lambda x: log_crater(x, vi, ai, thermal_profile) - goal,
-                                   math.log(bound_m * (1 + 1e-12)), math.log(hi_m),
-                                   xtol=1e-12, rtol=1e-13))
-    return out
+    def bisect(low_m, high_m, profile):
+        lo, hi = np.full(dc.shape, math.log(low_m)), np.full(dc.shape, math.log(high_m))
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            above = crater(np.exp(mid), profile) > dc
+            hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
+        return np.exp(0.5 * (lo + hi))
+
+    too_small = crater(np.full(dc.shape, lo_m), None) > dc
+    if np.any(too_small):
+        raise UserError(f"crater_diameter_m: too small for impactors >= {lo_m:g} m "
+                        f"(got {dc[too_small].flat[0]:g})")
+    non_basin = crater(np.full(dc.shape, bound_m), None) >= dc
+    out = bisect(lo_m, bound_m, None)
+    if np.all(non_basin):
+        return out
+    if thermal_profile is None:
+        raise UserError("--thermal-profile: required for basin-sized craters (TP1 or TP2)")
+    if np.any(crater(np.full(dc.shape, hi_m), thermal_profile)[~non_basin] < dc[~non_basin]):
+        raise UserError(f"crater_diameter_m: no impactor below {hi_m:g} m gives it with these settings")
+    return np.where(non_basin, out, bisect(bound_m, hi_m, thermal_profile))
 
 
 # --- Ejection velocities (MRF15 Eqs. 1-5; Richardson 2007, 2009, 2011) ------------------
