@@ -10,11 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
-
-import numpy as np
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _table(header, rows):
