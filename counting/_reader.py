@@ -73,16 +73,17 @@ def package_layer_data(package, *, azimuth_deg=315.0, elevation_deg=45.0,
     """
     s = package.surface
     scale = (s.pixel_size_m, s.pixel_size_m)
+    units = ("m", "m")
     shade = hillshade(package.elevation_m, s.pixel_size_m, azimuth_deg=azimuth_deg,
                       elevation_deg=elevation_deg, vertical_exaggeration=vertical_exaggeration,
                       periodic=s.periodic)
     info = {"dem_path": str(package.dem_path), "pixel_size_m": s.pixel_size_m,
             "surface_id": s.surface_id, "periodic": s.periodic}
     return [
-        (shade, {"name": HILLSHADE_LAYER, "scale": scale, "colormap": "gray",
+        (shade, {"name": HILLSHADE_LAYER, "scale": scale, "colormap": "gray", "units": units,
                  "contrast_limits": (0.0, 1.0),
                  "metadata": {METADATA_KEY: {**info, "role": "hillshade"}}}, "image"),
-        (package.elevation_m, {"name": ELEVATION_LAYER, "scale": scale, "colormap": "gist_earth",
+        (package.elevation_m, {"name": ELEVATION_LAYER, "scale": scale, "colormap": "gist_earth", "units": units,
                                "visible": False, "opacity": 0.6,
                                "metadata": {METADATA_KEY: {**info, "role": "elevation"}}}, "image"),
     ]

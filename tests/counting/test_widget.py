@@ -1,0 +1,287 @@
+"""The napari dock widget, driven through the marks layer's mouse callbacks (needs Xvfb)."""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("napari")
+
+from napari.utils.interactions import (  # noqa: E402
+    mouse_move_callbacks,
+    mouse_press_callbacks,
+    mouse_release_callbacks,
+)
+
+from napari.utils._proxies import ReadOnlyWrapper  # noqa: E402
+
+from counting._reader import ELEVATION_LAYER, HILLSHADE_LAYER, get_reader  # noqa: E402
+from counting._sample_data import SAMPLE_CRATERS_PX, make_sample_package  # noqa: E402
+from counting._widget import GUIDE_LAYER, MARKS_LAYER, open_in_viewer  # noqa: E402
+from counting.hillshade import hillshade  # noqa: E402
+from ctem import io as ctem_io  # noqa: E402
+from ctem.errors import UserError  # noqa: E402
+
+pytestmark = pytest.mark.gui
+PIXEL_M = 10.0
+FIGURE = Path(__file__).resolve().parents[2] / "docs" / "figures" / "counting_session.png"
+
+
+@dataclass
+class _Event:
+    """A synthetic napari mouse event (world position in metres, (y, x))."""
+
+    type: str
+    position: tuple = (0.0, 0.0)
+    is_dragging: bool = False
+    button: int = 1
+    modifiers: list = field(default_factory=list)
+    pos: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    view_direction: list | None = None
+    up_direction: list | None = None
+    dims_displayed: list = field(default_factory=lambda: [0, 1])
+    handled: bool = False
+
+
+def Event(*args, **kwargs):  # noqa: N802 - reads like the event class it wraps
+    """Wrapped as napari wraps vispy events, so a drag generator sees the latest event."""
+    return ReadOnlyWrapper(_Event(*args, **kwargs), exceptions=("handled",))
+
+
+def click(layer, y_m, x_m):
+    mouse_press_callbacks(layer, Event("mouse_press", (y_m, x_m)))
+    mouse_release_callbacks(layer, Event("mouse_release", (y_m, x_m)))
+
+
+def drag(layer, start, end, steps=4):
+    mouse_press_callbacks(layer, Event("mouse_press", start))
+    for t in np.linspace(0, 1, steps)[1:]:
+        pos = tuple(np.asarray(start) + t * (np.asarray(end) - np.asarray(start)))
+        mouse_move_callbacks(layer, Event("mouse_move", pos, is_dragging=True))
+    mouse_release_callbacks(layer, Event("mouse_release", end))
+
+
+def saved(widget):
+    return ctem_io.read_counts(widget.session.counts_path)
+
+
+def press_key(layer, key):
+    """Call what `key` is bound to on the layer (as napari's key handler would)."""
+    from napari.utils.key_bindings import coerce_keybinding
+
+    return layer.keymap[coerce_keybinding(key)](layer)
+
+
+@pytest.fixture
+def package(tmp_path):
+    return make_sample_package(tmp_path / "pkg")
+
+
+@pytest.fixture
+def counting(make_napari_viewer, package):
+    viewer = make_napari_viewer()
+    viewer, widget = open_in_viewer(package, counter="tester", viewer=viewer)
+    yield viewer, widget
+    widget.release()
+
+
+def test_layers_are_in_metres_and_the_truth_is_absent(counting):
+    viewer, widget = counting
+    names = [layer.name for layer in viewer.layers]
+    assert names[:2] == [HILLSHADE_LAYER, ELEVATION_LAYER] and MARKS_LAYER in names
+    hs = viewer.layers[HILLSHADE_LAYER]
+    np.testing.assert_allclose(hs.scale, (PIXEL_M, PIXEL_M))
+    assert viewer.layers[ELEVATION_LAYER].visible is False
+    assert viewer.canvas.overlays.scale_bar.visible
+    assert [str(u) for u in hs.units] == ["meter", "meter"]
+    assert widget.session.counts_path.exists() and len(saved(widget)) == 0
+
+
+def test_three_clicks_on_the_rim_make_one_saved_mark(counting):
+    viewer, widget = counting
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("rim")
+    cy, cx, r = 400.0, 420.0, 170.0
+    for ang in (0.3, 2.0, 4.4):
+        click(layer, cy + r * np.sin(ang), cx + r * np.cos(ang))
+    table = saved(widget)
+    assert len(table) == 1
+    row = table.iloc[0]
+    assert (row.x_m, row.y_m, row.diameter_m) == pytest.approx((cx, cy, 2 * r), abs=1e-5)
+    assert row.counter == "tester" and row.surface_id == "sample-0001"
+    np.testing.assert_allclose(layer.data, [[cy, cx]], atol=1e-9)
+    np.testing.assert_allclose(layer.size, [2 * r], atol=1e-9)
+
+
+def test_collinear_clicks_are_refused_with_a_message(counting):
+    viewer, widget = counting
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("rim")
+    for x in (100.0, 200.0, 300.0):
+        click(layer, 500.0, x)
+    assert len(saved(widget)) == 0
+    assert "lie on one line" in widget.status_label.value
+
+
+def test_drag_from_centre_to_rim_and_the_guide_preview(counting):
+    viewer, widget = counting
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("drag")
+    mouse_press_callbacks(layer, Event("mouse_press", (600.0, 300.0)))
+    mouse_move_callbacks(layer, Event("mouse_move", (600.0, 390.0), is_dragging=True))
+    guide = viewer.layers[GUIDE_LAYER]
+    assert guide.size[-1] == pytest.approx(180.0)          # the preview circle follows the drag
+    mouse_release_callbacks(layer, Event("mouse_release", (600.0, 420.0)))
+    row = saved(widget).iloc[0]
+    assert (row.x_m, row.y_m, row.diameter_m) == pytest.approx((300.0, 600.0, 240.0), abs=1e-6)
+
+
+def test_a_small_crater_gets_a_warning_and_is_kept(counting):
+    viewer, widget = counting
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("drag")
+    drag(layer, (200.0, 200.0), (200.0, 230.0))           # D = 60 m < 100 m (10 px)
+    assert len(saved(widget)) == 1
+    assert "below the smallest countable size 100.0 m" in widget.status_label.value
+    # The guide ring at the cursor has the smallest countable size.
+    mouse_move_callbacks(layer, Event("mouse_move", (700.0, 700.0)))
+    assert viewer.layers[GUIDE_LAYER].size[0] == pytest.approx(100.0)
+
+
+def test_edit_moves_and_resizes_then_keys_delete_undo_redo(counting):
+    viewer, widget = counting
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("drag")
+    drag(layer, (500.0, 500.0), (500.0, 600.0))            # D = 200 m at (500, 500)
+    press_key(layer, "E")
+    assert widget.tool == "edit" and layer.mouse_pan is False
+    drag(layer, (510.0, 490.0), (560.0, 540.0))            # grab inside: move by (+50, +50)
+    row = saved(widget).iloc[0]
+    assert (row.x_m, row.y_m, row.diameter_m) == pytest.approx((550.0, 550.0, 200.0), abs=1e-6)
+    drag(layer, (550.0, 650.0), (550.0, 700.0))            # grab the rim: resize to D = 300 m
+    assert saved(widget).iloc[0].diameter_m == pytest.approx(300.0, abs=1e-6)
+    assert widget.selected_id == 1
+    press_key(layer, "Delete")
+    assert len(saved(widget)) == 0
+    press_key(layer, "Control-Z")
+    assert saved(widget).iloc[0].diameter_m == pytest.approx(300.0, abs=1e-6)
+    press_key(layer, "Control-Z")
+    assert saved(widget).iloc[0].diameter_m == pytest.approx(200.0, abs=1e-6)
+    press_key(viewer, "Control-Shift-Z")                   # bound on the viewer as well
+    assert saved(widget).iloc[0].diameter_m == pytest.approx(300.0, abs=1e-6)
+    # Clicking empty ground deselects.
+    click(layer, 100.0, 100.0)
+    assert widget.selected_id is None
+
+
+def test_confidence_is_recorded_for_new_and_selected_marks(counting):
+    viewer, widget = counting
+    layer = viewer.layers[MARKS_LAYER]
+    widget.confidence_check.value = True
+    widget.confidence_spin.value = 0.5
+    widget.set_tool("drag")
+    drag(layer, (300.0, 800.0), (300.0, 900.0))
+    assert saved(widget).iloc[0].confidence == pytest.approx(0.5)
+    widget.set_tool("edit")
+    click(layer, 300.0, 800.0)
+    widget.confidence_spin.value = 0.75
+    assert saved(widget).iloc[0].confidence == pytest.approx(0.75)
+
+
+def test_shading_controls_recompute_the_hillshade(counting, package):
+    viewer, widget = counting
+    widget.azimuth_slider.value = 90.0
+    widget.sun_elevation_slider.value = 20.0
+    widget.exaggeration_spin.value = 3.0
+    z = ctem_io.read_dem(package / "dem.tif")
+    expected = hillshade(z, PIXEL_M, azimuth_deg=90.0, elevation_deg=20.0, vertical_exaggeration=3.0)
+    np.testing.assert_allclose(viewer.layers[HILLSHADE_LAYER].data, expected, atol=1e-12)
+    widget.contrast_spin.value = 5.0
+    lo, hi = viewer.layers[HILLSHADE_LAYER].contrast_limits
+    assert (lo, hi) == pytest.approx(tuple(np.percentile(expected, [5.0, 95.0])))
+    widget.elevation_check.value = True
+    assert viewer.layers[ELEVATION_LAYER].visible
+
+
+def test_keys_are_released_when_the_widget_closes(counting):
+    viewer, widget = counting
+    from napari.utils.key_bindings import coerce_keybinding
+
+    key = coerce_keybinding("Control-Z")
+    layer = viewer.layers[MARKS_LAYER]
+    assert key in viewer.keymap and key in layer.keymap
+    widget.release()
+    assert key not in viewer.keymap and key not in layer.keymap
+
+
+def test_resume_shows_the_marks_of_the_earlier_session(make_napari_viewer, package):
+    viewer, widget = open_in_viewer(package, counter="again", viewer=make_napari_viewer())
+    widget.set_tool("drag")
+    drag(viewer.layers[MARKS_LAYER], (300.0, 300.0), (300.0, 400.0))
+    widget.release()
+    viewer2, widget2 = open_in_viewer(package, counter="again", viewer=make_napari_viewer())
+    np.testing.assert_allclose(viewer2.layers[MARKS_LAYER].data, [[300.0, 300.0]], atol=1e-6)
+    assert "1 mark in counts-again.csv" in widget2.status_label.value
+    widget2.release()
+
+
+def test_no_session_without_a_counter_name(make_napari_viewer, package):
+    viewer, widget = open_in_viewer(package, viewer=make_napari_viewer())
+    widget.start_button.clicked.emit() if hasattr(widget.start_button, "clicked") else None
+    widget._guard(widget.start_session)
+    assert widget.session is None
+    assert "counter: a name is required" in widget.status_label.value
+    with pytest.raises(UserError, match="counter: a name is required"):
+        widget.start_session()
+    widget.release()
+
+
+def test_the_reader_opens_packages_and_refuses_the_truth(make_napari_viewer, package, tmp_path):
+    viewer = make_napari_viewer()
+    layers = viewer.open(package, plugin="ctem-calibration")
+    assert [layer.name for layer in layers] == [HILLSHADE_LAYER, ELEVATION_LAYER]
+    from counting._widget import CountingWidget
+
+    widget = CountingWidget(viewer)                          # adopts the package just read
+    assert widget.package is not None and widget.package.surface.surface_id == "sample-0001"
+    truth = package / "truth.csv"
+    truth.write_text("crater_id,x_m,y_m,diameter_m\n1,2,3,4\n")
+    reader = get_reader(str(truth))
+    with pytest.raises(UserError, match="truth table; counting is blind"):
+        reader(str(truth))
+    with pytest.raises(UserError, match="engine run directory"):
+        get_reader(str(package))(str(package))
+    with pytest.raises(UserError, match="engine run directory"):
+        widget.load_package(package)
+    widget.release()
+
+
+def test_screenshot_of_a_session(make_napari_viewer, package):
+    """Renders the sample package with marks to docs/figures/counting_session.png."""
+    viewer = make_napari_viewer()
+    viewer.window.resize(1500, 900)
+    viewer, widget = open_in_viewer(package, counter="demo", viewer=viewer)
+    viewer.window._qt_window.show()
+    viewer.reset_view()
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("rim")
+    row, col, d_px = SAMPLE_CRATERS_PX[0]
+    cy, cx, r = row * PIXEL_M, col * PIXEL_M, d_px * PIXEL_M / 2
+    for ang in (0.2, 2.3, 4.2):
+        click(layer, cy + r * np.sin(ang), cx + r * np.cos(ang))
+    widget.set_tool("drag")
+    for row, col, d_px in SAMPLE_CRATERS_PX[1:4]:
+        drag(layer, (row * PIXEL_M, col * PIXEL_M), (row * PIXEL_M, (col + d_px / 2) * PIXEL_M))
+    widget.set_tool("edit")
+    click(layer, SAMPLE_CRATERS_PX[1][0] * PIXEL_M, SAMPLE_CRATERS_PX[1][1] * PIXEL_M)
+    widget.set_tool("rim")
+    click(layer, 700.0, 1100.0)                             # a rim click in progress
+    mouse_move_callbacks(layer, Event("mouse_move", (800.0, 1000.0)))
+    assert len(saved(widget)) == 4
+    FIGURE.parent.mkdir(parents=True, exist_ok=True)
+    img = viewer.screenshot(path=str(FIGURE), canvas_only=False, flash=False)
+    assert img.ndim == 3 and img.shape[0] > 300 and img.shape[1] > 500
+    assert img[..., :3].std() > 10                         # not a blank frame
+    assert FIGURE.stat().st_size > 20_000
+    widget.release()
