@@ -1,0 +1,53 @@
+"""``ctem run CONFIG.toml --out DIR [--seed N] [--countability FILE] [--resume]``.
+
+One simulation from a config file; writes the run directory of interfaces.md.
+"""
+
+from __future__ import annotations
+
+
+def register(subparsers):
+    """Add the ``run`` subcommand."""
+    p = subparsers.add_parser("run", help="one simulation from a config file",
+                              description=__doc__.split("\n\n")[1])
+    p.add_argument("config", metavar="CONFIG.toml")
+    p.add_argument("--out", required=True, metavar="DIR", help="run directory to write")
+    p.add_argument("--seed", type=int, default=None, help="override [run] seed")
+    p.add_argument("--countability", metavar="FILE", default=None,
+                   help="countability TOML (overrides [countability] file)")
+    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def apply_overrides(cfg, *, seed=None, countability=None):
+    """Return `cfg` with the command-line seed and countability file applied."""
+    from pathlib import Path
+
+    from ctem.config import CountabilityConfig, RunSection
+    from ctem.errors import UserError
+
+    if seed is not None:
+        if not 0 <= seed <= 2**63 - 1:
+            raise UserError(f"--seed: must be in [0, 2^63-1] (got {seed})")
+        cfg = cfg.replace(run=RunSection.from_dict({**cfg.run.to_dict(), "seed": seed}))
+    if countability is not None:
+        if not Path(countability).is_file():
+            raise UserError(f"--countability: file {countability!r} does not exist")
+        cfg = cfg.replace(countability=CountabilityConfig.from_dict(
+            {**cfg.countability.to_dict(), "file": str(Path(countability).resolve())}))
+    return cfg
+
+
+def run(args) -> int:
+    """Load, override, simulate, write."""
+    from ctem.config import load_config
+    from ctem.run import run_config
+
+    cfg = apply_overrides(load_config(args.config), seed=args.seed, countability=args.countability)
+    res = run_config(cfg, args.out, resume=args.resume, progress=False if args.no_progress else None)
+    t = res.truth
+    print(f"{args.out}: {res.num_impacts} impacts, {res.state.num_craters} craters formed, "
+          f"{int(t['countable'].sum())} countable, {res.timings_s['total']:.1f} s")
+    return 0

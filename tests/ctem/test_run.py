@@ -1,0 +1,145 @@
+"""The impact loop: reproducibility, checkpoint/resume, the compiled batch vs its twin,
+the vectorised crater forms, sub-resolution handling and the run directory."""
+
+import numpy as np
+import pytest
+
+from ctem import morphology, scaling
+from ctem._kernels import loop, stamp
+from ctem.config import load_config, parse_config
+from ctem.run import form_vectors, resolvable, run_config, simulate
+from ctem.tags import TagLayers
+from tests.reference import loop as reference
+
+BASE = {
+    "surface": {"grid_size": 64, "pixel_size_m": 1.0},
+    "target": {"preset": "ctem-lunar"},
+    "craters": [{"x_m": 0.5, "y_m": 63.2, "diameter_m": 18.0}],
+    "impactors": {"population": "power-law", "size_of": "crater", "slope": 2.0,
+                  "min_diameter_m": 0.5, "max_diameter_m": 12.0, "num_impacts": 1500,
+                  "velocity": "fixed"},
+    "tally": {"cadence": 400, "min_cadence": 200},
+    "run": {"seed": 11, "batch_size": 350, "progress": False},
+}
+
+
+def cfg_with(**changes):
+    data = {k: dict(v) if isinstance(v, dict) else v for k, v in BASE.items()}
+    for section, values in changes.items():
+        data[section] = {**data.get(section, {}), **values}
+    return parse_config(data)
+
+
+def test_same_seed_gives_byte_identical_files(tmp_path):
+    cfg = cfg_with()
+    run_config(cfg, tmp_path / "a", progress=False)
+    run_config(cfg, tmp_path / "b", progress=False)
+    for name in ("dem.tif", "truth.csv", "surface.json", "rplot_countable.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    other = cfg_with(run={"seed": 12})
+    run_config(other, tmp_path / "c", progress=False)
+    assert (tmp_path / "a" / "dem.tif").read_bytes() != (tmp_path / "c" / "dem.tif").read_bytes()
+
+
+def test_resumed_run_equals_uninterrupted_run_byte_for_byte(tmp_path):
+    cfg = cfg_with(output={"checkpoint_every": 300})
+    run_config(cfg, tmp_path / "whole", progress=False)
+    # stop in the middle of a chunk, between tallies, then resume from the checkpoint
+    part = simulate(cfg, out_dir=tmp_path / "split", stop_after=777, progress=False)
+    assert part.state.position == 777 and (tmp_path / "split" / "checkpoint.npz").is_file()
+    run_config(cfg, tmp_path / "split", resume=True, progress=False)
+    for name in ("dem.tif", "truth.csv"):
+        assert (tmp_path / "whole" / name).read_bytes() == (tmp_path / "split" / name).read_bytes(), name
+    assert not (tmp_path / "split" / "checkpoint.npz").exists()
+
+
+def test_resolved_config_reruns_to_the_same_surface(tmp_path):
+    run_config(cfg_with(), tmp_path / "a", progress=False)
+    again = load_config(tmp_path / "a" / "config.toml")
+    assert again.provenance.ctem_version is not None
+    assert "inverse scaling" in again.provenance.crater_inversion
+    run_config(again, tmp_path / "b", progress=False)
+    assert (tmp_path / "a" / "dem.tif").read_bytes() == (tmp_path / "b" / "dem.tif").read_bytes()
+    assert (tmp_path / "a" / "surface.json").read_bytes() == (tmp_path / "b" / "surface.json").read_bytes()
+
+
+@pytest.mark.parametrize("centre", [(0.0, 0.0), (63.7, 31.2), (31.5, 63.9), (17.25, 0.4)])
+def test_compiled_batch_equals_one_impact_at_a_time_twin(rng, centre):
+    n, px = 48, 1.0
+    m = 40
+    impacts = np.empty((m, loop.IMPACT_SIZE))
+    impacts[:, 0] = rng.random(m) * n * px
+    impacts[:, 1] = rng.random(m) * n * px
+    impacts[0, :2] = centre  # at the borders and at fractional centres
+    impacts[:, 2] = 1.0 + 9.0 * rng.random(m) ** 3
+    impacts[:, 3] = np.arange(1, m + 1)
+    forms = form_vectors(impacts[:, 2], transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
+    states = []
+    for impl in (loop.form_batch, reference.form_batch):
+        z = rng.normal(scale=0.01, size=(n, n)) * 0 + np.sin(np.arange(n) / 5.0)[None, :]
+        ej = np.zeros((n, n))
+        layers = TagLayers.empty(n, num_layers=4, max_num_craters=m)
+        layers.crater_diameter_m[1:] = impacts[:, 2]
+        stats = np.zeros(loop.STAT_SIZE, dtype=np.int64)
+        impl(z, ej, layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m, layers.tag_original_depth_m,
+             layers.crater_diameter_m, px, impacts, forms.copy(), 1.0, stats)
+        states.append((z, ej, layers.tag_id, layers.tag_baseline_m, layers.tag_original_depth_m, stats))
+    for a, b in zip(*states):
+        np.testing.assert_array_equal(a, b)
+    assert states[0][5][loop.STAT_TAGGED] > 0
+
+
+def test_form_vectors_equal_crater_dimensions():
+    dtr = float(scaling.transition_diameter_m(1.62))
+    d = np.array([0.7, 3.0, 150.0, 2.5e4, 3e5])
+    v = form_vectors(d, transition_diameter_m=dtr, pixel_size_m=2.0, side_m=1e6)
+    for row, di in zip(v, d):
+        f = morphology.crater_dimensions(di, transition_diameter_m=dtr, pixel_size_m=2.0, side_m=1e6)
+        np.testing.assert_allclose(row[: stamp.FORM_PLANE], f.kernel_vector()[: stamp.FORM_PLANE], rtol=1e-12)
+
+
+def test_subresolution_rule_as_v11():
+    cfg = cfg_with(impactors={"min_crater_px": 1.0, "min_ejecta_px": 1.5}, ejecta={"truncation_radii": 2.0})
+    # D = 0.5 px: ejecta reach 2 * 0.25 = 0.5 px < 1.5: skipped; D = 0.9 px: reach 0.9 < 1.5: skipped;
+    # D = 1.6 px: crater >= 1 px: kept; a crater wider than side / 1.5 is too large
+    assert resolvable(np.array([0.5, 0.9, 1.6, 50.0]), cfg).tolist() == [False, False, True, False]
+    cfg4 = cfg_with(ejecta={"truncation_radii": 4.0})
+    assert resolvable(np.array([0.8]), cfg4).tolist() == [True]  # its ejecta reaches 1.6 px
+
+
+def test_skipped_craters_are_counted_and_diffuse_mode_smooths(tmp_path):
+    kw = {"min_diameter_m": 0.3, "max_diameter_m": 8.0}
+    skip = simulate(cfg_with(impactors={**kw, "min_ejecta_px": 50.0}), progress=False)
+    diff = simulate(cfg_with(impactors={**kw, "min_ejecta_px": 50.0, "subresolution": "diffuse"},
+                             degradation={"subresolution_factor": 50.0}), progress=False)
+    assert skip.state.num_skipped == diff.state.num_skipped > 300
+    assert skip.state.num_craters + skip.state.num_skipped == skip.num_impacts
+    # the same craters were formed; aggregated background diffusion lowers the relief
+    assert skip.state.num_craters == diff.state.num_craters
+    assert diff.state.surface.elevation_m.std() < skip.state.surface.elevation_m.std()
+    assert diff.truth["countable"].sum() <= skip.truth["countable"].sum()
+
+
+def test_explicit_crater_is_first_and_keeps_its_diameter():
+    res = simulate(cfg_with(), progress=False)
+    t = res.truth
+    assert t["crater_id"].iloc[0] == 1 and t["formed_index"].iloc[0] == 0
+    assert t["diameter_m"].iloc[0] == 18.0 and t["x_m"].iloc[0] == 0.5
+    # its impactor comes from the inverse scaling: scaling it forward gives 18 m back
+    sc = scaling.scale_impactors(t["impactor_diameter_m"].iloc[0], t["impact_velocity_m_s"].iloc[0], 90.0,
+                                 scaling.get_target("ctem-lunar"))
+    assert float(sc["final_diameter_m"]) == pytest.approx(18.0, rel=1e-6)
+    assert set(t.columns[:9]) >= {"crater_id", "x_m", "diameter_m", "formed_index"}
+
+
+def test_periodic_diffusion_decays_a_sine_mode_exactly_and_conserves_mass():
+    from ctem.run import diffuse_periodic
+
+    n, px, kt = 32, 0.5, 0.3
+    x = np.arange(n) * px
+    z = 2.0 + np.sin(2 * np.pi * x / (n * px))[None, :] * np.ones((n, 1))
+    diffuse_periodic(z, px, kt)
+    decay = np.exp(-kt * (2 * np.pi / (n * px)) ** 2)
+    expected = 2.0 + decay * np.sin(2 * np.pi * x / (n * px))[None, :] * np.ones((n, 1))
+    np.testing.assert_allclose(z, expected, atol=1e-12)
+    assert z.mean() == pytest.approx(2.0, abs=1e-12)
