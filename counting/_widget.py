@@ -9,7 +9,7 @@ the pixel size and the marks layer has unit scale.
 Tools (and their keys, bound in code on the viewer and on the marks layer, released
 when the widget closes): ``R`` three clicks on the rim, ``D`` drag from centre to
 rim, ``E`` edit (drag a mark's inside to move it, its rim to resize it), ``Z``
-pan/zoom. ``Escape`` cancels the gesture and the selection, ``Delete``/``Backspace``
+pan/zoom, ``Space`` (held) pans with any tool. ``Escape`` cancels the gesture and the selection, ``Delete``/``Backspace``
 deletes the selected mark, ``Control-Z`` undoes and ``Control-Shift-Z`` redoes.
 """
 
@@ -352,7 +352,19 @@ class CountingWidget(Container):
             "Backspace": lambda *_: self._guard(self.delete_selected),
             "Control-Z": lambda *_: self._guard(self.undo),
             "Control-Shift-Z": lambda *_: self._guard(self.redo),
+            "Space": self._hold_to_pan,
         }
+
+    def _hold_to_pan(self, *_):
+        """While Space is held the mouse pans, whatever the tool (napari's own hold-to-pan
+        does nothing here: the marks layer is always in napari's pan_zoom mode)."""
+        self._panning = True
+        if self.marks_layer is not None:
+            self.marks_layer.mouse_pan = True
+        yield
+        self._panning = False
+        if self.marks_layer is not None:
+            self.marks_layer.mouse_pan = self.tool == "pan"
 
     def _bind_keys(self):
         if self._bound_keys:
@@ -523,7 +535,8 @@ class CountingWidget(Container):
 
     def _on_mouse_drag(self, layer, event):
         """napari drag callback on the marks layer: press, moves, release."""
-        if self.tool == "pan" or getattr(event, "button", 1) not in (1, None):
+        if (self.tool == "pan" or getattr(self, "_panning", False)
+                or getattr(event, "button", 1) not in (1, None)):
             return
         self._guard(self.press, event.position[-2:])
         yield

@@ -170,6 +170,15 @@ def test_edit_moves_and_resizes_then_keys_delete_undo_redo(counting):
     assert saved(widget).iloc[0].diameter_m == pytest.approx(200.0, abs=1e-6)
     press_key(viewer, "Control-Shift-Z")                   # bound on the viewer as well
     assert saved(widget).iloc[0].diameter_m == pytest.approx(300.0, abs=1e-6)
+    # Holding Space pans instead of editing; releasing it gives the tool back.
+    hold = press_key(layer, "Space")
+    next(hold)
+    assert layer.mouse_pan is True
+    drag(layer, (550.0, 550.0), (900.0, 900.0))            # a pan: the mark stays put
+    assert saved(widget).iloc[0].x_m == pytest.approx(550.0, abs=1e-6)
+    with pytest.raises(StopIteration):
+        next(hold)
+    assert layer.mouse_pan is False
     # Clicking empty ground deselects.
     click(layer, 100.0, 100.0)
     assert widget.selected_id is None
@@ -228,8 +237,7 @@ def test_resume_shows_the_marks_of_the_earlier_session(make_napari_viewer, packa
 
 def test_no_session_without_a_counter_name(make_napari_viewer, package):
     viewer, widget = open_in_viewer(package, viewer=make_napari_viewer())
-    widget.start_button.clicked.emit() if hasattr(widget.start_button, "clicked") else None
-    widget._guard(widget.start_session)
+    widget.start_button.changed.emit(True)                 # pressing the button
     assert widget.session is None
     assert "counter: a name is required" in widget.status_label.value
     with pytest.raises(UserError, match="counter: a name is required"):
