@@ -11,7 +11,10 @@ mean plane of the terrain inside the crater (:func:`ctem._kernels.stamp.mean_pla
   :func:`ctem.scaling.pike_floor_depth_m`) for complex craters;
 * the exterior rim uplift ``h (R/r)^4.2`` (v1.1 ``RIMDROP``), blended into the old
   terrain within ``1.5 R`` (v1.1 ``RIMFAC``) and cut where it falls below
-  ``1e-5`` pixel (v1.1 ``domain%small``), at most one grid side away.
+  ``1e-3`` pixel, at most one grid side away. (The v1.1 cut-off ``domain%small`` was
+  ``1e-5`` px; below a thousandth of a pixel the uplift is invisible, and the cut at
+  ``1e-5`` px reaches ``(100)^(1/4.2) = 3`` times farther, i.e. 9 times more pixels per
+  crater. :data:`RIM_CUTOFF_PX` is a module constant that can be set back.)
 
 Rim height of complex craters (the choice the issue asks to document). The v1.1 code
 used ``0.039 D_tr + 0.039 (D - D_tr)^0.399`` "in metres", which mixes units and gives
@@ -48,8 +51,8 @@ PIKE_RIM_EXPONENT = 0.399
 RIM_DROP = 4.2
 #: Outer radius of the rim-blending zone in crater radii (v1.1 ``RIMFAC``).
 RIM_BLEND_FACTOR = 1.5
-#: The rim uplift is cut where it falls below this many pixels (v1.1 ``domain%small = 1e-5 pix``).
-RIM_CUTOFF_PX = 1e-5
+#: The rim uplift is cut where it falls below this many pixels (v1.1 ``domain%small``: 1e-5; see above).
+RIM_CUTOFF_PX = 1e-3
 #: Rim-height models for complex craters (see the module docstring).
 RIM_HEIGHT_MODELS = ("continuous", "pike1977", "as-coded")
 #: Flat-floor models (see the module docstring).
@@ -149,7 +152,7 @@ def crater_dimensions(diameter_m, *, transition_diameter_m, pixel_size_m, side_m
     transition_diameter_m : float
         Simple-to-complex transition ``D_tr`` [m] (:func:`ctem.scaling.transition_diameter_m`).
     pixel_size_m : float
-        Pixel side [m]; sets the rim cut-off ``1e-5 px``.
+        Pixel side [m]; sets the rim cut-off ``RIM_CUTOFF_PX`` px.
     side_m : float
         Side of the periodic grid [m]; the rim reach is at most one side.
     rim_height_model : {"continuous", "pike1977", "as-coded"}

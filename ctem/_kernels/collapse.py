@@ -81,11 +81,28 @@ def collapse_window(elevation_m, ejecta_thickness_m, spec, pixel_size_m, critica
     limit_diag = critical_tangent * pixel_size_m * np.sqrt(2.0)
     half_w = 0.5 * LINK_WEIGHT
     num_iter = 0
+    # Links whose two ends did not move in the last pass keep their slope, so each pass
+    # only visits the links touching the bounding box of the cells moved in the pass
+    # before (exactly the same result as visiting the whole window).
+    i_lo, i_hi, j_lo, j_hi = 0, height - 1, 0, width - 1
     while num_iter < max_num_iter:
-        dz[:height, :width] = 0.0
-        moved = False
-        for i in range(height):
-            for j in range(width):
+        if periodic_rows:
+            a_lo, a_hi = 0, height - 1
+        else:
+            a_lo, a_hi = max(i_lo - 1, 0), min(i_hi, height - 1)
+        if periodic_cols:
+            b_lo, b_hi = 0, width - 1
+        else:
+            b_lo, b_hi = max(j_lo - 1, 0), min(j_hi + 1, width - 1)
+        i_lo, i_hi, j_lo, j_hi = height, -1, width, -1
+        if periodic_rows or periodic_cols:
+            dz[:height, :width] = 0.0
+        else:  # every cell a link from the visited origins can reach
+            for i in range(a_lo, min(a_hi + 2, height)):
+                for j in range(max(b_lo - 1, 0), min(b_hi + 2, width)):
+                    dz[i, j] = 0.0
+        for i in range(a_lo, a_hi + 1):
+            for j in range(b_lo, b_hi + 1):
                 zij = z[i, j]
                 for d in range(4):
                     # E (0, 1), S (1, 0), SE (1, 1), SW (1, -1)
@@ -105,12 +122,17 @@ def collapse_window(elevation_m, ejecta_thickness_m, spec, pixel_size_m, critica
                         else:
                             dz[a, b] += q
                             dz[i, j] -= q
-                        moved = True
-        if not moved:
+                        i_lo = min(i_lo, i)
+                        i_hi = max(i_hi, a)
+                        j_lo = min(j_lo, min(j, b))
+                        j_hi = max(j_hi, max(j, b))
+        if i_hi < 0:
             break
         num_iter += 1
-        for i in range(height):
-            for j in range(width):
+        if periodic_rows or periodic_cols:
+            i_lo, i_hi, j_lo, j_hi = 0, height - 1, 0, width - 1
+        for i in range(i_lo, i_hi + 1):
+            for j in range(j_lo, j_hi + 1):
                 z[i, j] += dz[i, j]
                 total[i, j] += dz[i, j]
     for i in range(height):
