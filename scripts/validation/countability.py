@@ -36,7 +36,7 @@ def _fresh_and_invariances():
     noise = rng.normal(0.0, 3.0, (n, n))
     for label, tilt, xy in (("flat, centred", (0.0, 0.0), (600.3, 597.1)),
                             ("tilted 0.1/0.05, centred", (0.1, 0.05), (600.3, 597.1)),
-                            ("flat, across the corner", (0.0, 0.0), (2.3, 1195.1))):
+                            ("flat, across the corner", (0.0, 0.0), (0.3, 1197.1))):
         rows, cols = np.indices((n, n)) * px
         surface = Surface(elevation_m=tilt[0] * cols + tilt[1] * rows + 50.0, pixel_size_m=px)
         layers = TagLayers.empty(n, num_layers=4)
@@ -131,7 +131,7 @@ def section() -> str:
     ]
     fig2 = _script("fig2_degradation")
     t0 = time.perf_counter()
-    out = fig2.simulate(blocks=4, coverage_per_block=0.25)
+    out = fig2.simulate(blocks=3, coverage_per_block=0.25)
     path2 = fig2.make_figure(out, path=ROOT / "docs" / "figures" / "fig2_degradation_short.png")
     lines += ["| N(>1 m) [km^-2] | R_d | R_sigma | p |", "|---|---|---|---|"]
     for n1, rd, rs, p in zip(out["n_gt_1m_per_km2"], out["r_d"], out["r_sigma"], out["p_score"]):
