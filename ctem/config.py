@@ -442,8 +442,9 @@ class EjectaConfig(Section):
 
     _section: typing.ClassVar[str] = "ejecta"
     enabled: bool = param(True, doc="emplace ejecta blankets")
-    truncation_radii: float = param(4.0, doc="ejecta modelled out to this many crater radii "
-                                    "(CTEM 2024 EJECTA_TRUNCATION; the peer's 4)", gt=1.0, le=100.0)
+    truncation_radii: float | None = param(None, doc="ejecta modelled out to this many crater radii "
+                                           "(CTEM 2024 EJECTA_TRUNCATION; the peer's 4); default: v1.1, "
+                                           "3 continuous radii 2.3 R^1.006", gt=1.0, le=100.0)
     blanketing: bool = param(True, doc="diffuse the terrain under fresh ejecta (MRF15 Sec. 2.3.4)")
     soften_factor: float = param(2.5, doc="K_d = soften_factor * b_e * l_px (MRF15 Sec. 2.3.4: "
                                  "2.5)", gt=0.0, le=100.0)

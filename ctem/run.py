@@ -182,9 +182,13 @@ class _Sampler:
         sc = scaling.scale_impactors(di, vel, ang, self.target,
                                      impactor_density_kg_m3=self.cfg.target.impactor_density_kg_m3, rng=rng)
         final = sizes if imp.crater_sizes else sc["final_diameter_m"]
+        from ctem.ejecta import NUM_RAYS
+
+        rays_u = rng.random((n, NUM_RAYS))
         return {"x_m": x, "y_m": y, "diameter_m": np.asarray(final, float),
                 "transient_diameter_m": sc["transient_diameter_m"], "impactor_diameter_m": di,
-                "impact_velocity_m_s": vel, "impact_angle_deg": ang}
+                "impact_velocity_m_s": vel, "impact_angle_deg": ang,
+                "gravity_transient_radius_m": sc["gravity_transient_radius_m"], "rays_u": rays_u}
 
 
 def explicit_impacts(cfg: SimulationConfig, target) -> tuple[dict, str]:
@@ -218,8 +222,12 @@ def explicit_impacts(cfg: SimulationConfig, target) -> tuple[dict, str]:
         given = np.array([c.diameter_m if c.diameter_m is not None else np.nan for c in cr])
         out["diameter_m"] = np.where(np.isfinite(given), given, sc["final_diameter_m"])
         out["transient_diameter_m"] = sc["transient_diameter_m"]
+        out["gravity_transient_radius_m"] = sc["gravity_transient_radius_m"]
     else:
-        out["diameter_m"] = out["transient_diameter_m"] = np.zeros(0)
+        out["diameter_m"] = out["transient_diameter_m"] = out["gravity_transient_radius_m"] = np.zeros(0)
+    from ctem.ejecta import NUM_RAYS
+
+    out["rays_u"] = np.random.default_rng(np.random.SeedSequence([cfg.run.seed, 2])).random((n, NUM_RAYS))
     out["impactor_diameter_m"] = np.array(di, float)
     out["impact_velocity_m_s"] = np.array(vel, float)
     out["impact_angle_deg"] = np.array(ang, float)
@@ -261,11 +269,123 @@ def resolvable(diameter_m, cfg: SimulationConfig) -> np.ndarray:
 
     px = cfg.surface.pixel_size_m
     d = np.asarray(diameter_m, dtype=float)
-    reach_px = (cfg.ejecta.truncation_radii * 0.5 * d / px) if cfg.ejecta.enabled else np.zeros_like(d)
+    from ctem import ejecta
+
+    if cfg.ejecta.enabled:
+        radius = 0.5 * d
+        trunc = cfg.ejecta.truncation_radii
+        reach_px = (ejecta.MAX_REACH_FACTOR * np.maximum(ejecta.continuous_radius_m(radius), radius)
+                    if trunc is None else trunc * radius) / px
+    else:
+        reach_px = np.zeros_like(d)
     marks = (d / px >= cfg.impactors.min_crater_px if cfg.impactors else d > 0) | \
         (reach_px >= (cfg.impactors.min_ejecta_px if cfg.impactors else 1.5))
     fits = morphology.RIM_BLEND_FACTOR * d <= cfg.surface.side_m
     return marks & fits
+
+
+def cavity_volume_m3(forms: np.ndarray) -> np.ndarray:
+    """Cavity volume below the pre-impact plane of each form vector [m^3], analytically.
+
+    For the parabolic bowl ``z = -(d - h) + d (r/R)^2`` clipped at the floor ``f``:
+    with ``r0^2 = R^2 (d - h) / d`` (where z = 0) and ``rf^2 = R^2 (f + d - h) / d``
+    (where the bowl meets the floor, 0 without floor),
+    ``V = pi rf^2 (-f) + pi (d - h)(r0^2 - rf^2) - pi d (r0^4 - rf^4) / (2 R^2)``;
+    equal to :meth:`ctem.morphology.CraterForm.cavity_volume_m3` (tested).
+    """
+    from ctem._kernels import stamp
+
+    r = forms[:, stamp.FORM_RADIUS_M]
+    d = forms[:, stamp.FORM_DEPTH_M]
+    h = forms[:, stamp.FORM_RIM_HEIGHT_M]
+    f = forms[:, stamp.FORM_FLOOR_M]
+    r0sq = r * r * (d - h) / d
+    with np.errstate(invalid="ignore"):
+        rfsq = np.where(np.isfinite(f), np.clip(r * r * (f + d - h) / d, 0.0, r0sq), 0.0)
+        ff = np.where(np.isfinite(f), -f, 0.0)
+    return (np.pi * rfsq * ff + np.pi * (d - h) * (r0sq - rfsq)
+            - np.pi * d * (r0sq**2 - rfsq**2) / (2.0 * r * r))
+
+
+class _EjectaModel:
+    """Per-crater ejecta parameters for the compiled loop, from :mod:`ctem.ejecta` tables.
+
+    Gravity regime (``Ybar = 0``): one dimensionless table serves every crater. With
+    strength, the table depends on ``s = C_vps^2 Ybar / (rho g R_g)`` and ``R_t / R_g``;
+    craters use the table at ``log10 s`` rounded to 0.25 and ``R_t/R_g`` rounded to 0.05
+    (tables are cached), i.e. the ejecta is tabulated over size as the architecture
+    note suggests. Normalisation "excavated": the blanket between the rim and the
+    truncation radius holds the cavity volume.
+    """
+
+    def __init__(self, cfg: SimulationConfig, target):
+        self.cfg, self.target = cfg, target
+        self.keys: dict = {}
+        self.tables: list = []
+
+    def _table(self, key):
+        from ctem import ejecta
+
+        if key not in self.keys:
+            s_term, ratio = key
+            self.keys[key] = len(self.tables)
+            self.tables.append(ejecta.ejecta_table(self.target.mu, strength_term=s_term,
+                                                   transient_to_gravity_ratio=ratio))
+        return self.keys[key]
+
+    def profiles(self) -> np.ndarray:
+        return np.ascontiguousarray(np.stack([t.profile for t in self.tables])) if self.tables \
+            else np.zeros((1, 3))
+
+    def arrays(self, chunk: dict, sel: np.ndarray, forms: np.ndarray):
+        """``(params, table_index, ray_reach_m)`` of the selected impacts."""
+        from ctem import ejecta, scaling
+        from ctem._kernels import ejecta as ek
+
+        m = int(sel.sum())
+        params = np.zeros((m, ek.EJ_SIZE))
+        index = np.zeros(m, dtype=np.int64)
+        rays = np.zeros((m, chunk["rays_u"].shape[1]))
+        if not self.cfg.ejecta.enabled or m == 0:
+            return params, index, rays
+        t = self.target
+        radius = 0.5 * chunk["diameter_m"][sel]
+        rt = 0.5 * chunk["transient_diameter_m"][sel]
+        rg = chunk["gravity_transient_radius_m"][sel]
+        if t.strength_pa > 0:
+            yt = scaling.transition_strength_pa(chunk["impactor_diameter_m"][sel], chunk["impact_velocity_m_s"][sel],
+                                                chunk["impact_angle_deg"][sel], t,
+                                                impactor_density_kg_m3=self.cfg.target.impactor_density_kg_m3)
+            cvps = scaling.c_vps(t, gravity_transient_radius_m=rg, transient_radius_m=rt, transition_strength_pa=yt)
+            s_term = cvps**2 * t.strength_pa / (t.density_kg_m3 * t.gravity_m_s2 * rg)
+            log_s = np.round(np.log10(np.maximum(s_term, 1e-30)) * 4.0) / 4.0
+            ratio = np.clip(np.round(rt / rg * 20.0) / 20.0, 0.05, 1.0)
+            keys = [(0.0, 1.0) if ls < -3 else (float(10.0**ls), float(r)) for ls, r in zip(log_s, ratio)]
+        else:
+            keys = [(0.0, 1.0)] * m
+        uniq = {k: self._table(k) for k in dict.fromkeys(keys)}
+        index[:] = [uniq[k] for k in keys]
+        cont = np.maximum(np.asarray(ejecta.continuous_radius_m(radius)), radius)
+        trunc = self.cfg.ejecta.truncation_radii
+        lmax = ejecta.MAX_REACH_FACTOR * cont if trunc is None else trunc * radius
+        cont = np.minimum(cont, lmax)
+        excavated = cavity_volume_m3(forms)
+        frac = np.empty(m)
+        for k, ti in uniq.items():
+            w = index == ti
+            tb = self.tables[ti]
+            beyond = np.interp(np.log(np.stack([radius[w] / rt[w], lmax[w] / rt[w]])), tb.log_edges,
+                               tb.beyond_fraction)
+            frac[w] = beyond[0] - beyond[1]
+        ok = frac > 0
+        launched = np.where(ok, excavated / np.where(ok, frac, 1.0), 0.0)
+        params[:, ek.EJ_TRANSIENT_RADIUS_M] = rt
+        params[:, ek.EJ_THICKNESS_SCALE_M] = launched / rt**2
+        params[:, ek.EJ_INNER_RADIUS_M] = radius
+        params[:, ek.EJ_CONTINUOUS_RADIUS_M] = cont
+        params[:, ek.EJ_MAX_RADIUS_M] = np.where(ok, lmax, 0.0)
+        rays[:] = cont[:, None] + (lmax - cont)[:, None] * chunk["rays_u"][sel]
+        return params, index, rays
 
 
 # ------------------------------------------------------------------ run state
@@ -286,7 +406,7 @@ class RunState:
     kappa_sum_m2: float = 0.0
     last_countable: int = 0
     snapshot_index: int = 0
-    stats: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(4, dtype=np.int64))
+    stats: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7, dtype=np.int64))
 
     @classmethod
     def fresh(cls, cfg: SimulationConfig) -> "RunState":
@@ -436,7 +556,8 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
     -------
     RunResult
     """
-    from ctem import scaling, tally as tally_mod
+    from ctem import degradation, scaling, tally as tally_mod
+    from ctem._kernels import ejecta as ek
     from ctem._kernels import loop
 
     t_start = time.perf_counter()
@@ -468,6 +589,15 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
 
         bar = tqdm(total=total, initial=state.position, unit="impact", dynamic_ncols=True, leave=False)
     kappa_on = cfg.impactors is not None and cfg.impactors.subresolution == "diffuse"
+    ej_model = _EjectaModel(cfg, target)
+    options = np.zeros(loop.OPT_SIZE)
+    options[loop.OPT_COOKIE_CUT_RATIO] = cfg.tally.cookie_cut_ratio
+    options[loop.OPT_SOFTEN_FACTOR] = cfg.ejecta.soften_factor if cfg.ejecta.blanketing else 0.0
+    options[loop.OPT_EJECTA] = 1.0 if cfg.ejecta.enabled else 0.0
+    options[loop.OPT_COLLAPSE] = 1.0 if cfg.degradation.slope_collapse else 0.0
+    options[loop.OPT_CRITICAL_TANGENT] = cfg.degradation.critical_slope
+    options[loop.OPT_COLLAPSE_TOLERANCE_M] = degradation.COLLAPSE_TOLERANCE_PX * px
+    options[loop.OPT_COLLAPSE_MAX_ITER] = degradation.MAX_NUM_COLLAPSE_ITER
 
     def do_tally(final=False):
         t0 = time.perf_counter()
@@ -531,11 +661,16 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
                 impacts[:, loop.IMPACT_ID] = ids
                 forms = form_vectors(chunk["diameter_m"][sel], transition_diameter_m=dtr,
                                      pixel_size_m=px, side_m=side)
+                ej_params, ej_index, rays = ej_model.arrays(chunk, sel, forms)
+                reach = np.maximum(ej_params[:, ek.EJ_MAX_RADIUS_M], chunk["diameter_m"][sel])
+                size = int(min(n, 2 * np.ceil(reach.max() / px) + 6))
+                scratch = (np.zeros((size, size)), np.zeros((size, size)), np.zeros((3, size, size)))
                 lay = state.layers
-                loop.form_batch(state.surface.elevation_m, state.surface.ejecta_thickness_m, lay.tag_id,
-                                lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m,
+                loop.form_batch(state.surface.elevation_m, state.surface.ejecta_thickness_m,
+                                (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
                                 lay.crater_diameter_m, px, impacts, forms,
-                                float(cfg.tally.cookie_cut_ratio), state.stats)
+                                (ej_params, ej_index, ej_model.profiles(), rays), options, scratch,
+                                state.stats)
             timings["form_tag"] += time.perf_counter() - t0
             state.position = end
             if end == state.next_tally and end < total:

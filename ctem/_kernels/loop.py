@@ -1,30 +1,41 @@
 """The compiled impact loop: one call forms a whole batch of pre-drawn, pre-scaled impacts.
 
 Kernel rules (docs/architecture.md): only ndarrays and scalars, everything modified in
-place, no grid allocated, no random numbers (every draw is made in Python, in bulk, by
-:mod:`ctem.run`), only the wrapped window of each crater is touched (each stage kernel
-guarantees that). The loop returns to Python only at batch ends, which :mod:`ctem.run`
-places at tally, snapshot and checkpoint boundaries.
+place, no grid allocated (scratch windows are passed in), no random numbers (every draw,
+ray reaches included, is made in Python, in bulk, by :mod:`ctem.run`), only the wrapped
+window of each crater is touched (each stage kernel guarantees that). The loop returns to
+Python only at batch ends, which :mod:`ctem.run` places at tally, snapshot and
+checkpoint boundaries.
 
 Order of the stages for each impact (docs/architecture.md "per-impact contract"):
 
 1. ``mean_plane``: the pre-impact plane inside ``R`` (``ctem._kernels.stamp``);
 2. ``form_crater``: bowl, floor and rim relative to that plane; rims raise older craters'
    tag baselines (``ctem._kernels.stamp``);
-3. tagging and cookie cutting (``ctem._kernels.tags.tag_crater``), on the elevation
-   just after the form, so that the stored original depth is that of the fresh crater.
+3. ejecta: the blanket on its window (``ctem._kernels.ejecta.ejecta_window``), the
+   terrain beneath diffused with ``K_d = soften_factor * b_e * l_px`` (MRF15 Sec. 2.3.3;
+   ``ctem._kernels.diffusion.diffuse_window``), then the blanket added
+   (``ctem._kernels.ejecta.add_window``), exactly as :func:`ctem.ejecta.emplace_ejecta`;
+4. tagging and cookie cutting (``ctem._kernels.tags.tag_crater``);
+5. slope collapse on the window of half-width ``D`` around the centre (v1.1
+   ``crater_slope_collapse`` box), ``ctem._kernels.collapse.collapse_window``.
 
-The original v1.1 code emplaced the ejecta *before* the crater form (ctem-as-coded 1.3
-steps 8-10) and tagged after both; the 2024 code forms first. We follow the project's
-contract (form first). Ejecta with blanketing diffusion and slope collapse are stages
-4 and 5 of that contract; their kernels are applied by :mod:`ctem.run` when present
-(see the report in ``docs/performance.md``).
+The original v1.1 code emplaced the ejecta *before* the crater form and tagged after
+both, then collapsed (ctem-as-coded 1.3 steps 8-11); the 2024 code forms first and tags
+after collapse. We follow the project's contract (form, ejecta, tag, collapse): the
+stored original depth is that of the fresh crater with its own ejecta, before collapse.
 
-The pure-NumPy twin (``tests/reference/loop.py``) calls the same stage kernels one
-impact at a time from Python; the tests check the two agree bit for bit.
+The twin (``tests/reference/loop.py``) calls the same stage kernels one impact at a time
+from Python; the tests check the two agree bit for bit.
 """
 
-from ctem._kernels.stamp import FORM_PLANE, form_crater, mean_plane
+import numpy as np
+
+from ctem._kernels.collapse import collapse_window
+from ctem._kernels.diffusion import diffuse_window
+from ctem._kernels.ejecta import EJ_MAX_RADIUS_M, add_window, ejecta_window
+from ctem._kernels.stamp import (FORM_PLANE, WIN_HEIGHT, WIN_SIZE, WIN_WIDTH, form_crater,
+                                 mean_plane, window_spec)
 from ctem._kernels.tags import tag_crater
 from ctem._numba import jit
 
@@ -40,22 +51,35 @@ STAT_TAGGED = 0  #: pixels tagged
 STAT_CUT = 1  #: tags erased by cookie cutting
 STAT_DROPPED = 2  #: tags lost to full layers
 STAT_UPDATES = 3  #: pixel updates of the crater form
-STAT_SIZE = 4
+STAT_EJECTA_PIXELS = 4  #: pixels that received ejecta
+STAT_DIFFUSION_SUBSTEPS = 5  #: explicit sub-steps of the blanketing diffusion
+STAT_COLLAPSE_ITER = 6  #: slope-collapse passes
+STAT_SIZE = 7
+
+#: Entries of the ``options`` vector of :func:`form_batch`.
+OPT_COOKIE_CUT_RATIO = 0  #: as ``ctem._kernels.tags.tag_crater``
+OPT_SOFTEN_FACTOR = 1  #: K_d / (b_e l_px); 0 = no blanketing diffusion
+OPT_EJECTA = 2  #: 1 = emplace ejecta
+OPT_COLLAPSE = 3  #: 1 = slope collapse
+OPT_CRITICAL_TANGENT = 4  #: tan of the angle of repose
+OPT_COLLAPSE_TOLERANCE_M = 5  #: collapse tolerance [m]
+OPT_COLLAPSE_MAX_ITER = 6  #: bound on collapse passes
+OPT_SIZE = 7
 
 
 
 @jit
-def form_batch(elevation_m, ejecta_thickness_m, tag_id, tag_is_rim, tag_baseline_m,
-               tag_original_depth_m, crater_diameter_m, pixel_size_m, impacts, forms,
-               cookie_cut_ratio, stats):
+def form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
+               forms, ejecta, options, scratch, stats):
     """Form every impact of a batch, in order, on the surface and tag layers; in place.
 
     Parameters
     ----------
     elevation_m, ejecta_thickness_m : (n, n) float64 ndarrays
         Surface [m]; modified in place.
-    tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m : (n, n, L) ndarrays
-        Tag layers (int32, uint8, float32, float32); modified in place.
+    tags : tuple of 4 (n, n, L) ndarrays
+        ``(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m)`` (int32, uint8,
+        float32, float32); modified in place.
     crater_diameter_m : (num_ids,) float64 ndarray
         Diameter by crater id [m]; the caller has already filled the batch's ids.
     pixel_size_m : float
@@ -63,20 +87,35 @@ def form_batch(elevation_m, ejecta_thickness_m, tag_id, tag_is_rim, tag_baseline
     impacts : (m, IMPACT_SIZE) float64 ndarray
         One row per impact (``IMPACT_*`` columns).
     forms : (m, FORM_SIZE) float64 ndarray
-        The crater form vectors of ``ctem._kernels.stamp.form_crater``; the plane
-        entries are overwritten here with each impact's pre-impact mean plane.
-    cookie_cut_ratio : float
-        As in ``ctem._kernels.tags.tag_crater``.
+        Crater form vectors of ``ctem._kernels.stamp.form_crater``; the plane entries
+        are overwritten with each impact's pre-impact mean plane.
+    ejecta : tuple (params, table_index, profiles, ray_reach_m)
+        ``params`` (m, EJ_SIZE) float64 (``ctem._kernels.ejecta``), ``table_index`` (m,)
+        int64 rows of ``profiles`` (T, P) float64, ``ray_reach_m`` (m, num_rays) float64.
+        A crater with ``params[i, EJ_MAX_RADIUS_M] <= 0`` gets no ejecta.
+    options : (OPT_SIZE,) float64 ndarray
+        ``OPT_*`` entries.
+    scratch : tuple (window, kappa, work)
+        float64 scratch of shapes (H, W), (H, W), (3, H, W), at least as large as every
+        ejecta and collapse window of the batch.
     stats : (STAT_SIZE,) int64 ndarray
         Counters, incremented in place.
 
     Notes
     -----
-    Preconditions (checked by :func:`ctem.run.form_impacts`): every form satisfies
+    Preconditions (checked by :func:`ctem.run.simulate`): every form satisfies
     ``form_crater``'s ``2 * blend * R <= n * pixel_size_m``; ids index
-    `crater_diameter_m`. This kernel has more than the style guide's 8 parameters: the
-    surface and the four tag layers are the shared engine state of docs/architecture.md.
+    `crater_diameter_m`; scratch is large enough.
     """
+    tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m = tags
+    ej_params, table_index, profiles, ray_reach_m = ejecta
+    window, kappa, work = scratch
+    n = elevation_m.shape[0]
+    spec = np.zeros(WIN_SIZE, dtype=np.int64)
+    cookie = options[OPT_COOKIE_CUT_RATIO]
+    soften = options[OPT_SOFTEN_FACTOR]
+    do_ejecta = options[OPT_EJECTA] > 0.0
+    do_collapse = options[OPT_COLLAPSE] > 0.0
     for i in range(impacts.shape[0]):
         x_m = impacts[i, IMPACT_X_M]
         y_m = impacts[i, IMPACT_Y_M]
@@ -89,10 +128,28 @@ def form_batch(elevation_m, ejecta_thickness_m, tag_id, tag_is_rim, tag_baseline
         form[FORM_PLANE + 2] = dzdy
         stats[STAT_UPDATES] += form_crater(elevation_m, ejecta_thickness_m, tag_id,
                                            tag_baseline_m, pixel_size_m, x_m, y_m, form)
+        if do_ejecta and ej_params[i, EJ_MAX_RADIUS_M] > 0.0:
+            window_spec(spec, n, pixel_size_m, x_m, y_m, ej_params[i, EJ_MAX_RADIUS_M], 1)
+            stats[STAT_EJECTA_PIXELS] += ejecta_window(window, spec, pixel_size_m, x_m, y_m,
+                                                       ej_params[i], profiles[table_index[i]],
+                                                       ray_reach_m[i])
+            if soften > 0.0:
+                h = spec[WIN_HEIGHT]
+                w = spec[WIN_WIDTH]
+                for a in range(h):
+                    for b in range(w):
+                        kappa[a, b] = soften * window[a, b] / pixel_size_m
+                stats[STAT_DIFFUSION_SUBSTEPS] += diffuse_window(elevation_m, spec, kappa, work)
+            add_window(elevation_m, ejecta_thickness_m, spec, window)
         tagged, cut, dropped = tag_crater(tag_id, tag_is_rim, tag_baseline_m,
                                           tag_original_depth_m, elevation_m, pixel_size_m,
                                           x_m, y_m, diameter_m, crater_id, z0_m, dzdx, dzdy,
-                                          crater_diameter_m, cookie_cut_ratio)
+                                          crater_diameter_m, cookie)
         stats[STAT_TAGGED] += tagged
         stats[STAT_CUT] += cut
         stats[STAT_DROPPED] += dropped
+        if do_collapse:
+            window_spec(spec, n, pixel_size_m, x_m, y_m, diameter_m, 1)
+            stats[STAT_COLLAPSE_ITER] += collapse_window(
+                elevation_m, ejecta_thickness_m, spec, pixel_size_m, options[OPT_CRITICAL_TANGENT],
+                options[OPT_COLLAPSE_TOLERANCE_M], int(options[OPT_COLLAPSE_MAX_ITER]), work)

@@ -63,30 +63,70 @@ def test_resolved_config_reruns_to_the_same_surface(tmp_path):
     assert (tmp_path / "a" / "surface.json").read_bytes() == (tmp_path / "b" / "surface.json").read_bytes()
 
 
-@pytest.mark.parametrize("centre", [(0.0, 0.0), (63.7, 31.2), (31.5, 63.9), (17.25, 0.4)])
+@pytest.mark.parametrize("centre", [(0.0, 0.0), (47.7, 23.2), (23.5, 47.9), (17.25, 0.4)])
 def test_compiled_batch_equals_one_impact_at_a_time_twin(rng, centre):
-    n, px = 48, 1.0
-    m = 40
+    from ctem.run import _EjectaModel, resolve_target
+
+    n, px, m = 48, 1.0, 30
+    cfg = cfg_with(surface={"grid_size": n})
+    chunk = {"x_m": rng.random(m) * n * px, "y_m": rng.random(m) * n * px,
+             "diameter_m": 1.0 + 7.0 * rng.random(m) ** 3, "rays_u": rng.random((m, 20))}
+    chunk["x_m"][0], chunk["y_m"][0] = centre  # at the borders and at fractional centres
+    chunk["diameter_m"][1] = 30.0  # ejecta and collapse windows wider than the grid
+    sc = scaling.scale_impactors(scaling.impactor_diameter_for_crater_m(chunk["diameter_m"], 18300.0, 90.0,
+                                                                        scaling.get_target("ctem-lunar")),
+                                 18300.0, 90.0, scaling.get_target("ctem-lunar"))
+    chunk["transient_diameter_m"] = sc["transient_diameter_m"]
+    chunk["gravity_transient_radius_m"] = sc["gravity_transient_radius_m"]
+    sel = np.ones(m, dtype=bool)
     impacts = np.empty((m, loop.IMPACT_SIZE))
-    impacts[:, 0] = rng.random(m) * n * px
-    impacts[:, 1] = rng.random(m) * n * px
-    impacts[0, :2] = centre  # at the borders and at fractional centres
-    impacts[:, 2] = 1.0 + 9.0 * rng.random(m) ** 3
+    impacts[:, 0], impacts[:, 1], impacts[:, 2] = chunk["x_m"], chunk["y_m"], chunk["diameter_m"]
     impacts[:, 3] = np.arange(1, m + 1)
     forms = form_vectors(impacts[:, 2], transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
+    model = _EjectaModel(cfg, resolve_target(cfg))
+    params, index, rays = model.arrays(chunk, sel, forms)
+    options = np.array([1.0, 2.5, 1.0, 1.0, 0.7, 1e-6, 1000.0])
     states = []
     for impl in (loop.form_batch, reference.form_batch):
-        z = rng.normal(scale=0.01, size=(n, n)) * 0 + np.sin(np.arange(n) / 5.0)[None, :]
+        z = np.sin(np.arange(n) / 5.0)[None, :] * np.ones((n, 1))
         ej = np.zeros((n, n))
         layers = TagLayers.empty(n, num_layers=4, max_num_craters=m)
         layers.crater_diameter_m[1:] = impacts[:, 2]
         stats = np.zeros(loop.STAT_SIZE, dtype=np.int64)
-        impl(z, ej, layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m, layers.tag_original_depth_m,
-             layers.crater_diameter_m, px, impacts, forms.copy(), 1.0, stats)
+        scratch = (np.zeros((n, n)), np.zeros((n, n)), np.zeros((3, n, n)))
+        impl(z, ej, (layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m, layers.tag_original_depth_m),
+             layers.crater_diameter_m, px, impacts, forms.copy(), (params, index, model.profiles(), rays),
+             options, scratch, stats)
         states.append((z, ej, layers.tag_id, layers.tag_baseline_m, layers.tag_original_depth_m, stats))
     for a, b in zip(*states):
         np.testing.assert_array_equal(a, b)
-    assert states[0][5][loop.STAT_TAGGED] > 0
+    assert states[0][5][loop.STAT_TAGGED] > 0 and states[0][5][loop.STAT_EJECTA_PIXELS] > 0
+    assert states[0][5][loop.STAT_DIFFUSION_SUBSTEPS] > 0
+
+
+def test_ejecta_volume_equals_the_excavated_cavity():
+    # a single crater on a flat grid: the ejecta added equals the cavity volume (normalisation
+    # "excavated"), and the analytic cavity volume equals morphology's quadrature
+    from ctem.run import cavity_volume_m3
+
+    dtr = float(scaling.transition_diameter_m(1.62))
+    d = np.array([3.0, 12.0, 3e4])
+    v = form_vectors(d, transition_diameter_m=dtr, pixel_size_m=1.0, side_m=1e9)
+    for row, di in zip(cavity_volume_m3(v), d):
+        f = morphology.crater_dimensions(di, transition_diameter_m=dtr, pixel_size_m=1.0, side_m=1e9)
+        assert row == pytest.approx(f.cavity_volume_m3(), rel=1e-5)
+    from ctem.config import CraterSpec
+
+    cfg = cfg_with(impactors={"num_impacts": 0}, degradation={"slope_collapse": False},
+                   ejecta={"blanketing": False})
+
+    cfg = cfg.replace(craters=(CraterSpec(x_m=32.3, y_m=31.6, diameter_m=8.0),))
+    res = simulate(cfg, progress=False)
+    ej = res.state.surface.ejecta_thickness_m
+    expected = cavity_volume_m3(form_vectors(np.array([8.0]), transition_diameter_m=dtr, pixel_size_m=1.0,
+                                             side_m=64.0))[0]
+    # pixel sampling of the blanket: a few per cent
+    assert ej.sum() == pytest.approx(expected, rel=0.1)
 
 
 def test_form_vectors_equal_crater_dimensions():
