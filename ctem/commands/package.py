@@ -20,10 +20,11 @@ def register(subparsers):
 def make_package(run_dir, out_dir):
     """Write the package; return its ``surface.json`` dict.
 
-    The neutral ``surface_id`` is ``pkg-`` plus a hash of the DEM bytes and the run's
-    id, so it is stable but reveals nothing (the same run gives the same package).
+    The package keeps the run's ``surface_id``, which is already neutral (a hash of the
+    resolved config: it reveals nothing of the craters), so that a counter's marks
+    (which carry the package's ``surface_id``) can be matched to that run's truth by
+    ``ctem match`` without any lookup table.
     """
-    import hashlib
     from pathlib import Path
 
     from ctem import io
@@ -40,9 +41,8 @@ def make_package(run_dir, out_dir):
     dem = io.read_dem(run_dir / "dem.tif")
     if list(dem.shape) != meta["shape"]:
         raise UserError(f"RUN_DIR: dem.tif shape {list(dem.shape)} != surface.json shape {meta['shape']}")
-    digest = hashlib.sha256((run_dir / "dem.tif").read_bytes() + meta["surface_id"].encode()).hexdigest()
     pkg = {"pixel_size_m": meta["pixel_size_m"], "shape": meta["shape"], "periodic": meta["periodic"],
-           "surface_id": "pkg-" + digest[:12]}
+           "surface_id": meta["surface_id"]}
     if "smallest_counted_diameter_m" in meta:
         pkg["smallest_counted_diameter_m"] = meta["smallest_counted_diameter_m"]
     io.write_dem(out_dir / "dem.tif", dem)

@@ -1,0 +1,104 @@
+"""``ctem ensemble CONFIG.toml --runs N --out DIR [--scheduler ADDRESS] [--workers N]``.
+
+Many seeds of one config on Dask: a local cluster unless a scheduler address is given.
+Run ``k`` (0-based) uses seed ``[run] seed + k`` and writes ``DIR/run_KKKK``; a summary
+of all runs is aggregated at the end into ``DIR/summary.csv`` and ``DIR/summary.json``.
+"""
+
+from __future__ import annotations
+
+
+def register(subparsers):
+    """Add the ``ensemble`` subcommand."""
+    p = subparsers.add_parser("ensemble", help="many seeds of one config, on Dask",
+                              description=__doc__.split("\n\n")[1])
+    p.add_argument("config", metavar="CONFIG.toml")
+    p.add_argument("--runs", type=int, required=True, help="number of runs (seeds)")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="dask.distributed scheduler address (default: a LocalCluster)")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")
+    p.add_argument("--threads", action="store_true",
+                   help="LocalCluster with threads in one process (processes=False)")
+    p.set_defaults(func=run)
+    return p
+
+
+def one_run(config_text: str, seed: int, out_dir: str) -> dict:
+    """Run one member of the ensemble (in a Dask worker) and return its summary row."""
+    import json
+    import tomllib
+    from pathlib import Path
+
+    from ctem.config import RunSection, parse_config
+    from ctem.run import run_config
+
+    cfg = parse_config(tomllib.loads(config_text))
+    cfg = cfg.replace(run=RunSection.from_dict({**cfg.run.to_dict(), "seed": int(seed), "progress": False}))
+    run_config(cfg, out_dir, progress=False, command="ctem ensemble")
+    summary = json.loads((Path(out_dir) / "run.json").read_text())
+    return {"seed": int(seed), "run_dir": str(out_dir), "num_craters": summary["num_craters"],
+            "num_tracked": summary["num_tracked"], "num_countable": summary["num_countable"],
+            "num_skipped": summary["num_skipped"], "wall_s": summary["timings_s"]["total"],
+            "surface_id": summary["surface_id"]}
+
+
+def run_ensemble(cfg, runs: int, out_dir, *, scheduler=None, workers=None, processes=True):
+    """Submit `runs` seeds of `cfg` to Dask and aggregate; returns the summary DataFrame."""
+    import json
+    from pathlib import Path
+
+    import pandas as pd
+
+    from ctem.config import to_toml
+    from ctem.errors import UserError
+    from ctem.io import atomic_write_text
+
+    if not 1 <= runs <= 100000:
+        raise UserError(f"--runs: must be in [1, 100000] (got {runs})")
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:  # pragma: no cover
+        raise UserError("ensemble: needs dask.distributed (pip install 'dask[distributed]')") from None
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    text = to_toml(cfg.to_dict())
+    seeds = [cfg.run.seed + k for k in range(runs)]
+    cluster = None
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise UserError(f"--scheduler: cannot reach {scheduler!r} ({exc.__class__.__name__})") from None
+    else:
+        cluster = LocalCluster(n_workers=workers, processes=processes, threads_per_worker=1,
+                               dashboard_address=None)
+        client = Client(cluster)
+    try:
+        futures = [client.submit(one_run, text, s, str(out / f"run_{k:04d}"), pure=False)
+                   for k, s in enumerate(seeds)]
+        rows = client.gather(futures)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    table = pd.DataFrame(rows).sort_values("seed").reset_index(drop=True)
+    atomic_write_text(out / "summary.csv", table.to_csv(index=False, float_format="%.6g"))
+    agg = {"runs": runs, "config": text,
+           "num_countable_mean": float(table["num_countable"].mean()),
+           "num_countable_std": float(table["num_countable"].std(ddof=1)) if runs > 1 else 0.0,
+           "num_craters_mean": float(table["num_craters"].mean())}
+    atomic_write_text(out / "summary.json", json.dumps(agg, indent=2, sort_keys=True) + "\n")
+    return table
+
+
+def run(args) -> int:
+    """Load the config and run the ensemble."""
+    from ctem.config import load_config
+
+    cfg = load_config(args.config)
+    table = run_ensemble(cfg, args.runs, args.out, scheduler=args.scheduler, workers=args.workers,
+                         processes=not args.threads)
+    print(f"{args.out}: {len(table)} runs, countable {table['num_countable'].mean():.1f} "
+          f"+- {table['num_countable'].std(ddof=1) if len(table) > 1 else 0:.1f}")
+    return 0
