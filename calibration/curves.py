@@ -50,8 +50,15 @@ DEPTH_BIN_WIDTH = 0.1
 SHAPE_BIN_WIDTH = 0.25
 #: The paper's countability threshold on the p-score (Section 2.4) [dimensionless].
 PAPER_THRESHOLD = 0.5
-#: Probabilities are kept in [EPS, 1 - EPS] inside the log-likelihood.
+#: Probabilities are kept in [EPS, 1 - EPS] where a division or logarithm needs it.
 _EPS = 1e-6
+#: Lapse rate of the likelihood: the probability of being counted is modelled as
+#: ``LAPSE + (1 - 2 LAPSE) p``, so that a few outcomes that contradict the curves
+#: (a mark matched to the wrong neighbour, a slip of the counter) cannot dominate the
+#: fit. This is the standard guard in fitting psychometric functions (Wichmann & Hill
+#: 2001, Percept. Psychophys. 63, 1293-1313); 1 % is of the order of the paper's
+#: false positives (4 of 744 marks) [dimensionless].
+LAPSE = 0.01
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -193,11 +200,11 @@ def _unpack_shape(theta):
 
 
 def _pack_depth(z, o, k):
-    return np.array([z, math.log(o - z), math.atanh(float(np.clip(k, -0.999, 0.999)))])
+    return np.array([z, math.log(max(o - z, 1e-3)), math.atanh(float(np.clip(k, -0.999, 0.999)))])
 
 
 def _pack_shape(a, b):
-    return np.array([a, math.log(b - a)])
+    return np.array([a, math.log(max(b - a, 1e-3))])
 
 
 # ---------------------------------------------------------------------- fitting
@@ -332,26 +339,30 @@ def log_likelihood(r_d, r_sigma, counted, depth, shape):
     Returns
     -------
     float
-        ``sum(c ln p + (1 - c) ln(1 - p))`` with p kept in ``[1e-6, 1 - 1e-6]``.
+        ``sum(c ln q + (1 - c) ln(1 - q))`` with ``q = LAPSE + (1 - 2 LAPSE) p``
+        (see :data:`LAPSE`).
 
     Examples
     --------
     >>> round(log_likelihood([1.0], [-2.0], [True], (0.0, 0.5, 0.0), (-1.0, 0.0)), 6)
-    -1e-06
+    -0.01005
     """
     p = np.minimum(depth_curve(r_d, *depth), shape_curve(r_sigma, *shape))
-    p = np.clip(p, _EPS, 1 - _EPS)
+    p = LAPSE + (1 - 2 * LAPSE) * p
     c = np.asarray(counted, bool)
     return float(np.sum(np.where(c, np.log(p), np.log1p(-p))))
 
 
-def fit_mle(r_d, r_sigma, counted, *, start_depth, start_shape):
+def fit_mle(r_d, r_sigma, counted, *, start_depth, start_shape, only_start=False):
     """Unbinned maximum-likelihood fit of both curves under ``p = min(p_d, p_sigma)``.
 
     Maximises :func:`log_likelihood` over the five parameters with Nelder-Mead
     (the likelihood has kinks where the clipped curves meet their bounds, so a
     derivative-free method is used), started from `start_depth`, `start_shape`
-    (normally the binned fit) and restarted once from its own optimum.
+    (normally the binned fit), from the paper's curves and from curves spanning the
+    data, each restarted from its own optimum until it stops improving; the best
+    optimum is kept. With `only_start` (the bootstrap, warm-started from the full
+    data's optimum) only the first start is used.
 
     Returns
     -------
@@ -367,13 +378,27 @@ def fit_mle(r_d, r_sigma, counted, *, start_depth, start_shape):
     def nll(theta):
         return -log_likelihood(r_d, r_sigma, c, _unpack_depth(theta[:3]), _unpack_shape(theta[3:]))
 
-    z, o, k = start_depth
-    a, b = start_shape
-    theta = np.concatenate([_pack_depth(z, o, k), _pack_shape(a, b)])
-    for _ in range(2):
-        res = minimize(nll, theta, method="Nelder-Mead",
-                       options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 4000, "adaptive": True})
-        theta = res.x
+    starts = [np.concatenate([_pack_depth(*start_depth), _pack_shape(*start_shape)]),
+              np.concatenate([_pack_depth(0.082, 0.92, 0.7), _pack_shape(-0.93, -0.073)]),
+              np.concatenate([_pack_depth(float(r_d.min()), float(r_d.max()), 0.0),
+                              _pack_shape(float(r_sigma.min()), float(r_sigma.max()))])]
+    if only_start:
+        starts = starts[:1]
+    best = None
+    for theta in starts:
+        # Restart from the optimum until it stops improving: Nelder-Mead can stall on the
+        # kinks of the clipped curves.
+        value = math.inf
+        for _ in range(4):
+            res = minimize(nll, theta, method="Nelder-Mead",
+                           options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 4000, "adaptive": True})
+            theta = res.x
+            if res.fun > value - 1e-6:
+                break
+            value = res.fun
+        if best is None or res.fun < best.fun:
+            best = res
+    theta = best.x
     return _unpack_depth(theta[:3]), _unpack_shape(theta[3:])
 
 
@@ -507,8 +532,9 @@ METHODS = ("binned", "marginal", "mle")
 least-squares fits, and the unbinned maximum likelihood."""
 
 
-def _estimate(r_d, r_sigma, counted, method, *, with_all=True):
-    """Fit with `method` (and, if `with_all`, every other method too)."""
+def _estimate(r_d, r_sigma, counted, method, *, with_all=True, warm=None):
+    """Fit with `method` (and, if `with_all`, every other method too); `warm` is an
+    estimate to start the maximum likelihood from instead of the binned fit."""
     db = binned_fraction(r_d, counted, bin_width=DEPTH_BIN_WIDTH)
     sb = binned_fraction(r_sigma, counted, bin_width=SHAPE_BIN_WIDTH)
     out = {}
@@ -519,11 +545,12 @@ def _estimate(r_d, r_sigma, counted, method, *, with_all=True):
 
     if with_all or method == "marginal":
         est("marginal", fit_depth_binned(db), fit_shape_binned(sb))
-    if with_all or method in ("binned", "mle"):
+    if with_all or method == "binned" or (method == "mle" and warm is None):
         est("binned", *fit_binned(r_d, r_sigma, counted))
     if with_all or method == "mle":
-        est("mle", *fit_mle(r_d, r_sigma, counted, start_depth=out["binned"].depth,
-                            start_shape=out["binned"].shape))
+        start = warm if warm is not None else out["binned"]
+        est("mle", *fit_mle(r_d, r_sigma, counted, start_depth=start.depth, start_shape=start.shape,
+                            only_start=warm is not None))
     return db, sb, out
 
 
@@ -607,7 +634,8 @@ def fit_countability(r_d, r_sigma, counted, *, rng, method="binned", num_bootstr
         curves_s = np.empty((num_bootstrap, len(grid_s)))
         for i in range(num_bootstrap):
             idx = rng.integers(0, n, n)
-            est = _estimate(r_d[idx], r_sigma[idx], counted[idx], method, with_all=False)[2][method]
+            est = _estimate(r_d[idx], r_sigma[idx], counted[idx], method, with_all=False,
+                            warm=chosen if method == "mle" else None)[2][method]
             samples[i] = [*est.depth_coefficients, est.depth[0], est.depth[1],
                           *est.shape_coefficients, est.shape[0], est.shape[1]]
             curves_d[i] = depth_curve(grid_d, *est.depth)

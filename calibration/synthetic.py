@@ -26,7 +26,8 @@ seen at a wrong scale. Candidates are local maxima in position and scale above
 *round*: the rim must stand above the floor in at least 6 of 8 angular sectors of
 the annulus. Overlapping detections of one feature are resolved by keeping the
 strongest (non-maximum suppression in position and scale), and the diameter is
-refined by a parabola through the response at three neighbouring scales in log D.
+the rim crest: twice the radius (between 0.7 and 1.4 times the detected one) at
+which the azimuthal mean elevation is highest, which is where a person marks it.
 """
 
 from __future__ import annotations
@@ -191,6 +192,26 @@ def _sector_round(z, row, col, diameter_px, floor_value):
     return above
 
 
+def _rim_crest_diameter_px(z, row, col, diameter_px):
+    """Twice the radius of the highest azimuthal mean elevation within 0.7-1.4 of the
+    detected radius: where a person would put the rim."""
+    ny, nx = z.shape
+    radius = 0.5 * diameter_px
+    reach = int(math.ceil(1.45 * radius)) + 1
+    dr, dc = np.mgrid[-reach:reach + 1, -reach:reach + 1]
+    r = np.hypot(dr, dc)
+    sel = (r >= 0.7 * radius) & (r <= 1.4 * radius)
+    vals = z[(row + dr[sel]) % ny, (col + dc[sel]) % nx]
+    step = 0.5  # radial bins of half a pixel
+    k = np.floor(r[sel] / step).astype(int)
+    k -= k.min()
+    num = np.bincount(k)
+    good = num > 0
+    mean = np.bincount(k, weights=vals)[good] / num[good]
+    radii = (np.bincount(k, weights=r[sel])[good] / num[good])
+    return 2.0 * float(radii[int(np.argmax(mean))])
+
+
 def image_counts(elevation_m, surface_meta, *, min_diameter_px=6.0, max_diameter_px=None,
                  min_relief=0.03, counter="image-counter", progress=None):
     """Find craters on an elevation grid alone (no truth), as a person would mark them.
@@ -245,7 +266,6 @@ def image_counts(elevation_m, surface_meta, *, min_diameter_px=6.0, max_diameter
             cands.append((stack[i, r, c], i, r, c))
     cands.sort(key=lambda t: -t[0])
     kept = []
-    floor_fft_cache = {}
     for score, i, r, c in cands:
         d = diameters[i]
         # Parabolic refinement of log D from the neighbouring scales.
@@ -263,8 +283,6 @@ def image_counts(elevation_m, surface_meta, *, min_diameter_px=6.0, max_diameter
                 break
         if clash:
             continue
-        if i not in floor_fft_cache:
-            floor_fft_cache[i] = None
         radius = 0.5 * diameters[i]
         reach = int(math.ceil(0.5 * radius))
         dr, dc = np.mgrid[-reach:reach + 1, -reach:reach + 1]
@@ -272,7 +290,7 @@ def image_counts(elevation_m, surface_meta, *, min_diameter_px=6.0, max_diameter
         floor = z_px[(r + dr[inside]) % ny, (c + dc[inside]) % nx].mean()
         if _sector_round(z_px, r, c, diameters[i], floor) < 6:
             continue
-        kept.append((score, d, r, c))
+        kept.append((score, _rim_crest_diameter_px(z_px, r, c, d), r, c))
     px = float(surface_meta["pixel_size_m"])
     x = np.array([k[3] for k in kept], float) * px
     y = np.array([k[2] for k in kept], float) * px
