@@ -267,7 +267,7 @@ def cell_fraction(r_d, r_sigma, counted):
 
     Examples
     --------
-    >>> _, _, n, f = cell_fraction([0.05, 0.06, 0.5], [-1.0, -1.1, -1.0], [True, False, True])
+    >>> _, _, n, f = cell_fraction([0.05, 0.06, 0.5], [-1.0, -0.9, -1.0], [True, False, True])
     >>> n.tolist(), f.tolist()
     ([2, 1], [0.5, 1.0])
     """

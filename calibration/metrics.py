@@ -106,7 +106,7 @@ def diameter_bins_m(diameters_m):
 
     Examples
     --------
-    >>> [round(e, 1) for e in diameter_bins_m([700.0, 1500.0])]
+    >>> [round(float(e), 1) for e in diameter_bins_m([700.0, 1500.0])]
     [500.0, 707.1, 1000.0, 1414.2, 2000.0]
     """
     d = np.asarray(diameters_m, float)
