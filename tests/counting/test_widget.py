@@ -25,6 +25,8 @@ from ctem.errors import UserError  # noqa: E402
 
 pytestmark = pytest.mark.gui
 PIXEL_M = 10.0
+#: The README's screenshot; regenerated only with CTEM_UPDATE_FIGURES=1 so that a test run
+#: never modifies the working tree.
 FIGURE = Path(__file__).resolve().parents[2] / "docs" / "figures" / "counting_session.png"
 
 
@@ -265,8 +267,12 @@ def test_the_reader_opens_packages_and_refuses_the_truth(make_napari_viewer, pac
     widget.release()
 
 
-def test_screenshot_of_a_session(make_napari_viewer, package):
-    """Renders the sample package with marks to docs/figures/counting_session.png."""
+def test_screenshot_of_a_session(make_napari_viewer, package, tmp_path):
+    """Renders the sample package with marks to a PNG (docs/figures/counting_session.png
+    when CTEM_UPDATE_FIGURES=1)."""
+    import os
+
+    figure = FIGURE if os.environ.get("CTEM_UPDATE_FIGURES") == "1" else tmp_path / "counting_session.png"
     viewer = make_napari_viewer()
     viewer.window.resize(1500, 900)
     viewer, widget = open_in_viewer(package, counter="demo", viewer=viewer)
@@ -287,9 +293,9 @@ def test_screenshot_of_a_session(make_napari_viewer, package):
     click(layer, 700.0, 1100.0)                             # a rim click in progress
     mouse_move_callbacks(layer, Event("mouse_move", (800.0, 1000.0)))
     assert len(saved(widget)) == 4
-    FIGURE.parent.mkdir(parents=True, exist_ok=True)
-    img = viewer.screenshot(path=str(FIGURE), canvas_only=False, flash=False)
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    img = viewer.screenshot(path=str(figure), canvas_only=False, flash=False)
     assert img.ndim == 3 and img.shape[0] > 300 and img.shape[1] > 500
     assert img[..., :3].std() > 10                         # not a blank frame
-    assert FIGURE.stat().st_size > 20_000
+    assert figure.stat().st_size > 20_000
     widget.release()
