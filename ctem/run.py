@@ -198,20 +198,16 @@ def explicit_impacts(cfg: SimulationConfig, target) -> tuple[dict, str]:
     cr = cfg.craters
     v_stated = cfg.impactors.velocity_m_s if cfg.impactors else 18300.0
     note = ""
-    di, vel, ang = [], [], []
-    for c in cr:
-        if c.diameter_m is not None:
-            v = c.impact_velocity_m_s or v_stated
-            a = c.impact_angle_deg
-            di.append(float(scaling.impactor_diameter_for_crater_m(
-                c.diameter_m, v, a, target, impactor_density_kg_m3=cfg.target.impactor_density_kg_m3)))
-            note = (f"craters given by diameter_m: impactor from the inverse scaling at "
-                    f"{v_stated:g} m/s (impactors.velocity_m_s) unless impact_velocity_m_s is given")
-        else:
-            di.append(c.impactor_diameter_m)
-            v, a = c.impact_velocity_m_s, c.impact_angle_deg
-        vel.append(v)
-        ang.append(a)
+    by_d = np.array([c.diameter_m is not None for c in cr], dtype=bool)
+    vel = np.array([c.impact_velocity_m_s or v_stated for c in cr], dtype=float)
+    ang = np.array([c.impact_angle_deg for c in cr], dtype=float)
+    di = np.array([c.impactor_diameter_m or 0.0 for c in cr], dtype=float)
+    if by_d.any():
+        given_d = np.array([c.diameter_m for c in cr if c.diameter_m is not None], dtype=float)
+        di[by_d] = scaling.impactor_diameter_for_crater_m(given_d, vel[by_d], ang[by_d], target,
+                                                          impactor_density_kg_m3=cfg.target.impactor_density_kg_m3)
+        note = (f"craters given by diameter_m: impactor from the inverse scaling at "
+                f"{v_stated:g} m/s (impactors.velocity_m_s) unless impact_velocity_m_s is given")
     n = len(cr)
     out = {"x_m": np.array([c.x_m for c in cr], float) % cfg.surface.side_m if n else np.zeros(0),
            "y_m": np.array([c.y_m for c in cr], float) % cfg.surface.side_m if n else np.zeros(0)}
@@ -409,13 +405,15 @@ class RunState:
     stats: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7, dtype=np.int64))
 
     @classmethod
-    def fresh(cls, cfg: SimulationConfig) -> "RunState":
+    def fresh(cls, cfg: SimulationConfig, capacity: int = 1024) -> "RunState":
+        """A flat surface with empty layers and room for `capacity` crater ids (allocated once,
+        so that the per-crater arrays of a 6-million-crater run are not grown by doubling)."""
         from ctem.surface import Surface
         from ctem.tags import TagLayers
 
         n = cfg.surface.grid_size
-        layers = TagLayers.empty(n, num_layers=cfg.tally.num_layers, max_num_craters=1024)
-        craters = {k: np.zeros(1024) for k in _FORMED}
+        layers = TagLayers.empty(n, num_layers=cfg.tally.num_layers, max_num_craters=int(capacity))
+        craters = {k: np.zeros(int(capacity) + 1) for k in _FORMED}
         return cls(surface=Surface.flat(n, cfg.surface.pixel_size_m), layers=layers, craters=craters,
                    cadence=cfg.tally.cadence, next_tally=cfg.tally.cadence)
 
@@ -424,7 +422,7 @@ class RunState:
         m = int(sel.sum())
         ids = np.arange(self.num_craters + 1, self.num_craters + m + 1)
         need = self.num_craters + m + 1
-        if need > self.craters["x_m"].size:
+        if need > self.craters["x_m"].size:  # resumed runs: checkpoints hold only the ids so far
             size = max(need, 2 * self.craters["x_m"].size)
             for k, v in self.craters.items():
                 grown = np.zeros(size)
@@ -536,7 +534,7 @@ class RunResult:
 
 
 def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_after=None,
-             progress=None) -> RunResult:
+             progress=None, on_tally=None) -> RunResult:
     """Run one simulation; write checkpoints and snapshots under `out_dir` if given.
 
     Parameters
@@ -551,6 +549,9 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
         used to test resuming. The truth of a stopped run is that of its state then.
     progress : bool, optional
         Show a tqdm bar (default ``cfg.run.progress``).
+    on_tally : callable, optional
+        Called as ``on_tally(position, state, tally_result)`` after every intermediate
+        tally (read-only use: for time series such as the approach to equilibrium).
 
     Returns
     -------
@@ -576,7 +577,13 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
     cfg_text = to_toml(cfg.to_dict())
     out_dir = Path(out_dir) if out_dir is not None else None
     ckpt = out_dir / CHECKPOINT_NAME if out_dir is not None else None
-    state = RunState.load(ckpt, cfg, cfg_text) if resume else RunState.fresh(cfg)
+    state = RunState.load(ckpt, cfg, cfg_text) if resume else RunState.fresh(cfg, capacity=total)
+    if resume:
+        for k, v in state.craters.items():
+            grown = np.zeros(total + 1)
+            grown[: v.size] = v
+            state.craters[k] = grown
+        state.layers.ensure_capacity(total)
     params = cfg.countability.params()
     mode = cfg.countability.mode
     batch = cfg.run.batch_size
@@ -674,8 +681,10 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
             timings["form_tag"] += time.perf_counter() - t0
             state.position = end
             if end == state.next_tally and end < total:
-                do_tally()
+                tres = do_tally()
                 state.next_tally = end + state.cadence
+                if on_tally is not None and tres is not None:
+                    on_tally(end, state, tres)
             if end in snaps and out_dir is not None:
                 t0 = time.perf_counter()
                 from ctem.io import write_dem

@@ -183,19 +183,20 @@ def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SI
     """The Sinus Medii equilibrium test: ``N(>D_i) ~ D_i^-3.25`` impactors on "dry soil".
 
     MRF15 Sec. 2.4: 2000^2 px at 3.6 m/px, dry soil (mu 0.41, K1 0.24, Ybar 0.18 MPa),
-    run until the small craters reach equilibrium. The impactor range (0.1 m to 1/20 of
-    the grid side's crater) and the number of impacts are our choices; the impactor
+    run until the small craters reach equilibrium. The impactor range (0.04 px, making
+    craters of about 1 px, to side/200, making craters of about side/10) and the number
+    of impacts are our choices; the impactor
     speeds are the shipped lunar main-belt distribution. A smaller `grid` keeps the
     pixel size and shrinks the domain.
     """
     side_m = grid * pixel_size_m
-    # impactors from about 1/4 px craters to craters ~ side/20 (D_c/D_i ~ 10-20 in dry soil)
+    # impactors from ~1 px craters to craters ~ side/10 (D_c/D_i ~ 25 in dry soil at 18 km/s)
     return SimulationConfig(
         surface=SurfaceConfig(grid_size=int(grid), pixel_size_m=float(pixel_size_m)),
         target=TargetConfig(preset="dry-soil"),
         impactors=ImpactorsConfig.from_dict({
             "population": "power-law", "slope": SINUS_MEDII_SLOPE,
-            "min_diameter_m": 0.1 * pixel_size_m, "max_diameter_m": side_m / 200.0,
+            "min_diameter_m": 0.04 * pixel_size_m, "max_diameter_m": side_m / 200.0,
             "num_impacts": int(num_impacts), "velocity": "lunar-mba", "angle": "isotropic"}),
         countability=CountabilityConfig(mode="remove"),
         run=RunSection(seed=int(seed)),

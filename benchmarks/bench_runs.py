@@ -1,0 +1,181 @@
+"""Benchmarks of whole runs: the paper's calibration surfaces, stage shares, and scaling.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_runs.py full       # Mare Nostrum and Terra Alta 2000^2 (minutes)
+    .venv/bin/python benchmarks/bench_runs.py stages     # share of time per stage
+    .venv/bin/python benchmarks/bench_runs.py scaling    # grids 500-2000, crater counts over 2 decades
+    .venv/bin/python benchmarks/bench_runs.py all --write docs/performance.md
+
+Each case runs in its own subprocess so that its peak memory (ru_maxrss) is its own.
+Every figure is printed with the machine it ran on. Stage times come from differences of
+runs with stages switched off (the compiled loop cannot time itself per stage): form+tag,
+then + ejecta, + blanketing diffusion, + slope collapse; the tally is timed in Python.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+CASE = textwrap.dedent("""
+    import json, resource, sys, time
+    from ctem.config import DegradationConfig, EjectaConfig, ImpactorsConfig, RunSection
+    from ctem.run import simulate
+    from ctem.sandbox import sandbox_config
+    spec = json.loads(sys.argv[1])
+    cfg = sandbox_config(spec["terrain"], spec["grid"], crater_density_per_m2=spec.get("density"),
+                         pixel_size_m=spec.get("pixel_size_m"), seed=1)
+    if "num_impacts" in spec:
+        d = cfg.impactors.to_dict(); d.pop("density_per_m2", None); d["num_impacts"] = spec["num_impacts"]
+        cfg = cfg.replace(impactors=ImpactorsConfig.from_dict(d))
+    stage = spec.get("stage", "all")
+    if stage in ("form+tag",):
+        cfg = cfg.replace(ejecta=EjectaConfig(enabled=False))
+    if stage == "+ejecta":
+        cfg = cfg.replace(ejecta=EjectaConfig(blanketing=False))
+    if stage in ("form+tag", "+ejecta", "+blanketing"):
+        cfg = cfg.replace(degradation=DegradationConfig(slope_collapse=False))
+    cfg = cfg.replace(run=RunSection(seed=1, progress=False, batch_size=50000))
+    # compile (or load from the numba cache) outside the timing
+    warm = cfg.replace(impactors=ImpactorsConfig.from_dict({**cfg.impactors.to_dict(), "num_impacts": 10,
+                                                            "density_per_m2": None}))
+    simulate(warm)
+    t0 = time.perf_counter()
+    res = simulate(cfg)
+    wall = time.perf_counter() - t0
+    d = res.truth["diameter_m"].to_numpy()
+    out = {"spec": spec, "wall_s": wall, "num_craters": int(res.state.num_craters),
+           "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+           "timings_s": res.timings_s, "stats": res.state.stats.tolist(),
+           "pixel_size_m": cfg.surface.pixel_size_m, "num_countable": int(res.truth["countable"].sum()),
+           "produced_at_or_above": {str(x): int((d >= 0.999 * x).sum()) for x in spec.get("d_min", [])}}
+    print("RESULT " + json.dumps(out))
+""")
+
+
+def machine() -> str:
+    """One line describing the machine."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = ""
+    try:
+        kb = int(Path("/proc/meminfo").read_text().split()[1])
+        mem = f", {kb / 1024**2:.0f} GiB RAM"
+    except (OSError, ValueError, IndexError):
+        pass
+    return f"{cpu}, {os.cpu_count()} logical CPUs{mem}, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def run_case(spec: dict) -> dict:
+    """Run one case in a fresh interpreter and return its RESULT dict."""
+    proc = subprocess.run([sys.executable, "-c", CASE, json.dumps(spec)], cwd=ROOT, capture_output=True,
+                          text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    for line in proc.stdout.splitlines():
+        if line.startswith("RESULT "):
+            r = json.loads(line[7:])
+            print(json.dumps({k: r[k] for k in ("spec", "wall_s", "num_craters", "peak_rss_mb")}), flush=True)
+            return r
+    raise RuntimeError(proc.stderr[-3000:])
+
+
+def full():
+    """The paper's two big surfaces at their Table 1 densities."""
+    return [run_case({"terrain": "mare-nostrum", "grid": 2000, "d_min": [0.0415]}),
+             run_case({"terrain": "terra-alta", "grid": 2000, "d_min": [0.084]})]
+
+
+def stages(grid=1000, num=200_000):
+    """Stage shares on a Mare Nostrum surface (grid `grid`, `num` craters)."""
+    out = {}
+    for st in ("form+tag", "+ejecta", "+blanketing", "all"):
+        out[st] = run_case({"terrain": "mare-nostrum", "grid": grid, "num_impacts": num, "stage": st})
+    return out
+
+
+def scaling():
+    """Wall time and memory versus grid (1e5 craters) and versus crater count (1000^2)."""
+    rows = [run_case({"terrain": "mare-nostrum", "grid": g, "num_impacts": 100_000}) for g in (500, 1000, 2000)]
+    rows += [run_case({"terrain": "mare-nostrum", "grid": 1000, "num_impacts": n}) for n in (10_000, 1_000_000)]
+    return rows
+
+
+def report(full_rows, stage_rows, scaling_rows) -> str:
+    """Markdown of docs/performance.md."""
+    lines = ["# Performance", "", f"Machine: {machine()}.", "",
+             "Generated by `benchmarks/bench_runs.py all --write docs/performance.md` "
+             "(each case in its own process; numba compilation excluded; peak memory is the process's "
+             "maximum resident set). The machine's 2 cores were shared with other work while this ran, "
+             "so times are upper bounds.", ""]
+    if full_rows:
+        lines += ["## The paper's 2000^2 calibration surfaces (MRF15 Table 1 densities)", "",
+                  "| surface | px [mm] | craters | wall [s] | us/crater | tally [s] | peak memory [MB] |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in full_rows:
+            s = r["spec"]
+            lines.append(f"| {s['terrain']} {s['grid']}^2 | {r['pixel_size_m'] * 1e3:.2f} | {r['num_craters']} | "
+                         f"{r['wall_s']:.0f} | {1e6 * r['wall_s'] / max(r['num_craters'], 1):.0f} | "
+                         f"{r['timings_s']['tally']:.1f} | {r['peak_rss_mb']:.0f} |")
+        lines.append("")
+    if stage_rows:
+        base = {k: v["timings_s"]["form_tag"] for k, v in stage_rows.items()}
+        tot = stage_rows["all"]["wall_s"]
+        n = stage_rows["all"]["num_craters"]
+        sp = stage_rows["all"]["spec"]
+        parts = {"crater form + tagging (incl. mean plane)": base["form+tag"],
+                 "ejecta emplacement": base["+ejecta"] - base["form+tag"],
+                 "ejecta-blanketing diffusion": base["+blanketing"] - base["+ejecta"],
+                 "slope collapse": base["all"] - base["+blanketing"],
+                 "tally": stage_rows["all"]["timings_s"]["tally"],
+                 "drawing and scaling impacts": stage_rows["all"]["timings_s"]["draw_scale"]}
+        lines += [f"## Share of time per stage ({sp['terrain']} {sp['grid']}^2, {n} craters, all stages on: "
+                  f"{tot:.1f} s)", "", "| stage | time [s] | share |", "|---|---|---|"]
+        for k, v in parts.items():
+            lines.append(f"| {k} | {v:.2f} | {100 * v / tot:.0f} % |")
+        lines += ["", "Stage times are differences between runs with the stage switched on and off "
+                  "(same impacts), so a negative or tiny value means the stage costs less than the noise.", ""]
+    if scaling_rows:
+        lines += ["## How cost grows", "", "| grid | craters | wall [s] | us/crater | tally [s] | peak memory [MB] |",
+                  "|---|---|---|---|---|---|"]
+        for r in scaling_rows:
+            s = r["spec"]
+            lines.append(f"| {s['grid']}^2 | {r['num_craters']} | {r['wall_s']:.1f} | "
+                         f"{1e6 * r['wall_s'] / max(r['num_craters'], 1):.0f} | {r['timings_s']['tally']:.1f} | "
+                         f"{r['peak_rss_mb']:.0f} |")
+        lines += ["", "Mare Nostrum classes (0.5-17 cm) at the pixel size of the grid (ctem.sandbox), so the "
+                  "craters are 1-40 px wide; memory is dominated by the tag layers (n^2 x 10 layers x 13 B).", ""]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("what", choices=("full", "stages", "scaling", "all"))
+    p.add_argument("--write", metavar="FILE.md", help="write the markdown report here")
+    a = p.parse_args(argv)
+    print(f"machine: {machine()}", flush=True)
+    f = full() if a.what in ("full", "all") else []
+    st = stages() if a.what in ("stages", "all") else {}
+    sc = scaling() if a.what in ("scaling", "all") else []
+    text = report(f, st, sc)
+    print(text)
+    if a.write:
+        Path(a.write).write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
