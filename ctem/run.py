@@ -521,6 +521,22 @@ def _diffusion_filter(n, kt_px2):
     return np.exp(-kt_px2 * (ky[:, None] ** 2 + kx[None, :] ** 2))
 
 
+def drawn_diameters(cfg: SimulationConfig) -> np.ndarray:
+    """Final diameters [m] of every impact a run would form (explicit and random, resolvable
+    ones only), drawn exactly as :func:`simulate` draws them but without forming anything."""
+    target = resolve_target(cfg)
+    explicit, _ = explicit_impacts(cfg, target)
+    n_rand = num_random_impacts(cfg)
+    parts = [explicit["diameter_m"][resolvable(explicit["diameter_m"], cfg)]]
+    if n_rand:
+        sampler = _Sampler(cfg, target)
+        b = cfg.run.batch_size
+        for j in range((n_rand + b - 1) // b):
+            d = sampler.chunk(j, min(b, n_rand - j * b))["diameter_m"]
+            parts.append(d[resolvable(d, cfg)])
+    return np.concatenate(parts)
+
+
 # --------------------------------------------------------------------- the run
 @dataclasses.dataclass(frozen=True)
 class RunResult:
@@ -814,5 +830,5 @@ def run_config(cfg: SimulationConfig, out_dir, *, resume=False, progress=None, c
 
 
 __all__ = ["simulate", "run_config", "write_run_directory", "RunState", "RunResult", "truth_table",
-           "form_vectors", "resolvable", "num_random_impacts", "explicit_impacts", "resolve_target",
+           "form_vectors", "resolvable", "drawn_diameters", "num_random_impacts", "explicit_impacts", "resolve_target",
            "diffuse_periodic", "surface_id_for", "smallest_counted_m", "CHECKPOINT_NAME"]
