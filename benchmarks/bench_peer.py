@@ -74,6 +74,22 @@ def main(argv=None):
     for r in out:
         print(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f} | {r[5]} | {r[6]} |")
     print(f"\npeer: one tally {PEER['tally']}; grid set-up {PEER['setup']}")
+    from ctem.config import DegradationConfig, EjectaConfig
+
+    base = config(rows, 4.0)
+    variants = {"form + tagging": base.replace(ejecta=EjectaConfig(enabled=False),
+                                               degradation=DegradationConfig(slope_collapse=False)),
+                "+ ejecta": base.replace(ejecta=EjectaConfig(truncation_radii=4.0, blanketing=False),
+                                         degradation=DegradationConfig(slope_collapse=False)),
+                "+ blanketing diffusion": base.replace(degradation=DegradationConfig(slope_collapse=False)),
+                "+ slope collapse (all)": base}
+    print("\n| stages on (ejecta at 4 R) | ms/crater (loop) | stage increment [ms/crater] |")
+    print("|---|---|---|")
+    prev = 0.0
+    for label, c in variants.items():
+        ms = 1e3 * simulate(c).timings_s["form_tag"] / len(rows)
+        print(f"| {label} | {ms:.2f} | {ms - prev:+.2f} |")
+        prev = ms
     return 0
 
 

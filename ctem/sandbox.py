@@ -203,6 +203,20 @@ def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SI
     )
 
 
-__all__ = ["TERRAINS", "DEFAULT_DENSITY_PER_M2", "PAPER_TABLE1", "PAPER_PIXEL_SIZE_M",
+def preset_configs() -> dict:
+    """The shipped example configs (``ctem/presets/*.toml``, copied in ``examples/``), by file stem.
+
+    The five MRF15 Table 1 surfaces and the full-size Sinus Medii test; the files are
+    these configs written with :func:`ctem.config.to_toml` (a test keeps them equal).
+    """
+    out = {}
+    for name, terrain, grid, _, _, _, density in PAPER_TABLE1:
+        stem = f"{terrain}-{grid}" + ("-saturated" if "saturated" in name else "")
+        out[stem] = sandbox_config(terrain, grid, crater_density_per_m2=density, seed=1)
+    out["sinus-medii"] = sinus_medii_config()
+    return out
+
+
+__all__ = ["preset_configs", "TERRAINS", "DEFAULT_DENSITY_PER_M2", "PAPER_TABLE1", "PAPER_PIXEL_SIZE_M",
            "population", "implied_geometry", "sandbox_pixel_size_m", "sandbox_config",
            "sinus_medii_config", "SINUS_MEDII_GRID", "SINUS_MEDII_PIXEL_SIZE_M", "SINUS_MEDII_SLOPE"]

@@ -38,3 +38,18 @@ def test_presets_are_measure_mode_and_pixel_size_is_interpolated():
     assert cfg.countability.mode == "measure"
     px = cfg.surface.pixel_size_m
     assert sandbox.PAPER_PIXEL_SIZE_M[("mare-nostrum", 500)] < px < sandbox.PAPER_PIXEL_SIZE_M[("mare-nostrum", 2000)]
+
+
+def test_shipped_presets_equal_the_generated_configs_and_load():
+    from pathlib import Path
+
+    from ctem.config import load_config, to_toml
+
+    root = Path(__file__).resolve().parents[2]
+    presets = sandbox.preset_configs()
+    assert len(presets) == 6
+    for stem, cfg in presets.items():
+        path = root / "ctem" / "presets" / f"{stem}.toml"
+        assert load_config(path) == cfg, stem
+        assert to_toml(cfg.to_dict()) in path.read_text()
+        assert (root / "examples" / f"{stem}.toml").read_bytes() == path.read_bytes()
