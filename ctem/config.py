@@ -355,7 +355,9 @@ class ImpactorsConfig(Section):
       the default file is the shipped 2015-era lunar production.
 
     How many: ``num_impacts``, or ``density_per_m2`` (impacts per m^2 at or above the
-    smallest size), or for ``tabulated`` the ``exposure`` multiplying the table.
+    smallest size), or ``npf_per_m2`` (N_pf, impactors larger than 10 km per m^2, MRF15
+    Sec. 3), or for ``tabulated`` the ``exposure`` multiplying the table. The actual count
+    is a Poisson draw around the mean (except ``num_impacts``).
     Craters given by diameter (``size_of = "crater"``, ``gault-steps`` and
     ``[[craters]]`` with ``diameter_m``) get their impactor by inverting the scaling at
     ``velocity_m_s`` and a vertical impact, stated in the run's config.toml.
@@ -382,6 +384,8 @@ class ImpactorsConfig(Section):
     num_impacts: int | None = param(None, doc="number of random impacts", ge=0, le=10**9)
     density_per_m2: float | None = param(None, doc="random impacts per m^2 at or above the "
                                          "smallest size", unit="1/m^2", ge=0.0)
+    npf_per_m2: float | None = param(None, doc="N_pf: impactors larger than 10 km per m^2 (MRF15 Sec. 3; "
+                                     "sets the count through the population's shape)", unit="1/m^2", ge=0.0)
     velocity: str = param("lunar-mba", doc="impact speeds: 'fixed' (velocity_m_s), 'lunar-mba' "
                           "(shipped distribution) or 'file'", choices=VELOCITY_MODELS)
     velocity_m_s: float = param(LUNAR_RMS_VELOCITY_M_S, doc="fixed impact speed, and the stated "
@@ -403,8 +407,11 @@ class ImpactorsConfig(Section):
                                choices=SUBRESOLUTION_MODES)
 
     def validate(self):
-        if self.num_impacts is not None and self.density_per_m2 is not None:
-            raise UserError("impactors: give num_impacts or density_per_m2, not both")
+        given = [k for k in ("num_impacts", "density_per_m2", "npf_per_m2") if getattr(self, k) is not None]
+        if len(given) > 1:
+            raise UserError(f"impactors: give one of num_impacts, density_per_m2, npf_per_m2 (got {', '.join(given)})")
+        if self.npf_per_m2 is not None and self.crater_sizes:
+            raise UserError("impactors.npf_per_m2: needs a population of impactor sizes (size_of = 'impactor')")
         if self.population == "power-law":
             if self.min_diameter_m is None or self.max_diameter_m is None:
                 raise UserError("impactors.min_diameter_m: power-law needs min_diameter_m and "

@@ -84,6 +84,12 @@ def num_random_impacts(cfg: SimulationConfig) -> int:
     area = cfg.surface.side_m**2
     if imp.density_per_m2 is not None:
         mean = imp.density_per_m2 * area
+    elif imp.npf_per_m2 is not None:
+        from ctem import production
+
+        sampler = _Sampler(cfg, resolve_target(cfg))
+        d_min = imp.min_diameter_m or float(sampler.sfd.diameters_m[0])
+        mean = production.expected_impactor_count(imp.npf_per_m2 * 1e6, area, sampler.sfd, d_min_m=d_min)
     elif imp.population == "tabulated":
         table = _production_table(imp)
         d_min = imp.min_diameter_m or float(table.diameters_m[0])

@@ -183,3 +183,26 @@ def test_periodic_diffusion_decays_a_sine_mode_exactly_and_conserves_mass():
     expected = 2.0 + decay * np.sin(2 * np.pi * x / (n * px))[None, :] * np.ones((n, 1))
     np.testing.assert_allclose(z, expected, atol=1e-12)
     assert z.mean() == pytest.approx(2.0, abs=1e-12)
+
+
+def test_npf_density_sets_the_impact_count():
+    from ctem.run import num_random_impacts
+
+    # power law N(>D) ~ D^-2 from 1 m: N(>10 km) / N(>1 m) = 1e-8; N_pf = 1e-12 per m^2 over 64^2 m^2
+    cfg = cfg_with(impactors={"size_of": "impactor", "min_diameter_m": 1.0, "max_diameter_m": 1e5,
+                              "num_impacts": None, "npf_per_m2": 1e-12})
+    mean = 1e-12 * 64**2 * ((1.0**-2 - 1e5**-2) / (1e4**-2 - 1e5**-2))
+    n = num_random_impacts(cfg)
+    assert abs(n - mean) < 5 * np.sqrt(mean)
+    with pytest.raises(Exception, match="one of num_impacts"):
+        cfg_with(impactors={"npf_per_m2": 1e-12})
+
+
+def test_snapshots_are_written(tmp_path):
+    cfg = cfg_with(output={"snapshots": 3})
+    run_config(cfg, tmp_path / "s", progress=False)
+    snaps = sorted((tmp_path / "s" / "snapshots").glob("dem_*.tif"))
+    assert [p.name for p in snaps] == ["dem_0001.tif", "dem_0002.tif", "dem_0003.tif"]
+    from ctem.io import read_dem
+
+    assert read_dem(snaps[-1]).std() > 0
