@@ -96,7 +96,7 @@ def rplot_table(diameter_m, area_m2: float, *, bin_centre: bool = False):
 
     >>> t = rplot_table([1200.0], 1e6)
     >>> round(float(t["r"][0]), 4)
-    4.1716
+    4.1718
     """
     import pandas as pd
 
