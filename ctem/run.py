@@ -749,8 +749,10 @@ def truth_table(state: RunState, res):
         t[k] = state.craters[k][ids]
     t["formed_index"] = ids - 1
     obs = res.observed_columns()
-    pos = {int(c): i for i, c in enumerate(res.crater_id)} if ids.size else {}
-    idx = np.array([pos[int(c)] for c in ids], dtype=np.int64) if ids.size else np.zeros(0, np.int64)
+    # the tally reports every formed id in increasing order
+    idx = np.searchsorted(res.crater_id, ids)
+    if ids.size and not np.array_equal(res.crater_id[np.minimum(idx, res.crater_id.size - 1)], ids):
+        raise RuntimeError("the final tally does not report every formed crater")
     for k, v in obs.items():
         t[k] = np.asarray(v)[idx]
     t["erased"] = np.asarray(t["erased"], bool) | np.asarray(res.erased_now, bool)[idx]
