@@ -12,6 +12,15 @@ the same heights (Jacobi) and then applied; every transfer is added to one cell 
 subtracted from another, so volume is conserved to rounding. Passes repeat until no
 excess exceeds ``tolerance_m`` or ``max_num_iter`` passes have been made. The ejecta
 cover changes by the same amounts, floored at 0. Twin: ``tests/reference/collapse.py``.
+
+Implementation (same numbers, bit for bit, as visiting every link of the window in
+row-major order of its origin pixel, E, S, SE, SW). Each pass *gathers*: every pixel of
+the visited box sums the transfers of its own 8 links, in that same order, so the loop
+over a row has no dependence between pixels (the compiler vectorises it) and no branch.
+A link whose two ends did not move in a pass keeps its height difference, so after the
+first pass (the whole window) a pass visits only the box of the pixels moved in the
+pass before, grown by one pixel. Windows that span a whole periodic axis use the plain
+scatter loop (:func:`_collapse_scatter`).
 """
 
 import numpy as np
@@ -35,55 +44,244 @@ def _neighbour(i, di, size, periodic):
 
 
 @jit
-def collapse_window(elevation_m, ejecta_thickness_m, spec, pixel_size_m, critical_tangent, tolerance_m,
-                    max_num_iter, work):
-    """Relax slopes steeper than `critical_tangent` inside a window; modifies the grids in place.
+def _transfer(z_origin, z_target, limit_m, tolerance_m, half_w):
+    """Signed transfer to the origin of one link and whether the link is too steep.
 
-    Parameters
-    ----------
-    elevation_m, ejecta_thickness_m : ndarray (n, n) float64
-        Elevation and ejecta cover [m], modified in place inside the window.
-    spec : ndarray (WIN_SIZE,) int64
-        The window (:func:`ctem._kernels.stamp.window_spec`).
-    pixel_size_m : float
-        Pixel side [m].
-    critical_tangent : float
-        Tangent of the angle of repose [dimensionless].
-    tolerance_m : float
-        A link counts as too steep when its excess height exceeds this [m].
-    max_num_iter : int
-        Upper bound on the number of passes.
-    work : ndarray (3, >= height, >= width) float64
-        Scratch.
-
-    Returns
-    -------
-    num_iter : int
-        Passes that moved material (0: nothing was too steep; ``max_num_iter``:
-        stopped by the bound, slopes may still exceed the critical one).
+    ``diff = z_target - z_origin``; when ``|diff| - limit_m > tolerance_m`` the origin
+    gains ``half_w * (|diff| - limit_m)`` if ``diff > 0`` (loses it otherwise) and the
+    target the opposite [m]; else 0.
     """
-    n = spec[WIN_N]
-    row0 = spec[WIN_ROW0]
-    col0 = spec[WIN_COL0]
-    height = spec[WIN_HEIGHT]
-    width = spec[WIN_WIDTH]
-    periodic_rows = height == n
-    periodic_cols = width == n
-    z = work[0]
-    dz = work[1]
-    total = work[2]
-    for i in range(height):
-        row = (row0 + i) % n
-        for j in range(width):
-            z[i, j] = elevation_m[row, (col0 + j) % n]
-    total[:height, :width] = 0.0
-    limit_face = critical_tangent * pixel_size_m
-    limit_diag = critical_tangent * pixel_size_m * np.sqrt(2.0)
+    diff = z_target - z_origin
+    excess = abs(diff) - limit_m
+    steep = excess > tolerance_m
+    q = half_w * excess if steep else 0.0
+    return (q if diff > 0.0 else -q), steep
+
+
+@jit
+def _link_row(z_origin, z_target, out, count, limit_m, tolerance_m, half_w):
+    """``out[j]`` = signed transfer of the link from ``z_origin[j]`` to ``z_target[j]``, ``j < count``.
+
+    The callers pass row views that start at the first column of the box, so that every
+    index is provably >= 0 and the loop vectorises.
+    """
+    for j in range(count):
+        out[j] = _transfer(z_origin[j], z_target[j], limit_m, tolerance_m, half_w)[0]
+
+
+@jit
+def _pixel_change(a, p_s, b, e, c_e, c_s, c_se, c_sw):
+    """Change of one pixel from its 8 signed link transfers, and whether one is not 0.
+
+    The order is that of a row-major scatter over link origins (E, S, SE, SW each): the
+    links from ``(i-1, j-1)`` (``a``), ``(i-1, j)``, ``(i-1, j+1)`` (``b``), ``(i, j-1)``
+    (``e``), then its own four.
+    """
+    d = (((((((0.0 - a) - p_s) - b) - e) + c_e) + c_s) + c_se) + c_sw
+    moved = ((a != 0.0) | (p_s != 0.0) | (b != 0.0) | (e != 0.0) | (c_e != 0.0) | (c_s != 0.0) | (c_se != 0.0)
+             | (c_sw != 0.0))
+    return d, moved
+
+
+@jit
+def _row_change(zi, ti, p_s, p_se, p_sw, c_e, c_s, c_se, c_sw, count):
+    """Apply the changes of the `count` pixels of one box row; returns the first and last moved one.
+
+    All arguments are row views starting at the first column of the box (indices
+    provably >= 0: the loop vectorises); transfers from outside the box are 0.
+    ``first > last`` when none moved.
+    """
+    first = count
+    last = -1
+    if count == 1:
+        d, moved = _pixel_change(0.0, p_s[0], 0.0, 0.0, c_e[0], c_s[0], c_se[0], c_sw[0])
+        zi[0] += d
+        ti[0] += d
+        return (0, 0) if moved else (first, last)
+    d, moved = _pixel_change(0.0, p_s[0], p_sw[1], 0.0, c_e[0], c_s[0], c_se[0], c_sw[0])
+    zi[0] += d
+    ti[0] += d
+    if moved:
+        first = 0
+        last = 0
+    lo_moved = count
+    hi_moved = -1
+    for j in range(1, count - 1):
+        d, moved = _pixel_change(p_se[j - 1], p_s[j], p_sw[j + 1], c_e[j - 1], c_e[j], c_s[j], c_se[j], c_sw[j])
+        lo_moved = min(lo_moved, j if moved else count)
+        hi_moved = max(hi_moved, j if moved else -1)
+        zi[j] += d
+        ti[j] += d
+    first = min(first, lo_moved)
+    last = max(last, hi_moved)
+    j = count - 1
+    d, moved = _pixel_change(p_se[j - 1], p_s[j], 0.0, c_e[j - 1], c_e[j], c_s[j], c_se[j], c_sw[j])
+    zi[j] += d
+    ti[j] += d
+    if moved:
+        first = min(first, j)
+        last = j
+    return first, last
+
+
+@jit
+def _rows_pass(z, total, links, r_lo, r_hi, c_lo, c_hi, limit_face, limit_diag, tolerance_m, half_w):
+    """One pass over the box ``[r_lo, r_hi] x [c_lo, c_hi]`` of a closed window, row by row.
+
+    ``links`` (>= 7 rows of >= width) holds the signed transfers of the links of the
+    current row (E, S, SE, SW) and of the row above (S, SE, SW); each link is computed
+    once (vectorised). A row is updated in place as soon as all its links are known (the
+    rows below still see the old heights, so the pass is Jacobi). Links leaving the box
+    are not steep (module notes) and count as 0. Returns the box of the moved pixels
+    ``(row_lo, row_hi, col_lo, col_hi)``, ``row_hi < 0`` when none moved.
+    """
+    m_rlo, m_rhi, m_clo, m_chi = r_hi + 1, -1, c_hi + 1, -1
+    count = c_hi - c_lo + 1
+    c_e = links[6, c_lo:]
+    above = 3 * ((r_lo + 1) & 1)
+    for k in range(above, above + 3):
+        links[k, c_lo:c_hi + 1] = 0.0
+    for i in range(r_lo, r_hi + 1):
+        cur = 3 * (i & 1)
+        prev = 3 - cur
+        c_s = links[cur, c_lo:]
+        c_se = links[cur + 1, c_lo:]
+        c_sw = links[cur + 2, c_lo:]
+        zi = z[i, c_lo:]
+        _link_row(zi, zi[1:], c_e, count - 1, limit_face, tolerance_m, half_w)
+        c_e[count - 1] = 0.0
+        if i < r_hi:
+            zn = z[i + 1, c_lo:]
+            _link_row(zi, zn, c_s, count, limit_face, tolerance_m, half_w)
+            _link_row(zi, zn[1:], c_se, count - 1, limit_diag, tolerance_m, half_w)
+            _link_row(zi[1:], zn, c_sw[1:], count - 1, limit_diag, tolerance_m, half_w)
+            c_se[count - 1] = 0.0
+            c_sw[0] = 0.0
+        else:
+            c_s[:count] = 0.0
+            c_se[:count] = 0.0
+            c_sw[:count] = 0.0
+        first, last = _row_change(zi, total[i, c_lo:], links[prev, c_lo:], links[prev + 1, c_lo:],
+                                  links[prev + 2, c_lo:], c_e, c_s, c_se, c_sw, count)
+        if first <= last:
+            m_rlo = min(m_rlo, i)
+            m_rhi = i
+            m_clo = min(m_clo, c_lo + first)
+            m_chi = max(m_chi, c_lo + last)
+    return m_rlo, m_rhi, m_clo, m_chi
+
+
+@jit
+def _scatter_link(z, dz, i, j, a, b, limit_m, tolerance_m, half_w):
+    """Scatter the transfer of the link ``(i, j) -> (a, b)`` into `dz`; returns whether it is too steep."""
+    diff = z[a, b] - z[i, j]
+    excess = abs(diff) - limit_m
+    if excess > tolerance_m:
+        q = half_w * excess
+        if diff > 0.0:
+            dz[a, b] -= q
+            dz[i, j] += q
+        else:
+            dz[a, b] += q
+            dz[i, j] -= q
+        return True
+    return False
+
+
+@jit
+def _scatter_pass(z, dz, total, r_lo, r_hi, c_lo, c_hi, limit_face, limit_diag, tolerance_m, half_w):
+    """:func:`_rows_pass` as a scalar scatter over link origins (cheaper on narrow boxes).
+
+    Same links, same order of the sums, same result bit for bit.
+    """
+    for i in range(r_lo, r_hi + 1):
+        for j in range(c_lo, c_hi + 1):
+            dz[i, j] = 0.0
+    m_rlo, m_rhi, m_clo, m_chi = r_hi + 1, -1, c_hi + 1, -1
+    for i in range(r_lo, r_hi + 1):
+        below = i < r_hi
+        for j in range(c_lo, c_hi + 1):
+            right = j < c_hi
+            steep_e = right and _scatter_link(z, dz, i, j, i, j + 1, limit_face, tolerance_m, half_w)
+            steep_s = below and _scatter_link(z, dz, i, j, i + 1, j, limit_face, tolerance_m, half_w)
+            steep_se = below and right and _scatter_link(z, dz, i, j, i + 1, j + 1, limit_diag, tolerance_m, half_w)
+            steep_sw = below and j > c_lo and _scatter_link(z, dz, i, j, i + 1, j - 1, limit_diag, tolerance_m,
+                                                            half_w)
+            if steep_e or steep_s or steep_se or steep_sw:
+                m_rlo = min(m_rlo, i)
+                m_rhi = max(m_rhi, i + 1 if (steep_s or steep_se or steep_sw) else i)
+                m_clo = min(m_clo, j - 1 if steep_sw else j)
+                m_chi = max(m_chi, j + 1 if (steep_e or steep_se) else j)
+    for i in range(m_rlo, m_rhi + 1):
+        for j in range(m_clo, m_chi + 1):
+            z[i, j] += dz[i, j]
+            total[i, j] += dz[i, j]
+    return m_rlo, m_rhi, m_clo, m_chi
+
+
+#: Box width from which a pass is computed row by row (vectorised) rather than by a scatter.
+ROWS_MIN_WIDTH = 40
+
+
+@jit
+def _collapse_closed(z, dz, total, height, width, limit_face, limit_diag, tolerance_m, max_num_iter):
+    """The passes on a closed window (``height >= 7``): the whole window, then the box of
+    the pixels moved in the pass before grown by one pixel. Needs ``tolerance_m >
+    1e-300``, so that a link is too steep exactly when its transfer is not 0."""
     half_w = 0.5 * LINK_WEIGHT
     num_iter = 0
-    # Links whose two ends did not move in the last pass keep their slope, so each pass
-    # only visits the links touching the bounding box of the cells moved in the pass
-    # before (exactly the same result as visiting the whole window).
+    r_lo, r_hi, c_lo, c_hi = 0, height - 1, 0, width - 1
+    while num_iter < max_num_iter:
+        if c_hi - c_lo + 1 >= ROWS_MIN_WIDTH:
+            m_rlo, m_rhi, m_clo, m_chi = _rows_pass(z, total, dz, r_lo, r_hi, c_lo, c_hi, limit_face, limit_diag,
+                                                    tolerance_m, half_w)
+        else:
+            m_rlo, m_rhi, m_clo, m_chi = _scatter_pass(z, dz, total, r_lo, r_hi, c_lo, c_hi, limit_face,
+                                                       limit_diag, tolerance_m, half_w)
+        if m_rhi < 0:
+            break
+        num_iter += 1
+        r_lo, r_hi = max(m_rlo - 1, 0), min(m_rhi + 1, height - 1)
+        c_lo, c_hi = max(m_clo - 1, 0), min(m_chi + 1, width - 1)
+    return num_iter
+
+
+@jit
+def _copy_in(z, elevation_m, row0, col0, height, width, n):
+    """``z[i, j] = elevation_m[(row0 + i) % n, (col0 + j) % n]`` in at most 2 runs per row."""
+    split = min(width, n - col0)
+    for i in range(height):
+        src = elevation_m[(row0 + i) % n]
+        dst = z[i]
+        for j in range(split):
+            dst[j] = src[col0 + j]
+        for j in range(split, width):
+            dst[j] = src[col0 + j - n]
+
+
+@jit
+def _write_back(elevation_m, ejecta_thickness_m, z, total, row0, col0, height, width, n):
+    """Copy the changed window cells back; the ejecta cover changes by ``total``, floored at 0."""
+    for i in range(height):
+        row = (row0 + i) % n
+        el = elevation_m[row]
+        ej = ejecta_thickness_m[row]
+        for j in range(width):
+            t = total[i, j]
+            if t != 0.0:
+                col = col0 + j
+                if col >= n:
+                    col -= n
+                el[col] = z[i, j]
+                ej[col] = max(ej[col] + t, 0.0)
+
+
+@jit
+def _collapse_scatter(z, dz, total, height, width, periodic_rows, periodic_cols, limit_face, limit_diag,
+                      tolerance_m, max_num_iter):
+    """The passes as a row-major scatter over link origins (any window, periodic or not)."""
+    half_w = 0.5 * LINK_WEIGHT
+    num_iter = 0
     i_lo, i_hi, j_lo, j_hi = 0, height - 1, 0, width - 1
     while num_iter < max_num_iter:
         if periodic_rows:
@@ -135,11 +333,57 @@ def collapse_window(elevation_m, ejecta_thickness_m, spec, pixel_size_m, critica
             for j in range(j_lo, j_hi + 1):
                 z[i, j] += dz[i, j]
                 total[i, j] += dz[i, j]
-    for i in range(height):
-        row = (row0 + i) % n
-        for j in range(width):
-            if total[i, j] != 0.0:
-                col = (col0 + j) % n
-                elevation_m[row, col] = z[i, j]
-                ejecta_thickness_m[row, col] = max(ejecta_thickness_m[row, col] + total[i, j], 0.0)
+    return num_iter
+
+
+@jit
+def collapse_window(elevation_m, ejecta_thickness_m, spec, pixel_size_m, critical_tangent, tolerance_m,
+                    max_num_iter, work):
+    """Relax slopes steeper than `critical_tangent` inside a window; modifies the grids in place.
+
+    Parameters
+    ----------
+    elevation_m, ejecta_thickness_m : ndarray (n, n) float64
+        Elevation and ejecta cover [m], modified in place inside the window.
+    spec : ndarray (WIN_SIZE,) int64
+        The window (:func:`ctem._kernels.stamp.window_spec`).
+    pixel_size_m : float
+        Pixel side [m].
+    critical_tangent : float
+        Tangent of the angle of repose [dimensionless].
+    tolerance_m : float
+        A link counts as too steep when its excess height exceeds this [m].
+    max_num_iter : int
+        Upper bound on the number of passes.
+    work : ndarray (3, >= height, >= width) float64
+        Scratch.
+
+    Returns
+    -------
+    num_iter : int
+        Passes that moved material (0: nothing was too steep; ``max_num_iter``:
+        stopped by the bound, slopes may still exceed the critical one).
+    """
+    n = spec[WIN_N]
+    row0 = spec[WIN_ROW0]
+    col0 = spec[WIN_COL0]
+    height = spec[WIN_HEIGHT]
+    width = spec[WIN_WIDTH]
+    periodic_rows = height == n
+    periodic_cols = width == n
+    z = work[0]
+    dz = work[1]
+    total = work[2]
+    _copy_in(z, elevation_m, row0, col0, height, width, n)
+    total[:height, :width] = 0.0
+    limit_face = critical_tangent * pixel_size_m
+    limit_diag = critical_tangent * pixel_size_m * np.sqrt(2.0)
+    if periodic_rows or periodic_cols or height < 7 or not tolerance_m > 1e-300:
+        num_iter = _collapse_scatter(z, dz, total, height, width, periodic_rows, periodic_cols, limit_face,
+                                     limit_diag, tolerance_m, max_num_iter)
+    else:
+        num_iter = _collapse_closed(z, dz, total, height, width, limit_face, limit_diag, tolerance_m,
+                                    max_num_iter)
+    if num_iter > 0:
+        _write_back(elevation_m, ejecta_thickness_m, z, total, row0, col0, height, width, n)
     return num_iter
