@@ -12,6 +12,13 @@ subtracted from the other, so the volume is conserved to rounding. No flux cross
 window border; a window that spans a whole grid axis is periodic along it. The number of
 sub-steps is ``ceil(4 K_max dt_total / dx^2)`` (each sub-step ``dt <= dx^2 / (4 K_max)``,
 the stability limit of the 5-point scheme). Twin: ``tests/reference/diffusion.py``.
+
+Implementation (the same numbers, bit for bit, as accumulating every face flux in
+row-major order of the face's first cell, east face before south face): each sub-step
+*gathers* the four face fluxes of every cell in that same order and writes the new
+height into a second buffer (the two halves of `work` alternate), so that the loop over
+the inner cells of a row has no dependence between cells and no branch and vectorises;
+border cells, where a periodic axis changes the order, take :func:`_cell_change`.
 """
 
 import numpy as np
@@ -21,47 +28,69 @@ from ctem._numba import jit
 
 
 @jit
-def diffuse_window(elevation_m, spec, kappa_window_px2, work):
-    """Diffuse the elevation inside a window for one time unit; modifies `elevation_m` in place.
+def _face_flux(c, kappa_a, kappa_b, z_a, z_b):
+    """Flux from cell b into cell a through their face, ``c K_face (z_b - z_a)``, K_face their mean; 0 when K_face is 0."""
+    k_face = 0.5 * (kappa_a + kappa_b)
+    return c * k_face * (z_b - z_a) if k_face != 0.0 else 0.0
 
-    Parameters
-    ----------
-    elevation_m : ndarray (n, n) float64
-        Elevation [m], modified in place inside the window.
-    spec : ndarray (WIN_SIZE,) int64
-        The window (:func:`ctem._kernels.stamp.window_spec`).
-    kappa_window_px2 : ndarray (>= height, >= width) float64
-        Diffusivity times the duration over the pixel area, ``K t / dx^2``
-        [dimensionless], per window cell; not modified.
-    work : ndarray (2, >= height, >= width) float64
-        Scratch.
 
-    Returns
-    -------
-    num_substeps : int
-        Explicit sub-steps taken (0 when K is zero everywhere).
+@jit
+def _cell_change(z, kappa, i, j, height, width, periodic_rows, periodic_cols, c):
+    """Change of cell ``(i, j)`` in one sub-step, summed in the order of the row-major scatter.
+
+    The fluxes through the faces of the cell are ordered by the face's first cell (the
+    north face belongs to the cell above, the west face to the cell on the left; across a
+    periodic border these come after the cell's own east and south faces).
     """
-    n = spec[WIN_N]
-    row0 = spec[WIN_ROW0]
-    col0 = spec[WIN_COL0]
-    height = spec[WIN_HEIGHT]
-    width = spec[WIN_WIDTH]
-    periodic_rows = height == n
-    periodic_cols = width == n
-    kappa_max = 0.0
-    for i in range(height):
-        for j in range(width):
-            kappa_max = max(kappa_max, kappa_window_px2[i, j])
-    if kappa_max <= 0.0:
-        return 0
-    # kappa is K t / dx^2: the scheme is written in pixel units over a unit duration.
-    num_substeps = int(np.ceil(4.0 * kappa_max))
-    z = work[0]
-    dz = work[1]
-    for i in range(height):
-        row = (row0 + i) % n
-        for j in range(width):
-            z[i, j] = elevation_m[row, (col0 + j) % n]
+    zij = z[i, j]
+    kij = kappa[i, j]
+    has_up = i > 0 or (periodic_rows and height > 1)
+    has_left = j > 0 or (periodic_cols and width > 1)
+    iu = i - 1 if i > 0 else height - 1
+    jl = j - 1 if j > 0 else width - 1
+    q_up = _face_flux(c, kappa[iu, j], kij, z[iu, j], zij) if has_up else 0.0
+    q_left = _face_flux(c, kappa[i, jl], kij, z[i, jl], zij) if has_left else 0.0
+    q_east = 0.0
+    if j + 1 < width or (periodic_cols and width > 1):
+        jr = j + 1 if j + 1 < width else 0
+        q_east = _face_flux(c, kij, kappa[i, jr], zij, z[i, jr])
+    q_south = 0.0
+    if i + 1 < height or (periodic_rows and height > 1):
+        i_d = i + 1 if i + 1 < height else 0
+        q_south = _face_flux(c, kij, kappa[i_d, j], zij, z[i_d, j])
+    acc = 0.0
+    if i > 0:
+        acc -= q_up
+    if j > 0:
+        acc -= q_left
+    acc += q_east
+    acc += q_south
+    if j == 0:
+        acc -= q_left
+    if i == 0:
+        acc -= q_up
+    return acc
+
+
+@jit
+def _inner_row(z, kappa, z_next, i, width, c):
+    """``z_next[i, j]`` = the new height of the inner cells ``1 <= j <= width - 2`` of an inner row ``i``.
+
+    All four faces exist and the order is the plain one; no branch, vectorised.
+    """
+    for j in range(1, width - 1):
+        zij = z[i, j]
+        kij = kappa[i, j]
+        q_up = _face_flux(c, kappa[i - 1, j], kij, z[i - 1, j], zij)
+        q_left = _face_flux(c, kappa[i, j - 1], kij, z[i, j - 1], zij)
+        q_east = _face_flux(c, kij, kappa[i, j + 1], zij, z[i, j + 1])
+        q_south = _face_flux(c, kij, kappa[i + 1, j], zij, z[i + 1, j])
+        z_next[i, j] = zij + ((((0.0 - q_up) - q_left) + q_east) + q_south)
+
+
+@jit
+def _substeps_scatter(z, dz, kappa_window_px2, height, width, periodic_rows, periodic_cols, num_substeps):
+    """The sub-steps as a row-major scatter of face fluxes (cheaper on narrow windows; same result)."""
     c = 1.0 / num_substeps
     for _ in range(num_substeps):
         dz[:height, :width] = 0.0
@@ -96,8 +125,86 @@ def diffuse_window(elevation_m, spec, kappa_window_px2, work):
         for i in range(height):
             for j in range(width):
                 z[i, j] += dz[i, j]
+
+
+@jit
+def _substeps_gather(z, z_next, kappa, height, width, periodic_rows, periodic_cols, num_substeps):
+    """The sub-steps gathering per cell into the other buffer; returns the buffer holding the result."""
+    c = 1.0 / num_substeps
+    for _ in range(num_substeps):
+        for i in range(height):
+            if 0 < i < height - 1 and width > 2:
+                _inner_row(z, kappa, z_next, i, width, c)
+                z_next[i, 0] = z[i, 0] + _cell_change(z, kappa, i, 0, height, width, periodic_rows,
+                                                      periodic_cols, c)
+                z_next[i, width - 1] = z[i, width - 1] + _cell_change(z, kappa, i, width - 1, height, width,
+                                                                      periodic_rows, periodic_cols, c)
+            else:
+                for j in range(width):
+                    z_next[i, j] = z[i, j] + _cell_change(z, kappa, i, j, height, width, periodic_rows,
+                                                          periodic_cols, c)
+        z, z_next = z_next, z
+    return z
+
+
+#: Window width from which the sub-steps gather per cell (vectorised) rather than scatter.
+GATHER_MIN_WIDTH = 48
+
+
+@jit
+def diffuse_window(elevation_m, spec, kappa_window_px2, work):
+    """Diffuse the elevation inside a window for one time unit; modifies `elevation_m` in place.
+
+    Parameters
+    ----------
+    elevation_m : ndarray (n, n) float64
+        Elevation [m], modified in place inside the window.
+    spec : ndarray (WIN_SIZE,) int64
+        The window (:func:`ctem._kernels.stamp.window_spec`).
+    kappa_window_px2 : ndarray (>= height, >= width) float64
+        Diffusivity times the duration over the pixel area, ``K t / dx^2``
+        [dimensionless], per window cell; not modified.
+    work : ndarray (2, >= height, >= width) float64
+        Scratch.
+
+    Returns
+    -------
+    num_substeps : int
+        Explicit sub-steps taken (0 when K is zero everywhere).
+    """
+    n = spec[WIN_N]
+    row0 = spec[WIN_ROW0]
+    col0 = spec[WIN_COL0]
+    height = spec[WIN_HEIGHT]
+    width = spec[WIN_WIDTH]
+    periodic_rows = height == n
+    periodic_cols = width == n
+    kappa = kappa_window_px2
+    kappa_max = 0.0
     for i in range(height):
-        row = (row0 + i) % n
         for j in range(width):
-            elevation_m[row, (col0 + j) % n] = z[i, j]
+            kappa_max = max(kappa_max, kappa[i, j])
+    if kappa_max <= 0.0:
+        return 0
+    # kappa is K t / dx^2: the scheme is written in pixel units over a unit duration.
+    num_substeps = int(np.ceil(4.0 * kappa_max))
+    z = work[0]
+    z_next = work[1]
+    split = min(width, n - col0)
+    for i in range(height):
+        src = elevation_m[(row0 + i) % n]
+        for j in range(split):
+            z[i, j] = src[col0 + j]
+        for j in range(split, width):
+            z[i, j] = src[col0 + j - n]
+    if width < GATHER_MIN_WIDTH:
+        _substeps_scatter(z, z_next, kappa, height, width, periodic_rows, periodic_cols, num_substeps)
+    else:
+        z = _substeps_gather(z, z_next, kappa, height, width, periodic_rows, periodic_cols, num_substeps)
+    for i in range(height):
+        dst = elevation_m[(row0 + i) % n]
+        for j in range(split):
+            dst[col0 + j] = z[i, j]
+        for j in range(split, width):
+            dst[col0 + j - n] = z[i, j]
     return num_substeps
