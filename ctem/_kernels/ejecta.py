@@ -68,6 +68,48 @@ def ray_coverage(ray_reach_m, continuous_m, l_m):
 
 
 @jit
+def _coverage_tables(ray_reach_m, continuous_m):
+    """Ray spans ``L_j - l_c`` sorted increasingly, and the suffix sums of their inverses.
+
+    With ``x = l - l_c`` and ``m`` the number of spans ``<= x``, the sum of
+    :func:`ray_coverage` is ``(N - m) - x * suffix[m]`` (the rays that still reach ``l``
+    contribute ``1 - x / span`` each); O(N) per crater instead of per pixel.
+    """
+    num_rays = ray_reach_m.shape[0]
+    spans = np.sort(ray_reach_m - continuous_m)
+    suffix = np.zeros(num_rays + 1)
+    for k in range(num_rays - 1, -1, -1):
+        suffix[k] = suffix[k + 1] + (1.0 / spans[k] if spans[k] > 0.0 else 0.0)
+    return spans, suffix
+
+
+@jit
+def _coverage(spans, suffix, x_m):
+    """:func:`ray_coverage` at ``x_m = l - l_c > 0`` from :func:`_coverage_tables` (same value to rounding)."""
+    num_rays = spans.shape[0]
+    m = 0
+    for k in range(num_rays):
+        m += spans[k] <= x_m
+    total = (num_rays - m) - x_m * suffix[m]
+    return max(total / num_rays, 1.0 / num_rays)
+
+
+@jit
+def _in_ray(dy, dx, l_m, cont_m, ray_reach_m, sector):
+    """Whether a pixel at ``l_m > l_c`` lies inside its sector's ray (v1.1 ``ejecta_emplace``).
+
+    The sector is ``j = int(phi / sector)`` of the azimuth ``phi = arctan2(dy, dx) + pi``;
+    the pixel is outside when ``l_m > l_c + (L_j - l_c)(1 - u)``, ``u`` its angular
+    distance from the sector's centre line in half-sectors.
+    """
+    num_rays = ray_reach_m.shape[0]
+    phi = np.arctan2(dy, dx) + np.pi
+    j = min(int(phi / sector), num_rays - 1)
+    u = abs(phi - (j + 0.5) * sector) / (0.5 * sector)
+    return not l_m > cont_m + (ray_reach_m[j] - cont_m) * (1.0 - u)
+
+
+@jit
 def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_reach_m):
     """Ejecta thickness [m] of one crater on its window; overwrites ``window[:h, :w]``.
 
@@ -90,6 +132,14 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     -------
     num_updates : int
         Pixels that received ejecta.
+
+    Notes
+    -----
+    Each row visits only the columns of the disk of radius ``l_max`` (plus one pixel),
+    with the wrapped window column stepped without a modulo. A pixel farther than
+    ``l_c + max(L_j - l_c)`` lies outside every ray and is skipped before its azimuth is
+    computed (:func:`_in_ray`); the ray coverage comes from sorted spans
+    (:func:`_coverage_tables`); the thickness is evaluated only where ejecta land.
     """
     n = spec[WIN_N]
     row0 = spec[WIN_ROW0]
@@ -105,10 +155,14 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     num_rays = ray_reach_m.shape[0]
     sector = 2.0 * np.pi / num_rays
     log_rt = np.log(rt_m)
+    spans, suffix = _coverage_tables(ray_reach_m, cont_m)
+    ray_limit_m = cont_m + max(spans[num_rays - 1], 0.0)  # beyond: outside every ray
     row_c = y_m / pixel_size_m
     col_c = x_m / pixel_size_m
     row_f = int(np.floor(row_c))
     col_f = int(np.floor(col_c))
+    row_fr = row_c - row_f
+    col_fr = col_c - col_f
     reach_px = max_m / pixel_size_m
     a_lo, a_hi, _, _ = offset_range(row_c, reach_px, n)
     b_lo, b_hi, _, _ = offset_range(col_c, reach_px, n)
@@ -116,24 +170,36 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     r2_max = reach_px * reach_px
     num_updates = 0
     for k in range(a_lo, a_hi + 1):
-        dy = k - (row_c - row_f)
-        i = (row_f + k - row0) % n
-        for l in range(b_lo, b_hi + 1):
-            dx = l - (col_c - col_f)
-            r2 = dx * dx + dy * dy
-            if r2 < r2_in or r2 > r2_max:
-                continue
-            l_m = np.sqrt(r2) * pixel_size_m
-            thick_m = scale_m * profile_thickness(profile, np.log(l_m) - log_rt)
-            if l_m > cont_m:
-                phi = np.arctan2(dy, dx) + np.pi
-                j = min(int(phi / sector), num_rays - 1)
-                u = abs(phi - (j + 0.5) * sector) / (0.5 * sector)
-                if l_m > cont_m + (ray_reach_m[j] - cont_m) * (1.0 - u):
-                    continue
-                thick_m /= ray_coverage(ray_reach_m, cont_m, l_m)
-            window[i, (col_f + l - col0) % n] += thick_m
-            num_updates += 1
+        dy = k - row_fr
+        dy2 = dy * dy
+        if dy2 > r2_max:
+            continue
+        win_row = window[(row_f + k - row0) % n]
+        half_px = np.sqrt(r2_max - dy2)
+        l_lo = max(b_lo, int(np.floor(col_fr - half_px)) - 1)
+        l_hi = min(b_hi, int(np.ceil(col_fr + half_px)) + 1)
+        jc = (col_f + l_lo - col0) % n
+        for l in range(l_lo, l_hi + 1):
+            dx = l - col_fr
+            r2 = dx * dx + dy2
+            if r2 >= r2_in and r2 <= r2_max:
+                l_m = np.sqrt(r2) * pixel_size_m
+                land = True
+                coverage = 1.0
+                if l_m > cont_m:
+                    if l_m > ray_limit_m:
+                        land = False
+                    elif not _in_ray(dy, dx, l_m, cont_m, ray_reach_m, sector):
+                        land = False
+                    else:
+                        coverage = _coverage(spans, suffix, l_m - cont_m)
+                if land:
+                    thick_m = scale_m * profile_thickness(profile, np.log(l_m) - log_rt)
+                    win_row[jc] += thick_m / coverage
+                    num_updates += 1
+            jc += 1
+            if jc == n:
+                jc = 0
     return num_updates
 
 
@@ -143,11 +209,16 @@ def add_window(elevation_m, ejecta_thickness_m, spec, window):
     n = spec[WIN_N]
     row0 = spec[WIN_ROW0]
     col0 = spec[WIN_COL0]
+    width = spec[WIN_WIDTH]
+    split = min(width, n - col0)  # window columns [0, split) then [split, width) wrap to column 0
     for i in range(spec[WIN_HEIGHT]):
         row = (row0 + i) % n
-        for j in range(spec[WIN_WIDTH]):
-            v = window[i, j]
+        el = elevation_m[row]
+        ej = ejecta_thickness_m[row]
+        win_row = window[i]
+        for j in range(width):
+            v = win_row[j]
             if v != 0.0:
-                col = (col0 + j) % n
-                elevation_m[row, col] += v
-                ejecta_thickness_m[row, col] += v
+                col = col0 + j if j < split else col0 + j - n
+                el[col] += v
+                ej[col] += v
