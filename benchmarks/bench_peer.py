@@ -52,6 +52,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--csv", default=str(DEFAULT_CSV))
     p.add_argument("--num", type=int, default=None, help="replay only the first N craters")
+    p.add_argument("--append", metavar="FILE.md", help="append the tables as a markdown section")
     a = p.parse_args(argv)
     t = pd.read_csv(a.csv)
     rows = list(zip(t["x_px"], t["y_px"], t["d_px"]))[: a.num]
@@ -68,12 +69,24 @@ def main(argv=None):
         tally_s = time.perf_counter() - t1
         out.append((label, len(rows), 1e3 * form_s / len(rows), 1e3 * wall / len(rows), tally_s,
                     int(again.countable.sum()), PEER[label]))
+    lines = ["## Side by side with the peer (Cratermaker) on ../shared/bench/peer-2000-craters.csv", "",
+             f"Machine: {machine()}. 1000^2 periodic grid at 1 m/px, the 2000 craters given by final diameter "
+             "(impactors by the inverse scaling at 18.3 km/s, vertical), target ctem-lunar, all stages on; "
+             "'ms/crater (loop)' is the compiled impact loop, the whole-run figure adds drawing, scaling, "
+             "ejecta tables and the final tally. The peer's figures are from the list's README.", ""]
     print("\n| ejecta | craters | ms/crater (loop) | ms/crater (whole run incl. set-up, final tally, I/O-free) "
           "| one tally [s] | countable | peer (Cratermaker) |")
     print("|---|---|---|---|---|---|---|")
+    lines += ["| ejecta | craters | ms/crater (loop) | ms/crater (whole run) | one tally [s] | countable | "
+              "peer (Cratermaker) |", "|---|---|---|---|---|---|---|"]
     for r in out:
-        print(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f} | {r[5]} | {r[6]} |")
+        row = f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f} | {r[5]} | {r[6]} |"
+        print(row)
+        lines.append(row)
     print(f"\npeer: one tally {PEER['tally']}; grid set-up {PEER['setup']}")
+    lines += ["", f"Peer: one tally {PEER['tally']}; grid set-up {PEER['setup']}. Ours needs no set-up beyond "
+              "numba's cached compilation (excluded above).", "",
+              "| stages on (ejecta at 4 R) | ms/crater (loop) | stage increment [ms/crater] |", "|---|---|---|"]
     from ctem.config import DegradationConfig, EjectaConfig
 
     base = config(rows, 4.0)
@@ -89,7 +102,14 @@ def main(argv=None):
     for label, c in variants.items():
         ms = 1e3 * simulate(c).timings_s["form_tag"] / len(rows)
         print(f"| {label} | {ms:.2f} | {ms - prev:+.2f} |")
+        lines.append(f"| {label} | {ms:.2f} | {ms - prev:+.2f} |")
         prev = ms
+    lines += ["", "On this list slope collapse dominates: every fresh bowl is steeper than the critical slope "
+              "near its rim (the parabola's rim slope 2d/R = 0.76 > 0.7), and the collapse kernel relaxes it "
+              "in many explicit passes over a window of half-width D.", ""]
+    if a.append:
+        with open(a.append, "a") as fh:
+            fh.write("\n".join(lines) + "\n")
     return 0
 
 

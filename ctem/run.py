@@ -495,7 +495,9 @@ class RunState:
                  num_skipped=int(s[5]), num_too_large=int(s[6]), last_countable=int(s[7]),
                  snapshot_index=int(s[8]), kappa_sum_m2=float(z["kappa_sum_m2"][0]),
                  stats=z["stats"].copy())
-        assert craters["x_m"].size == n
+        if craters["x_m"].size != n:
+            raise UserError(f"--resume: {path} is inconsistent (crater table of {craters['x_m'].size - 1} "
+                            f"rows for {n - 1} craters)")
         return st
 
 
@@ -755,7 +757,9 @@ def truth_table(state: RunState, res):
         raise RuntimeError("the final tally does not report every formed crater")
     for k, v in obs.items():
         t[k] = np.asarray(v)[idx]
-    t["erased"] = np.asarray(t["erased"], bool) | np.asarray(res.erased_now, bool)[idx]
+    # interfaces.md: erased = tags removed by cookie cutting or by an *earlier* tally; the
+    # final tally's own removals show as countable = False, erased = False
+    t["erased"] = np.asarray(t["erased"], bool)
     return pd.DataFrame(t)
 
 
