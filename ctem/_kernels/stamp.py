@@ -150,6 +150,53 @@ def interior_height_m(r_m, radius_m, depth_m, rim_height_m, floor_m):
 
 
 @jit
+def _disk_columns(dy2, r2_max, frac, lo, hi):
+    """Offsets ``l`` in ``[lo, hi]`` that can satisfy ``(l - frac)^2 + dy2 <= r2_max`` (one extra each side).
+
+    The callers still test every pixel; this only spares the corners of the square.
+    """
+    half = np.sqrt(max(r2_max - dy2, 0.0))
+    return max(lo, int(np.floor(frac - half)) - 1), min(hi, int(np.ceil(frac + half)) + 1)
+
+
+@jit
+def _raise_tags(id_row, baseline_row, col, uplift_m):
+    """Add `uplift_m` to the baselines of every occupied tag layer of pixel `col` of a row.
+
+    ``id_row``, ``baseline_row``: the ``(n, L)`` rows ``tag_id[row]``, ``tag_baseline_m[row]``.
+    """
+    for layer in range(id_row.shape[1]):
+        if id_row[col, layer] != 0:
+            baseline_row[col, layer] += uplift_m
+
+
+@jit
+def _far_run(elevation_m, tag_id, tag_baseline_m, row, dy2, l_from, l_to, col_fr, col_start, n, r2_reach,
+             r2_crater, rim_height_m, half_drop):
+    """Rim uplift of a further periodic image on offsets ``l_from..l_to`` of one row; returns the updates.
+
+    `col_start` is the grid column of offset `l_from`.
+    """
+    num_updates = 0
+    col = col_start
+    id_row = tag_id[row]
+    baseline_row = tag_baseline_m[row]
+    el_row = elevation_m[row]
+    for l in range(l_from, l_to + 1):
+        dx = l - col_fr
+        r2 = dx * dx + dy2
+        if r2 <= r2_reach:
+            uplift_m = rim_height_m * np.exp(half_drop * np.log(r2_crater / r2))
+            el_row[col] += uplift_m
+            num_updates += 1
+            _raise_tags(id_row, baseline_row, col, uplift_m)
+        col += 1
+        if col == n:
+            col = 0
+    return num_updates
+
+
+@jit
 def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, x_m, y_m, form):
     """Form one crater: bowl, flat floor and exterior rim relative to the mean plane.
 
@@ -189,7 +236,6 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     ``2 * blend * R <= n * pixel_size_m``, ``R > 0``, ``reach >= blend * R``.
     """
     n = elevation_m.shape[0]
-    num_layers = tag_id.shape[2]
     radius_m = form[FORM_RADIUS_M]
     depth_m = form[FORM_DEPTH_M]
     rim_height_m = form[FORM_RIM_HEIGHT_M]
@@ -216,55 +262,62 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     a_lo, a_hi, r_lo, r_hi = offset_range(row_c, reach_px, n)
     b_lo, b_hi, c_lo, c_hi = offset_range(col_c, reach_px, n)
     num_updates = 0
+    col_base = int(col_f) % n
     # Near pass: every pixel once, at its minimum-image offset.
     for k in range(r_lo, r_hi + 1):
         dy = k - row_fr
+        dy2 = dy * dy
+        if dy2 > r2_reach:
+            continue
         row = int(row_f + k) % n
         plane_row_m = z0_m + (k - drow0) * pixel_size_m * dzdy
-        for l in range(c_lo, c_hi + 1):
+        l_lo, l_hi = _disk_columns(dy2, r2_reach, col_fr, c_lo, c_hi)
+        col = (col_base + l_lo) % n
+        el_row = elevation_m[row]
+        ej_row = ejecta_thickness_m[row]
+        id_row = tag_id[row]
+        baseline_row = tag_baseline_m[row]
+        for l in range(l_lo, l_hi + 1):
             dx = l - col_fr
-            r2 = dx * dx + dy * dy
-            if r2 > r2_reach:
-                continue
-            col = int(col_f + l) % n
-            plane_m = plane_row_m + (l - dcol0) * pixel_size_m * dzdx
-            num_updates += 1
-            if r2 < r2_crater:
-                r_m = np.sqrt(r2) * pixel_size_m
-                z_new = plane_m + interior_height_m(r_m, radius_m, depth_m, rim_height_m, floor_m)
-                ejecta_thickness_m[row, col] = max(ejecta_thickness_m[row, col] + z_new - elevation_m[row, col], 0.0)
-                elevation_m[row, col] = z_new
-                continue
-            uplift_m = rim_height_m * (r2_crater / r2) ** half_drop
-            z_old = elevation_m[row, col]
-            if r2 < r2_blend:
-                w = (blend_m - np.sqrt(r2) * pixel_size_m) / blend_width_m
-                z_old += (plane_m - z_old) * w * w
-            elevation_m[row, col] = z_old + uplift_m
-            for layer in range(num_layers):
-                if tag_id[row, col, layer] != 0:
-                    tag_baseline_m[row, col, layer] += uplift_m
+            r2 = dx * dx + dy2
+            if r2 <= r2_reach:
+                plane_m = plane_row_m + (l - dcol0) * pixel_size_m * dzdx
+                num_updates += 1
+                if r2 < r2_crater:
+                    r_m = np.sqrt(r2) * pixel_size_m
+                    z_new = plane_m + interior_height_m(r_m, radius_m, depth_m, rim_height_m, floor_m)
+                    ej_row[col] = max(ej_row[col] + z_new - el_row[col], 0.0)
+                    el_row[col] = z_new
+                else:
+                    uplift_m = rim_height_m * np.exp(half_drop * np.log(r2_crater / r2))
+                    z_old = el_row[col]
+                    if r2 < r2_blend:
+                        w = (blend_m - np.sqrt(r2) * pixel_size_m) / blend_width_m
+                        z_old += (plane_m - z_old) * w * w
+                    el_row[col] = z_old + uplift_m
+                    _raise_tags(id_row, baseline_row, col, uplift_m)
+            col += 1
+            if col == n:
+                col = 0
     if a_lo == r_lo and a_hi == r_hi and b_lo == c_lo and b_hi == c_hi:
         return num_updates
     # Far pass: further periodic images of the crater add their rim uplift only.
     for k in range(a_lo, a_hi + 1):
         dy = k - row_fr
+        dy2 = dy * dy
+        if dy2 > r2_reach:
+            continue
         row = int(row_f + k) % n
-        row_near = r_lo <= k <= r_hi
-        for l in range(b_lo, b_hi + 1):
-            if row_near and c_lo <= l <= c_hi:
-                continue
-            dx = l - col_fr
-            r2 = dx * dx + dy * dy
-            if r2 > r2_reach:
-                continue
-            col = int(col_f + l) % n
-            uplift_m = rim_height_m * (r2_crater / r2) ** half_drop
-            elevation_m[row, col] += uplift_m
-            num_updates += 1
-            for layer in range(num_layers):
-                if tag_id[row, col, layer] != 0:
-                    tag_baseline_m[row, col, layer] += uplift_m
+        l_lo, l_hi = _disk_columns(dy2, r2_reach, col_fr, b_lo, b_hi)
+        if r_lo <= k <= r_hi:  # the near columns of this row were done in the near pass
+            num_updates += _far_run(elevation_m, tag_id, tag_baseline_m, row, dy2, l_lo, min(l_hi, c_lo - 1),
+                                    col_fr, (col_base + l_lo) % n, n, r2_reach, r2_crater, rim_height_m, half_drop)
+            start = max(l_lo, c_hi + 1)
+            num_updates += _far_run(elevation_m, tag_id, tag_baseline_m, row, dy2, start, l_hi, col_fr,
+                                    (col_base + start) % n, n, r2_reach, r2_crater, rim_height_m, half_drop)
+        else:
+            num_updates += _far_run(elevation_m, tag_id, tag_baseline_m, row, dy2, l_lo, l_hi, col_fr,
+                                    (col_base + l_lo) % n, n, r2_reach, r2_crater, rim_height_m, half_drop)
     return num_updates
 
 
