@@ -59,14 +59,17 @@ def _transfer(z_origin, z_target, limit_m, tolerance_m, half_w):
 
 
 @jit
-def _link_row(z_origin, z_target, out, count, limit_m, tolerance_m, half_w):
-    """``out[j]`` = signed transfer of the link from ``z_origin[j]`` to ``z_target[j]``, ``j < count``.
+def _link_row(z, i_origin, i_target, shift, links, k, c_lo, count, limit_m, tolerance_m, half_w):
+    """``links[k, c_lo + t]`` = signed transfer of the link from ``z[i_origin, c_lo + t]`` to
+    ``z[i_target, c_lo + t + shift]``, ``0 <= t < count``.
 
-    The callers pass row views that start at the first column of the box, so that every
-    index is provably >= 0 and the loop vectorises.
+    Column indices are unsigned, so that no negative-index wrap-around is compiled in
+    and the loop vectorises.
     """
-    for j in range(count):
-        out[j] = _transfer(z_origin[j], z_target[j], limit_m, tolerance_m, half_w)[0]
+    for t in range(count):
+        j = np.uint64(c_lo + t)
+        jt = np.uint64(c_lo + t + shift)
+        links[k, j] = _transfer(z[i_origin, j], z[i_target, jt], limit_m, tolerance_m, half_w)[0]
 
 
 @jit
@@ -84,43 +87,49 @@ def _pixel_change(a, p_s, b, e, c_e, c_s, c_se, c_sw):
 
 
 @jit
-def _row_change(zi, ti, p_s, p_se, p_sw, c_e, c_s, c_se, c_sw, count):
-    """Apply the changes of the `count` pixels of one box row; returns the first and last moved one.
+def _apply_pixel(z, total, links, i, j, prev, cur, a, b, e):
+    """Apply the change of pixel ``(i, j)`` given its in-row/above transfers; returns whether it moved."""
+    d, moved = _pixel_change(a, links[prev, j], b, e, links[6, j], links[cur, j], links[cur + 1, j],
+                             links[cur + 2, j])
+    z[i, j] += d
+    total[i, j] += d
+    return moved
 
-    All arguments are row views starting at the first column of the box (indices
-    provably >= 0: the loop vectorises); transfers from outside the box are 0.
-    ``first > last`` when none moved.
+
+@jit
+def _row_change(z, total, links, i, prev, cur, c_lo, c_hi):
+    """Apply the changes of pixels ``c_lo..c_hi`` of row ``i``; returns the first and last moved column.
+
+    ``links[prev + 0..2]``: S, SE, SW transfers of the row above; ``links[cur + 0..2]``
+    and ``links[6]``: S, SE, SW and E transfers of this row. Transfers from outside the
+    box are 0. ``first > last`` when none moved.
     """
-    first = count
+    first = c_hi + 1
     last = -1
-    if count == 1:
-        d, moved = _pixel_change(0.0, p_s[0], 0.0, 0.0, c_e[0], c_s[0], c_se[0], c_sw[0])
-        zi[0] += d
-        ti[0] += d
-        return (0, 0) if moved else (first, last)
-    d, moved = _pixel_change(0.0, p_s[0], p_sw[1], 0.0, c_e[0], c_s[0], c_se[0], c_sw[0])
-    zi[0] += d
-    ti[0] += d
-    if moved:
-        first = 0
-        last = 0
-    lo_moved = count
+    if c_lo == c_hi:
+        if _apply_pixel(z, total, links, i, c_lo, prev, cur, 0.0, 0.0, 0.0):
+            return c_lo, c_lo
+        return first, last
+    if _apply_pixel(z, total, links, i, c_lo, prev, cur, 0.0, links[prev + 2, c_lo + 1], 0.0):
+        first = c_lo
+        last = c_lo
+    lo_moved = c_hi + 1
     hi_moved = -1
-    for j in range(1, count - 1):
-        d, moved = _pixel_change(p_se[j - 1], p_s[j], p_sw[j + 1], c_e[j - 1], c_e[j], c_s[j], c_se[j], c_sw[j])
-        lo_moved = min(lo_moved, j if moved else count)
-        hi_moved = max(hi_moved, j if moved else -1)
-        zi[j] += d
-        ti[j] += d
+    for t in range(1, c_hi - c_lo):
+        j = np.uint64(c_lo + t)
+        jl = np.uint64(c_lo + t - 1)
+        jr = np.uint64(c_lo + t + 1)
+        d, moved = _pixel_change(links[prev + 1, jl], links[prev, j], links[prev + 2, jr], links[6, jl], links[6, j],
+                                 links[cur, j], links[cur + 1, j], links[cur + 2, j])
+        z[i, j] += d
+        total[i, j] += d
+        lo_moved = min(lo_moved, c_lo + t if moved else c_hi + 1)
+        hi_moved = max(hi_moved, c_lo + t if moved else -1)
     first = min(first, lo_moved)
     last = max(last, hi_moved)
-    j = count - 1
-    d, moved = _pixel_change(p_se[j - 1], p_s[j], 0.0, c_e[j - 1], c_e[j], c_s[j], c_se[j], c_sw[j])
-    zi[j] += d
-    ti[j] += d
-    if moved:
-        first = min(first, j)
-        last = j
+    if _apply_pixel(z, total, links, i, c_hi, prev, cur, links[prev + 1, c_hi - 1], 0.0, links[6, c_hi - 1]):
+        first = min(first, c_hi)
+        last = c_hi
     return first, last
 
 
@@ -129,7 +138,8 @@ def _rows_pass(z, total, links, r_lo, r_hi, c_lo, c_hi, limit_face, limit_diag, 
     """One pass over the box ``[r_lo, r_hi] x [c_lo, c_hi]`` of a closed window, row by row.
 
     ``links`` (>= 7 rows of >= width) holds the signed transfers of the links of the
-    current row (E, S, SE, SW) and of the row above (S, SE, SW); each link is computed
+    current row (S, SE, SW in rows ``cur..cur+2``, E in row 6) and of the row above (S,
+    SE, SW in rows ``prev..prev+2``); rows 0-2 and 3-5 alternate. Each link is computed
     once (vectorised). A row is updated in place as soon as all its links are known (the
     rows below still see the old heights, so the pass is Jacobi). Links leaving the box
     are not steep (module notes) and count as 0. Returns the box of the moved pixels
@@ -137,37 +147,31 @@ def _rows_pass(z, total, links, r_lo, r_hi, c_lo, c_hi, limit_face, limit_diag, 
     """
     m_rlo, m_rhi, m_clo, m_chi = r_hi + 1, -1, c_hi + 1, -1
     count = c_hi - c_lo + 1
-    c_e = links[6, c_lo:]
     above = 3 * ((r_lo + 1) & 1)
     for k in range(above, above + 3):
-        links[k, c_lo:c_hi + 1] = 0.0
+        for j in range(c_lo, c_hi + 1):
+            links[k, j] = 0.0
     for i in range(r_lo, r_hi + 1):
         cur = 3 * (i & 1)
         prev = 3 - cur
-        c_s = links[cur, c_lo:]
-        c_se = links[cur + 1, c_lo:]
-        c_sw = links[cur + 2, c_lo:]
-        zi = z[i, c_lo:]
-        _link_row(zi, zi[1:], c_e, count - 1, limit_face, tolerance_m, half_w)
-        c_e[count - 1] = 0.0
+        _link_row(z, i, i, 1, links, 6, c_lo, count - 1, limit_face, tolerance_m, half_w)
+        links[6, c_hi] = 0.0
         if i < r_hi:
-            zn = z[i + 1, c_lo:]
-            _link_row(zi, zn, c_s, count, limit_face, tolerance_m, half_w)
-            _link_row(zi, zn[1:], c_se, count - 1, limit_diag, tolerance_m, half_w)
-            _link_row(zi[1:], zn, c_sw[1:], count - 1, limit_diag, tolerance_m, half_w)
-            c_se[count - 1] = 0.0
-            c_sw[0] = 0.0
+            _link_row(z, i, i + 1, 0, links, cur, c_lo, count, limit_face, tolerance_m, half_w)
+            _link_row(z, i, i + 1, 1, links, cur + 1, c_lo, count - 1, limit_diag, tolerance_m, half_w)
+            _link_row(z, i, i + 1, -1, links, cur + 2, c_lo + 1, count - 1, limit_diag, tolerance_m, half_w)
+            links[cur + 1, c_hi] = 0.0
+            links[cur + 2, c_lo] = 0.0
         else:
-            c_s[:count] = 0.0
-            c_se[:count] = 0.0
-            c_sw[:count] = 0.0
-        first, last = _row_change(zi, total[i, c_lo:], links[prev, c_lo:], links[prev + 1, c_lo:],
-                                  links[prev + 2, c_lo:], c_e, c_s, c_se, c_sw, count)
+            for k in range(cur, cur + 3):
+                for j in range(c_lo, c_hi + 1):
+                    links[k, j] = 0.0
+        first, last = _row_change(z, total, links, i, prev, cur, c_lo, c_hi)
         if first <= last:
             m_rlo = min(m_rlo, i)
             m_rhi = i
-            m_clo = min(m_clo, c_lo + first)
-            m_chi = max(m_chi, c_lo + last)
+            m_clo = min(m_clo, first)
+            m_chi = max(m_chi, last)
     return m_rlo, m_rhi, m_clo, m_chi
 
 
@@ -220,7 +224,7 @@ def _scatter_pass(z, dz, total, r_lo, r_hi, c_lo, c_hi, limit_face, limit_diag, 
 
 
 #: Box width from which a pass is computed row by row (vectorised) rather than by a scatter.
-ROWS_MIN_WIDTH = 40
+ROWS_MIN_WIDTH = 16
 
 
 @jit
