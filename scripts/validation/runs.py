@@ -63,6 +63,9 @@ def _sinus_medii(grid=256, num_impacts=400_000):
     area = cfg.surface.side_m**2
     t = res.truth
     gault = datasets.sinus_medii_binned()
+    # counting area implied by the binned file: n D^3 / (R (b2 - b1)) with sqrt(2) bins centred on D
+    width = gault["diameter_m"] * (2**0.25 - 2**-0.25)
+    gault.attrs["area_m2"] = float(np.median(gault["n"] * gault["diameter_m"] ** 3 / (gault["r"] * width)))
     plot_rplot({"CTEM produced": (t["diameter_m"].to_numpy(), area),
                 "CTEM countable": (t.loc[t["countable"], "diameter_m"].to_numpy(), area)},
                FIGURES / "sinus_medii_rplot.png", reference={"Gault (1970) Sinus Medii": gault},
@@ -141,6 +144,9 @@ def section() -> str:
         + (": once the countable density reaches equilibrium it no longer rises (no secular increase)."
            if abs(slope) < 0.1 * prod_growth + 2 / np.sqrt(max(late, 1)) else
            ": the countable density is still changing; run longer."),
+        "",
+        f"Gault's binned counts imply a counting area of {gault.attrs['area_m2'] / 1e6:.2f} km^2 "
+        "(used for their cumulative SFD in the figure).",
         "",
         "| D bin [m] | R countable (ours) | Gault (1970) R near that size |",
         "|---|---|---|",
