@@ -65,7 +65,8 @@ def _sinus_medii(grid=256, num_impacts=400_000):
     gault = datasets.sinus_medii_binned()
     # counting area implied by the binned file: n D^3 / (R (b2 - b1)) with sqrt(2) bins centred on D
     width = gault["diameter_m"] * (2**0.25 - 2**-0.25)
-    gault.attrs["area_m2"] = float(np.median(gault["n"] * gault["diameter_m"] ** 3 / (gault["r"] * width)))
+    ok = (gault["r"] > 0) & (gault["n"] > 0)
+    gault.attrs["area_m2"] = float(np.median((gault["n"] * gault["diameter_m"] ** 3 / (gault["r"] * width))[ok]))
     plot_rplot({"CTEM produced": (t["diameter_m"].to_numpy(), area),
                 "CTEM countable": (t.loc[t["countable"], "diameter_m"].to_numpy(), area)},
                FIGURES / "sinus_medii_rplot.png", reference={"Gault (1970) Sinus Medii": gault},
