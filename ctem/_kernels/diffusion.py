@@ -17,8 +17,10 @@ Implementation (the same numbers, bit for bit, as accumulating every face flux i
 row-major order of the face's first cell, east face before south face): each sub-step
 *gathers* the four face fluxes of every cell in that same order and writes the new
 height into a second buffer (the two halves of `work` alternate), so that the loop over
-the inner cells of a row has no dependence between cells and no branch and vectorises;
-border cells, where a periodic axis changes the order, take :func:`_cell_change`.
+the inner cells of a row has no dependence between cells and no branch and vectorises
+(:func:`_closed_row`; on a periodic window the border cells, where the wrap changes the
+order, take :func:`_cell_change`). Windows narrower than :data:`GATHER_MIN_WIDTH` keep
+the scatter loop (:func:`_substeps_scatter`), cheaper there.
 """
 
 import numpy as np
@@ -89,6 +91,37 @@ def _inner_row(z, kappa, z_next, i, width, c):
 
 
 @jit
+def _closed_row(z, kappa, z_next, i, height, width, c):
+    """``z_next[i, :width]`` = the new heights of row ``i`` of a closed window (no face leaves it).
+
+    Missing faces (above the first row, below the last, left of column 0, right of the
+    last column) carry no flux; the inner columns take a vectorised loop.
+    """
+    up = i > 0
+    down = i + 1 < height
+    iu = i - 1 if up else i
+    i_d = i + 1 if down else i
+    for j in range(1, width - 1):
+        zij = z[i, j]
+        kij = kappa[i, j]
+        q_up = _face_flux(c, kappa[iu, j], kij, z[iu, j], zij) if up else 0.0
+        q_left = _face_flux(c, kappa[i, j - 1], kij, z[i, j - 1], zij)
+        q_east = _face_flux(c, kij, kappa[i, j + 1], zij, z[i, j + 1])
+        q_south = _face_flux(c, kij, kappa[i_d, j], zij, z[i_d, j]) if down else 0.0
+        z_next[i, j] = zij + ((((0.0 - q_up) - q_left) + q_east) + q_south)
+    for j in (0, width - 1):
+        zij = z[i, j]
+        kij = kappa[i, j]
+        q_up = _face_flux(c, kappa[iu, j], kij, z[iu, j], zij) if up else 0.0
+        q_left = _face_flux(c, kappa[i, j - 1], kij, z[i, j - 1], zij) if j > 0 else 0.0
+        q_east = _face_flux(c, kij, kappa[i, j + 1], zij, z[i, j + 1]) if j + 1 < width else 0.0
+        q_south = _face_flux(c, kij, kappa[i_d, j], zij, z[i_d, j]) if down else 0.0
+        z_next[i, j] = zij + ((((0.0 - q_up) - q_left) + q_east) + q_south)
+        if width == 1:
+            break
+
+
+@jit
 def _substeps_scatter(z, dz, kappa_window_px2, height, width, periodic_rows, periodic_cols, num_substeps):
     """The sub-steps as a row-major scatter of face fluxes (cheaper on narrow windows; same result)."""
     c = 1.0 / num_substeps
@@ -131,9 +164,12 @@ def _substeps_scatter(z, dz, kappa_window_px2, height, width, periodic_rows, per
 def _substeps_gather(z, z_next, kappa, height, width, periodic_rows, periodic_cols, num_substeps):
     """The sub-steps gathering per cell into the other buffer; returns the buffer holding the result."""
     c = 1.0 / num_substeps
+    closed = not (periodic_rows or periodic_cols)
     for _ in range(num_substeps):
         for i in range(height):
-            if 0 < i < height - 1 and width > 2:
+            if closed:
+                _closed_row(z, kappa, z_next, i, height, width, c)
+            elif 0 < i < height - 1 and width > 2:
                 _inner_row(z, kappa, z_next, i, width, c)
                 z_next[i, 0] = z[i, 0] + _cell_change(z, kappa, i, 0, height, width, periodic_rows,
                                                       periodic_cols, c)
@@ -148,7 +184,7 @@ def _substeps_gather(z, z_next, kappa, height, width, periodic_rows, periodic_co
 
 
 #: Window width from which the sub-steps gather per cell (vectorised) rather than scatter.
-GATHER_MIN_WIDTH = 48
+GATHER_MIN_WIDTH = 20
 
 
 @jit
