@@ -1,17 +1,32 @@
 """Benchmark of the terrain kernels (issue 4).
 
-10,000 craters from a cumulative power law N(>D) ~ D^-2 between 4 and 200 px diameter
-(1 m pixels, simple craters, gravity-regime ejecta table) are formed one after another on
-a 2000 x 2000 periodic grid: mean plane, crater form, ballistic ejecta with its
-blanketing diffusion (K_d = 2.5 b_e l_px), and slope collapse in a window of half-width
-D. Prints craters per second, affected-pixel updates per second for each kernel, peak
-memory, and the speed of each kernel against its NumPy twin (on a 256 x 256 grid), with
-the machine it ran on.
+Craters from a cumulative power law N(>D) ~ D^-2 between 4 and 200 px diameter (1 m
+pixels, simple craters, gravity-regime ejecta table, 20 rays) are formed one after
+another on a 2000 x 2000 periodic grid: mean plane, crater form, ballistic ejecta with
+its blanketing diffusion (K_d = 2.5 b_e l_px), and slope collapse in a window of
+half-width D (the per-impact contract of docs/architecture.md, without the tags).
 
-Run: ``.venv/bin/python benchmarks/bench_kernels.py [--craters N] [--grid N]``
+Three measurements:
+
+* per kernel, called from Python one crater at a time (each call timed): seconds,
+  affected-pixel updates per second and craters per second. Updates are: pixels the
+  crater form changed; pixels that received ejecta; window cells x sub-steps
+  (diffusion); window cells x passes (collapse: the work of a full-window pass, although
+  the kernel visits only the pixels near those moved in the pass before);
+* the same craters through one compiled loop (no Python between craters): craters/s;
+* tiny craters (1-10 px, the bulk of a run) through the compiled loop: microseconds each;
+
+then each kernel against its NumPy twin (256 x 256 grid, D = 40 px), peak memory and the
+machine.
+
+Run: ``.venv/bin/python benchmarks/bench_kernels.py [--num-craters N] [--grid N] [--json OUT]``.
+``--write-section docs/performance.md --before BEFORE.json --after AFTER.json`` writes the
+``## Kernels`` section of that file (replacing the section, keeping the rest) from two
+``--json`` runs, e.g. one on the previous kernels and one on these.
 """
 
 import argparse
+import json
 import os
 import platform
 import resource
@@ -28,11 +43,20 @@ from ctem._kernels import collapse, diffusion, stamp  # noqa: E402
 from ctem._kernels import ejecta as ejecta_kernel  # noqa: E402
 from ctem.degradation import COLLAPSE_TOLERANCE_PX, CRITICAL_TANGENT  # noqa: E402
 
+KERNELS = ("plane+form", "ejecta", "diffusion", "collapse")
+#: Bound on collapse passes (as ctem.degradation).
+MAX_COLLAPSE_ITER = 100000
+
 
 def machine() -> str:
-    return (f"{platform.platform()} | {platform.processor() or platform.machine()} | "
-            f"{os.cpu_count()} CPUs | Python {platform.python_version()} | numpy {np.__version__} | "
-            f"numba {numba.__version__}")
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return (f"{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}")
 
 
 def draw_diameters_px(num, d_min, d_max, rng):
@@ -42,59 +66,116 @@ def draw_diameters_px(num, d_min, d_max, rng):
     return (a - u * (a - b)) ** -0.5
 
 
-class Impactor:
-    """Forms craters with the kernels, with preallocated scratch, timing each kernel."""
+class Craters:
+    """Crater form vectors (plane entries left 0), ejecta parameters and ray reaches, precomputed."""
 
-    def __init__(self, n, pixel_size_m, max_diameter_m):
-        self.n, self.pix = n, pixel_size_m
+    def __init__(self, n, pixel_size_m, xy_m, diameter_m, rays_u):
+        table = ejecta.ejecta_table(0.55)
+        dtr_m = float(scaling.transition_diameter_m(1.62))
+        self.xy_m, self.diameter_m, self.profile = xy_m, diameter_m, table.profile
+        m = diameter_m.size
+        self.forms = np.zeros((m, stamp.FORM_SIZE))
+        self.params = np.zeros((m, ejecta_kernel.EJ_SIZE))
+        self.rays_m = np.zeros_like(rays_u)
+        for k, d in enumerate(diameter_m):
+            form = morphology.crater_dimensions(float(d), transition_diameter_m=dtr_m, pixel_size_m=pixel_size_m,
+                                                side_m=n * pixel_size_m)
+            blanket = ejecta.ejecta_blanket(form, float(d) / 2 / 1.25, table)
+            self.forms[k] = form.kernel_vector()
+            self.params[k] = blanket.kernel_params()
+            self.rays_m[k] = blanket.continuous_radius_m + (blanket.max_radius_m - blanket.continuous_radius_m) * rays_u[k]
+        reach_m = max(self.params[:, ejecta_kernel.EJ_MAX_RADIUS_M].max(), diameter_m.max())
+        w = min(n, int(2 * reach_m / pixel_size_m) + 8)
+        self.scratch = (np.zeros((w, w)), np.zeros((w, w)), np.zeros((3, w, w)))
+
+
+class Surface:
+    def __init__(self, n):
         self.elevation = np.zeros((n, n))
         self.ejecta = np.zeros((n, n))
         self.tag_id = np.zeros((n, n, 1), np.int32)
         self.tag_baseline = np.zeros((n, n, 1), np.float32)
-        self.table = ejecta.ejecta_table(0.55)
-        self.dtr = float(scaling.transition_diameter_m(1.62))
-        r = max_diameter_m / 2
-        w = min(n, int(2 * ejecta.MAX_REACH_FACTOR * ejecta.continuous_radius_m(r) / pixel_size_m) + 8)
-        self.window = np.zeros((w, w))
-        self.kappa = np.zeros((w, w))
-        self.work = np.zeros((3, w, w))
-        self.spec = np.zeros(stamp.WIN_SIZE, np.int64)
-        self.seconds = dict.fromkeys(("plane+form", "ejecta", "diffusion", "collapse"), 0.0)
-        self.updates = dict.fromkeys(self.seconds, 0)
 
-    def impact(self, x_m, y_m, diameter_m, rays_u):
+
+def python_loop(surface, craters, pixel_size_m):
+    """Every crater through the kernels from Python, each kernel call timed."""
+    n = surface.elevation.shape[0]
+    window, kappa, work = craters.scratch
+    spec = np.zeros(stamp.WIN_SIZE, np.int64)
+    seconds = dict.fromkeys(KERNELS, 0.0)
+    updates = dict.fromkeys(KERNELS, 0)
+    tol_m = COLLAPSE_TOLERANCE_PX * pixel_size_m
+    for k in range(craters.diameter_m.size):
+        x_m, y_m = craters.xy_m[k]
+        d_m = craters.diameter_m[k]
+        form, params, rays = craters.forms[k], craters.params[k], craters.rays_m[k]
         t0 = time.perf_counter()
-        form = morphology.crater_dimensions(diameter_m, transition_diameter_m=self.dtr, pixel_size_m=self.pix,
-                                            side_m=self.n * self.pix)
-        blanket = ejecta.ejecta_blanket(form, diameter_m / 2 / 1.25, self.table)
-        rays = blanket.continuous_radius_m + (blanket.max_radius_m - blanket.continuous_radius_m) * rays_u
+        plane = stamp.mean_plane(surface.elevation, pixel_size_m, x_m, y_m, 0.5 * d_m)
+        form[stamp.FORM_PLANE:stamp.FORM_PLANE + 3] = plane
+        updates["plane+form"] += stamp.form_crater(surface.elevation, surface.ejecta, surface.tag_id,
+                                                   surface.tag_baseline, pixel_size_m, x_m, y_m, form)
         t1 = time.perf_counter()
-        plane = stamp.mean_plane(self.elevation, self.pix, x_m, y_m, form.radius_m)
-        self.updates["plane+form"] += stamp.form_crater(self.elevation, self.ejecta, self.tag_id, self.tag_baseline,
-                                                        self.pix, x_m, y_m, form.kernel_vector(*plane))
+        stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[ejecta_kernel.EJ_MAX_RADIUS_M], 1)
+        h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+        updates["ejecta"] += ejecta_kernel.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params,
+                                                         craters.profile, rays)
         t2 = time.perf_counter()
-        stamp.window_spec(self.spec, self.n, self.pix, x_m, y_m, blanket.max_radius_m, 1)
-        h, w = self.spec[stamp.WIN_HEIGHT], self.spec[stamp.WIN_WIDTH]
-        self.updates["ejecta"] += ejecta_kernel.ejecta_window(self.window, self.spec, self.pix, x_m, y_m,
-                                                              blanket.kernel_params(), self.table.profile, rays)
+        np.multiply(window[:h, :w], ejecta.SOFTEN_FACTOR / pixel_size_m, out=kappa[:h, :w])
+        updates["diffusion"] += h * w * diffusion.diffuse_window(surface.elevation, spec, kappa, work)
         t3 = time.perf_counter()
-        np.multiply(self.window[:h, :w], ejecta.SOFTEN_FACTOR / self.pix, out=self.kappa[:h, :w])
-        steps = diffusion.diffuse_window(self.elevation, self.spec, self.kappa, self.work)
-        self.updates["diffusion"] += steps * h * w
+        ejecta_kernel.add_window(surface.elevation, surface.ejecta, spec, window)
         t4 = time.perf_counter()
-        ejecta_kernel.add_window(self.elevation, self.ejecta, self.spec, self.window)
+        stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, d_m, 1)
+        h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+        passes = collapse.collapse_window(surface.elevation, surface.ejecta, spec, pixel_size_m, CRITICAL_TANGENT,
+                                          tol_m, MAX_COLLAPSE_ITER, work)
+        updates["collapse"] += max(passes, 1) * h * w
         t5 = time.perf_counter()
-        stamp.window_spec(self.spec, self.n, self.pix, x_m, y_m, diameter_m, 1)
-        h, w = self.spec[stamp.WIN_HEIGHT], self.spec[stamp.WIN_WIDTH]
-        iters = collapse.collapse_window(self.elevation, self.ejecta, self.spec, self.pix, CRITICAL_TANGENT,
-                                         COLLAPSE_TOLERANCE_PX * self.pix, 100000, self.work)
-        self.updates["collapse"] += max(iters, 1) * h * w
-        t6 = time.perf_counter()
-        self.seconds["plane+form"] += t2 - t1
-        self.seconds["ejecta"] += (t3 - t2) + (t5 - t4)
-        self.seconds["diffusion"] += t4 - t3
-        self.seconds["collapse"] += t6 - t5
-        return t1 - t0
+        seconds["plane+form"] += t1 - t0
+        seconds["ejecta"] += (t2 - t1) + (t4 - t3)
+        seconds["diffusion"] += t3 - t2
+        seconds["collapse"] += t5 - t4
+    return seconds, updates
+
+
+@numba.njit(nogil=True)
+def compiled_loop(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, xy_m, diameter_m, forms,
+                  params, profile, rays_m, window, kappa, work, soften, tolerance_m):
+    """The same per-crater sequence as :func:`python_loop`, in one compiled call; returns the updates."""
+    n = elevation_m.shape[0]
+    spec = np.zeros(stamp.WIN_SIZE, np.int64)
+    total = 0
+    for k in range(diameter_m.size):
+        x_m = xy_m[k, 0]
+        y_m = xy_m[k, 1]
+        d_m = diameter_m[k]
+        form = forms[k]
+        z0_m, dzdx, dzdy = stamp.mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * d_m)
+        form[stamp.FORM_PLANE] = z0_m
+        form[stamp.FORM_PLANE + 1] = dzdx
+        form[stamp.FORM_PLANE + 2] = dzdy
+        total += stamp.form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, x_m, y_m,
+                                   form)
+        stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[k, ejecta_kernel.EJ_MAX_RADIUS_M], 1)
+        total += ejecta_kernel.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[k], profile, rays_m[k])
+        for a in range(spec[stamp.WIN_HEIGHT]):
+            for b in range(spec[stamp.WIN_WIDTH]):
+                kappa[a, b] = soften * window[a, b] / pixel_size_m
+        diffusion.diffuse_window(elevation_m, spec, kappa, work)
+        ejecta_kernel.add_window(elevation_m, ejecta_thickness_m, spec, window)
+        stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, d_m, 1)
+        collapse.collapse_window(elevation_m, ejecta_thickness_m, spec, pixel_size_m, CRITICAL_TANGENT, tolerance_m,
+                                 MAX_COLLAPSE_ITER, work)
+    return total
+
+
+def run_compiled(surface, craters, pixel_size_m):
+    window, kappa, work = craters.scratch
+    t0 = time.perf_counter()
+    compiled_loop(surface.elevation, surface.ejecta, surface.tag_id, surface.tag_baseline, pixel_size_m,
+                  craters.xy_m, craters.diameter_m, craters.forms, craters.params, craters.profile, craters.rays_m,
+                  window, kappa, work, ejecta.SOFTEN_FACTOR, COLLAPSE_TOLERANCE_PX * pixel_size_m)
+    return time.perf_counter() - t0
 
 
 def twin_speed(rng):
@@ -135,50 +216,161 @@ def twin_speed(rng):
     for name, call in cases.items():
         kern, twin = modules[name]
         call(kern)
-        t0 = time.perf_counter()
-        reps = 20
-        for _ in range(reps):
-            call(kern)
-        tk = (time.perf_counter() - t0) / reps
+        reps, best = 5, np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                call(kern)
+            best = min(best, (time.perf_counter() - t0) / reps)
         t0 = time.perf_counter()
         call(twin)
-        tt = time.perf_counter() - t0
-        out[name] = (tk, tt)
+        out[name] = (best, time.perf_counter() - t0)
     return out
+
+
+def measure(num_craters, grid, seed, num_tiny):
+    rng = np.random.default_rng(seed)
+    pix = 1.0
+    d_m = draw_diameters_px(num_craters, 4.0, 200.0, rng) * pix
+    xy_m = rng.uniform(0, grid * pix, size=(num_craters, 2))
+    rays_u = rng.random((num_craters, ejecta.NUM_RAYS))
+    t0 = time.perf_counter()
+    craters = Craters(grid, pix, xy_m, d_m, rays_u)
+    t_setup = time.perf_counter() - t0
+    # compile (or load the caches) on a few small craters first
+    warm = Craters(64, pix, xy_m[:3] % 64, np.array([3.0, 8.0, 20.0]), rays_u[:3])
+    t0 = time.perf_counter()
+    python_loop(Surface(64), warm, pix)
+    run_compiled(Surface(64), warm, pix)
+    t_compile = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    seconds, updates = python_loop(Surface(grid), craters, pix)
+    t_python = time.perf_counter() - t0
+    craters.forms[:, stamp.FORM_PLANE:] = 0.0
+    t_compiled = run_compiled(Surface(grid), craters, pix)
+    tiny_d = 1.0 + 9.0 * rng.random(num_tiny) ** 3  # 1-10 px, most near 1
+    tiny = Craters(grid, pix, rng.uniform(0, grid * pix, size=(num_tiny, 2)), tiny_d * pix,
+                   rng.random((num_tiny, ejecta.NUM_RAYS)))
+    t_tiny = run_compiled(Surface(grid), tiny, pix)
+    twins = twin_speed(rng)
+    return {
+        "machine": machine(), "num_craters": num_craters, "grid": grid, "seed": seed,
+        "median_diameter_px": float(np.median(d_m / pix)), "num_over_100_px": int(np.sum(d_m / pix > 100)),
+        "setup_s": t_setup, "compile_s": t_compile, "python_loop_s": t_python, "compiled_loop_s": t_compiled,
+        "seconds": seconds, "updates": {k: int(v) for k, v in updates.items()},
+        "tiny": {"num": num_tiny, "median_diameter_px": float(np.median(tiny_d)), "seconds": t_tiny},
+        "twins": {k: {"kernel_s": a, "twin_s": b} for k, (a, b) in twins.items()},
+        "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+
+
+def report(r):
+    n = r["num_craters"]
+    print("machine:", r["machine"])
+    print(f"craters: {n} on {r['grid']}^2 (D 4-200 px, N(>D)~D^-2, median {r['median_diameter_px']:.1f} px, "
+          f"{r['num_over_100_px']} over 100 px); compile or cache load {r['compile_s']:.1f} s")
+    print(f"python loop (each kernel call timed): {r['python_loop_s']:.2f} s = {n / r['python_loop_s']:,.0f} craters/s")
+    for name in KERNELS:
+        s, u = r["seconds"][name], r["updates"][name]
+        print(f"  {name:11s} {s:8.2f} s {u:16,d} updates {u / max(s, 1e-12) / 1e6:8.1f} M updates/s "
+              f"{n / max(s, 1e-12):10,.0f} craters/s")
+    print(f"compiled loop: {r['compiled_loop_s']:.2f} s = {n / r['compiled_loop_s']:,.0f} craters/s")
+    t = r["tiny"]
+    print(f"tiny craters (1-10 px, median {t['median_diameter_px']:.1f} px), compiled loop: {t['num']:,} in "
+          f"{t['seconds']:.2f} s = {t['seconds'] / t['num'] * 1e6:.1f} us/crater")
+    print(f"peak RSS {r['peak_rss_mib']:.0f} MiB")
+    print("kernel vs NumPy twin (256^2 grid, D = 40 px; the twin works on the whole grid):")
+    for name, v in r["twins"].items():
+        print(f"  {name:16s} kernel {v['kernel_s'] * 1e6:10.1f} us  twin {v['twin_s'] * 1e6:12.1f} us  "
+              f"speed-up {v['twin_s'] / v['kernel_s']:8.1f}x")
+
+
+def section(before, after) -> str:
+    """The ``## Kernels`` section of docs/performance.md from two :func:`measure` results."""
+    n = after["num_craters"]
+    lines = ["## Kernels", "",
+             f"Generated by `benchmarks/bench_kernels.py` (`--write-section`) from two runs on the same craters: "
+             f"the kernels before issue 4's speed work and after (same results: bit for bit for collapse and "
+             f"diffusion, to 4e-15 m for the crater form, to a relative 2e-15 for the ejecta). "
+             f"Machine: {after['machine']}; its 2 cores were shared with other work, so times are upper bounds. "
+             f"{n} craters on a {after['grid']}^2 periodic grid at 1 m/px, D 4-200 px from N(>D) ~ D^-2 (median "
+             f"{after['median_diameter_px']:.1f} px, {after['num_over_100_px']} over 100 px): mean plane, form, "
+             f"ejecta with blanketing diffusion, slope collapse (half-width D).", "",
+             "| kernel | before [s] | after [s] | before [M updates/s] | after [M updates/s] | "
+             "after [craters/s] | speed-up |",
+             "|---|---|---|---|---|---|---|"]
+    for name in KERNELS:
+        sb, sa, u = before["seconds"][name], after["seconds"][name], after["updates"][name]
+        lines.append(f"| {name} | {sb:.2f} | {sa:.2f} | {before['updates'][name] / sb / 1e6:.1f} | "
+                     f"{u / sa / 1e6:.1f} | {n / sa:,.0f} | {sb / sa:.1f}x |")
+    lines += [f"| all, Python loop | {before['python_loop_s']:.2f} | {after['python_loop_s']:.2f} | | | "
+              f"{n / after['python_loop_s']:,.0f} | {before['python_loop_s'] / after['python_loop_s']:.1f}x |",
+              f"| all, compiled loop | {before['compiled_loop_s']:.2f} | {after['compiled_loop_s']:.2f} | | | "
+              f"{n / after['compiled_loop_s']:,.0f} | {before['compiled_loop_s'] / after['compiled_loop_s']:.1f}x |",
+              ""]
+    tb, ta = before["tiny"], after["tiny"]
+    lines += [f"Tiny craters (1-10 px, median {ta['median_diameter_px']:.1f} px) through the compiled loop: "
+              f"{tb['seconds'] / tb['num'] * 1e6:.1f} us/crater before, {ta['seconds'] / ta['num'] * 1e6:.1f} "
+              f"us/crater after ({ta['num']:,} craters). Peak memory {after['peak_rss_mib']:.0f} MiB "
+              f"(before {before['peak_rss_mib']:.0f} MiB).", "",
+              "Updates: pixels the crater form changed; pixels that received ejecta; window cells x sub-steps "
+              "(diffusion); window cells x passes (collapse, the work of full-window passes: the kernel visits "
+              "only the box of pixels moved in the pass before, grown by one). The per-kernel times are of "
+              "Python calls (about a microsecond of call overhead each); the compiled loop has none.", "",
+              "| kernel (256^2 grid, D = 40 px) | before [us] | after [us] | NumPy twin [us] | after vs twin |",
+              "|---|---|---|---|---|"]
+    for name, v in after["twins"].items():
+        lines.append(f"| {name} | {before['twins'][name]['kernel_s'] * 1e6:.0f} | {v['kernel_s'] * 1e6:.0f} | "
+                     f"{v['twin_s'] * 1e6:.0f} | {v['twin_s'] / v['kernel_s']:.0f}x |")
+    lines += ["", "What changed (docs in each kernel's module): slope collapse computes each link once per pass, "
+              "row by row, in vectorised loops, on the box of the pixels moved in the pass before (narrow boxes "
+              "keep the scalar scatter); diffusion gathers the four face fluxes per cell into a second buffer "
+              "(vectorised) on windows 20 px and wider; the ejecta kernel visits only the disk's columns, skips "
+              "pixels beyond every ray before the azimuth, and takes the ray coverage from sorted spans (O(N) per "
+              "crater instead of per pixel); the crater form visits only the reach disk's columns and computes "
+              "the rim uplift as exp(p ln(R^2/r^2)). No loop takes a modulo per pixel. Every path keeps the "
+              "order of the floating-point sums of the plain loop, which is why collapse and diffusion give the "
+              "same bits.", ""]
+    return "\n".join(lines)
+
+
+def write_section(path, text):
+    """Replace the ``## Kernels`` section of `path` (up to the next ``## `` heading) or append it."""
+    with open(path) as f:
+        doc = f.read()
+    start = doc.find("\n## Kernels\n")
+    if start < 0:
+        doc = doc.rstrip("\n") + "\n\n" + text
+    else:
+        end = doc.find("\n## ", start + 1)
+        doc = doc[:start + 1] + text + (doc[end:] if end >= 0 else "")
+    with open(path, "w") as f:
+        f.write(doc.rstrip("\n") + "\n")
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--craters", type=int, default=10000)
+    p.add_argument("--num-craters", "--craters", dest="num_craters", type=int, default=10000)
     p.add_argument("--grid", type=int, default=2000)
     p.add_argument("--seed", type=int, default=4)
+    p.add_argument("--num-tiny", type=int, default=100000, help="tiny craters (1-10 px) for the compiled loop")
+    p.add_argument("--json", help="also write the results to this JSON file")
+    p.add_argument("--write-section", metavar="MARKDOWN", help="write the '## Kernels' section of this file")
+    p.add_argument("--before", help="JSON of the run before (with --write-section)")
+    p.add_argument("--after", help="JSON of the run after (with --write-section)")
     args = p.parse_args(argv)
-    rng = np.random.default_rng(args.seed)
-    print("machine:", machine())
-    d_px = draw_diameters_px(args.craters, 4.0, 200.0, rng)
-    xy = rng.uniform(0, args.grid, size=(args.craters, 2))
-    rays_u = rng.random((args.craters, ejecta.NUM_RAYS))
-    imp = Impactor(args.grid, 1.0, 200.0)
-    t0 = time.perf_counter()
-    imp.impact(10.0, 10.0, 8.0, rays_u[0])  # compile (or load the cache)
-    t_compile = time.perf_counter() - t0
-    imp = Impactor(args.grid, 1.0, 200.0)
-    setup = 0.0
-    t0 = time.perf_counter()
-    for k in range(args.craters):
-        setup += imp.impact(xy[k, 0], xy[k, 1], d_px[k], rays_u[k])
-    total = time.perf_counter() - t0
-    print(f"craters: {args.craters} on {args.grid}^2 (D 4-200 px, N(>D)~D^-2, median {np.median(d_px):.1f} px); "
-          f"first call incl. compile/cache load {t_compile:.2f} s")
-    print(f"total {total:.2f} s = {args.craters / total:,.0f} craters/s "
-          f"(Python per-crater set-up {setup:.2f} s)")
-    for name in imp.seconds:
-        s, u = imp.seconds[name], imp.updates[name]
-        print(f"  {name:11s} {s:7.2f} s  {u:14,d} pixel updates  {u / max(s, 1e-12) / 1e6:8.1f} M updates/s")
-    print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
-    print("kernel vs NumPy twin (256^2 grid, D = 40 px; twin works on the whole grid):")
-    for name, (tk, tt) in twin_speed(rng).items():
-        print(f"  {name:16s} kernel {tk * 1e6:10.1f} us  twin {tt * 1e6:12.1f} us  speed-up {tt / tk:8.1f}x")
+    if args.write_section:
+        with open(args.before) as f:
+            before = json.load(f)
+        with open(args.after) as f:
+            after = json.load(f)
+        write_section(args.write_section, section(before, after))
+        return
+    r = measure(args.num_craters, args.grid, args.seed, args.num_tiny)
+    report(r)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(r, f, indent=1)
 
 
 if __name__ == "__main__":

@@ -14,13 +14,21 @@ excess exceeds ``tolerance_m`` or ``max_num_iter`` passes have been made. The ej
 cover changes by the same amounts, floored at 0. Twin: ``tests/reference/collapse.py``.
 
 Implementation (same numbers, bit for bit, as visiting every link of the window in
-row-major order of its origin pixel, E, S, SE, SW). Each pass *gathers*: every pixel of
-the visited box sums the transfers of its own 8 links, in that same order, so the loop
-over a row has no dependence between pixels (the compiler vectorises it) and no branch.
-A link whose two ends did not move in a pass keeps its height difference, so after the
-first pass (the whole window) a pass visits only the box of the pixels moved in the
-pass before, grown by one pixel. Windows that span a whole periodic axis use the plain
-scatter loop (:func:`_collapse_scatter`).
+row-major order of its origin pixel, E, S, SE, SW, and scattering each transfer into
+both ends). A link whose two ends did not move in a pass keeps its height difference,
+and a link with an end outside the box of the pixels moved in the pass before, grown
+by one pixel, has no end that moved: so after the first pass (the whole window) a pass
+visits only that box, and links leaving it count as 0. On a box at least
+:data:`ROWS_MIN_WIDTH` wide a pass goes row by row (:func:`_rows_pass`): the transfers
+of the row's E, S, SE and SW links are computed once each, in vectorised loops, into
+rows of scratch, then every pixel of the row sums its 8 transfers in the scatter's
+order (:func:`_pixel_change`) and is updated at once (the row below still holds the
+old heights: the pass stays Jacobi). Narrower boxes take the scalar scatter
+(:func:`_scatter_pass`); windows that span a whole periodic axis or have fewer than 7
+rows (the row passes keep 7 rows of transfers in ``work[1]``), and tolerances of 1e-300
+m or less (where a steep link's transfer could round to 0), the plain loop
+(:func:`_collapse_scatter`). The kernels' column indices are unsigned where a loop
+must vectorise (no negative-index wrap-around compiled in).
 """
 
 import numpy as np
