@@ -52,7 +52,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--csv", default=str(DEFAULT_CSV))
     p.add_argument("--num", type=int, default=None, help="replay only the first N craters")
-    p.add_argument("--append", metavar="FILE.md", help="append the tables as a markdown section")
+    p.add_argument("--append", metavar="FILE.md",
+                   help="write the tables as this file's peer section (other sections are kept)")
     a = p.parse_args(argv)
     t = pd.read_csv(a.csv)
     rows = list(zip(t["x_px"], t["y_px"], t["d_px"]))[: a.num]
@@ -108,8 +109,9 @@ def main(argv=None):
               "near its rim (the parabola's rim slope 2d/R = 0.76 > 0.7), and the collapse kernel relaxes it "
               "in many explicit passes over a window of half-width D.", ""]
     if a.append:
-        with open(a.append, "a") as fh:
-            fh.write("\n".join(lines) + "\n")
+        from bench_runs import replace_sections
+
+        replace_sections(a.append, "\n".join(lines) + "\n")
     return 0
 
 

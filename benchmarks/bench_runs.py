@@ -185,6 +185,34 @@ def report(full_rows, stage_rows, scaling_rows) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: Section titles this script and bench_peer.py own in docs/performance.md; other sections
+#: (e.g. ``## Kernels`` of bench_kernels.py) are kept when the file is rewritten.
+OWN_SECTIONS = ("The paper's 2000^2", "Share of time per stage", "How cost grows", "Side by side with the peer")
+
+
+def replace_sections(path, text: str, own=OWN_SECTIONS) -> None:
+    """Write `text` (a title line and ``## `` sections) into `path`, replacing the sections
+    whose titles start with one of `own` and keeping every other section after it."""
+    path = Path(path)
+    doc = path.read_text() if path.exists() else ""
+    foreign = []
+    for chunk in ("\n" + doc).split("\n## ")[1:]:
+        title = chunk.split("\n", 1)[0]
+        if not title.startswith(own):
+            foreign.append("## " + chunk.rstrip("\n") + "\n")
+    if text.lstrip().startswith("## ") and doc:
+        head = ("\n" + doc).split("\n## ")[0].strip("\n") + "\n\n"
+        mine = [("\n" + doc).split("\n## ")[1:]]
+        keep_own = ["## " + c.rstrip("\n") + "\n" for c in mine[0]
+                    if c.split("\n", 1)[0].startswith(own) and not text.startswith("## " + c.split("\n", 1)[0][:20])]
+        out = head + "\n".join(keep_own) + ("\n" if keep_own else "") + text.rstrip("\n") + "\n"
+    else:
+        out = text.rstrip("\n") + "\n"
+    if foreign:
+        out += "\n" + "\n".join(foreign)
+    path.write_text(out)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("what", choices=("full", "stages", "scaling", "all"))
@@ -200,7 +228,7 @@ def main(argv=None):
     text = report(f, st, sc)
     print(text)
     if a.write:
-        Path(a.write).write_text(text)
+        replace_sections(a.write, text)
     return 0
 
 
