@@ -94,18 +94,80 @@ def _coverage(spans, suffix, x_m):
     return max(total / num_rays, 1.0 / num_rays)
 
 
+#: Odd polynomial ``atan(t) ~ t P(t^2)`` on ``[0, 1]``, coefficients of ``t^1, t^3, ..., t^13``
+#: (iteratively reweighted least squares on Chebyshev nodes; max error 2.5e-7 rad, measured
+#: on 2e6 points; ``tests/ctem/test_kernel_paths.py`` checks the bound).
+ATAN_COEFFS = (0.9999961121546526, -0.3331736893331785, 0.1980781938407707, -0.13233348447941326,
+               0.07962370126088845, -0.03360419850805701, 0.006811775824313563)
+#: Bound on ``|_azimuth_estimate - (arctan2 + pi)|`` that the ray test relies on [rad] (4x the error).
+AZIMUTH_TOLERANCE = 1e-6
+
+
+@jit
+def _azimuth_estimate(dy, dx):
+    """``arctan2(dy, dx) + pi`` to within :data:`AZIMUTH_TOLERANCE` [rad]; -1 at the origin.
+
+    Octant reduction and :data:`ATAN_COEFFS`: one division and a few multiplications
+    instead of the library ``atan2``.
+    """
+    ax = abs(dx)
+    ay = abs(dy)
+    big = max(ax, ay)
+    if big == 0.0:
+        return -1.0
+    t = min(ax, ay) / big
+    t2 = t * t
+    p = ATAN_COEFFS[6]
+    p = p * t2 + ATAN_COEFFS[5]
+    p = p * t2 + ATAN_COEFFS[4]
+    p = p * t2 + ATAN_COEFFS[3]
+    p = p * t2 + ATAN_COEFFS[2]
+    p = p * t2 + ATAN_COEFFS[1]
+    p = p * t2 + ATAN_COEFFS[0]
+    angle = t * p
+    if ay > ax:
+        angle = 0.5 * np.pi - angle
+    if dx < 0.0:
+        angle = np.pi - angle
+    if dy < 0.0:
+        angle = -angle
+    return angle + np.pi
+
+
 @jit
 def _in_ray(dy, dx, l_m, cont_m, ray_reach_m, sector):
     """Whether a pixel at ``l_m > l_c`` lies inside its sector's ray (v1.1 ``ejecta_emplace``).
 
     The sector is ``j = int(phi / sector)`` of the azimuth ``phi = arctan2(dy, dx) + pi``;
     the pixel is outside when ``l_m > l_c + (L_j - l_c)(1 - u)``, ``u`` its angular
-    distance from the sector's centre line in half-sectors.
+    distance from the sector's centre line in half-sectors. The answer is exactly that of
+    this formula with ``np.arctan2``: the azimuth is first estimated
+    (:func:`_azimuth_estimate`), and the formula with ``np.arctan2`` is evaluated only for
+    the few pixels within ``2 AZIMUTH_TOLERANCE`` of a sector edge or so close to the
+    ray's edge that the estimate's error could change the answer.
     """
     num_rays = ray_reach_m.shape[0]
+    half_sector = 0.5 * sector
+    phi = _azimuth_estimate(dy, dx)
+    if phi >= 0.0:
+        q = phi / sector
+        j = int(q)
+        frac = q - j
+        if min(frac, 1.0 - frac) * sector > 2.0 * AZIMUTH_TOLERANCE and j < num_rays:
+            span_m = ray_reach_m[j] - cont_m
+            rounding_m = 1e-12 * (abs(cont_m) + abs(span_m))
+            if l_m > cont_m + span_m + rounding_m:  # beyond the ray's reach, whatever u
+                return False
+            u = abs(phi - (j + 0.5) * sector) / half_sector
+            limit_m = cont_m + span_m * (1.0 - u)
+            margin_m = abs(span_m) * (2.0 * AZIMUTH_TOLERANCE / half_sector) + rounding_m
+            if l_m > limit_m + margin_m:
+                return False
+            if l_m < limit_m - margin_m:
+                return True
     phi = np.arctan2(dy, dx) + np.pi
     j = min(int(phi / sector), num_rays - 1)
-    u = abs(phi - (j + 0.5) * sector) / (0.5 * sector)
+    u = abs(phi - (j + 0.5) * sector) / half_sector
     return not l_m > cont_m + (ray_reach_m[j] - cont_m) * (1.0 - u)
 
 
@@ -138,8 +200,10 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     Each row visits only the columns of the disk of radius ``l_max`` (plus one pixel),
     with the wrapped window column stepped without a modulo. A pixel farther than
     ``l_c + max(L_j - l_c)`` lies outside every ray and is skipped before its azimuth is
-    computed (:func:`_in_ray`); the ray coverage comes from sorted spans
-    (:func:`_coverage_tables`); the thickness is evaluated only where ejecta land.
+    computed; the ray test estimates the azimuth and calls ``np.arctan2`` only where the
+    estimate could change the answer (:func:`_in_ray`); the ray coverage comes from
+    sorted spans (:func:`_coverage_tables`); the thickness is evaluated only where ejecta
+    land.
     """
     n = spec[WIN_N]
     row0 = spec[WIN_ROW0]

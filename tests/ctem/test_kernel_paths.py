@@ -6,6 +6,7 @@ the crater form). Each path is checked against the NumPy twin at the borders and
 fractional centres, and, where a plain scalar path exists, bit for bit against it.
 """
 
+import numba
 import numpy as np
 import pytest
 
@@ -152,3 +153,48 @@ def test_form_crater_on_a_larger_grid_matches_reference(row_c, col_c, rng):
     np.testing.assert_allclose(elevation, e2, rtol=0, atol=1e-10)
     np.testing.assert_allclose(ejecta_m, j2, rtol=0, atol=1e-10)
     np.testing.assert_allclose(baseline, b2, rtol=0, atol=2e-5)
+
+
+def test_azimuth_estimate_is_within_its_tolerance(rng):
+    dy, dx = rng.normal(size=(2, 200000)) * rng.choice([1e-3, 1.0, 300.0], size=(2, 200000))
+    axes = np.array([1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 1.0, -1.0, 0.5, -2.0])
+    dy = np.concatenate([dy, axes, axes[::-1]])
+    dx = np.concatenate([dx, axes[::-1], axes])
+    got = np.array([ejecta_kernel._azimuth_estimate(a, b) for a, b in zip(dy, dx)])
+    want = np.arctan2(dy, dx) + np.pi
+    nonzero = (dy != 0) | (dx != 0)
+    err = np.abs(got - want)[nonzero]
+    err = np.minimum(err, 2 * np.pi - err)  # +pi and -pi are the same direction
+    assert err.max() <= ejecta_kernel.AZIMUTH_TOLERANCE / 4
+    assert np.all(got[~nonzero] == -1.0)
+
+
+@numba.njit
+def _in_ray_plain(dy, dx, l_m, cont_m, ray_reach_m, sector):
+    """The v1.1 ray test with np.arctan2, as the kernel had it before the estimate (compiled,
+    so that its atan2 is the kernel's: numpy's may differ in the last bit)."""
+    phi = np.arctan2(dy, dx) + np.pi
+    j = min(int(phi / sector), ray_reach_m.size - 1)
+    u = abs(phi - (j + 0.5) * sector) / (0.5 * sector)
+    return not l_m > cont_m + (ray_reach_m[j] - cont_m) * (1.0 - u)
+
+
+def test_ray_test_with_the_azimuth_estimate_is_the_plain_one(rng):
+    num_rays, cont_m = 20, 50.0
+    sector = 2 * np.pi / num_rays
+    reach = cont_m + rng.uniform(0, 150.0, size=num_rays)
+    reach[:3] = cont_m
+    # random pixels, and pixels placed on the ray edges and the sector edges (+- rounding)
+    phi = rng.uniform(0, 2 * np.pi, 30000)
+    l_m = cont_m + rng.uniform(1e-9, 150.0, 30000)
+    j = np.minimum((phi / sector).astype(int), num_rays - 1)
+    u = rng.random(3000)
+    phi_edge = (j[:3000] + 0.5 + 0.5 * u * rng.choice([-1, 1], 3000)) * sector
+    l_edge = cont_m + (reach[j[:3000]] - cont_m) * (1 - u) * (1 + rng.choice([-1, 0, 1], 3000) * 1e-15)
+    phi = np.concatenate([phi, phi_edge, np.arange(num_rays + 1) * sector + rng.normal(scale=1e-7, size=num_rays + 1)])
+    l_m = np.concatenate([l_m, l_edge, cont_m + rng.uniform(0, 150.0, num_rays + 1)])
+    dx, dy = -l_m * np.cos(phi), -l_m * np.sin(phi)  # arctan2(dy, dx) + pi = phi
+    got = [ejecta_kernel._in_ray(a, b, c, cont_m, reach, sector) for a, b, c in zip(dy, dx, l_m)]
+    want = [_in_ray_plain(a, b, c, cont_m, reach, sector) for a, b, c in zip(dy, dx, l_m)]
+    assert got == want
+    assert 0.1 < np.mean(want) < 0.9
