@@ -14,7 +14,7 @@ Three measurements:
   (diffusion); window cells x passes (collapse: the work of a full-window pass, although
   the kernel visits only the pixels near those moved in the pass before);
 * the same craters through one compiled loop (no Python between craters): craters/s;
-* tiny craters (1-10 px, the bulk of a run) through the compiled loop: microseconds each;
+* tiny craters (1, 2, 4, 8 px, the bulk of a run) through the compiled loop: microseconds each;
 
 then each kernel against its NumPy twin (256 x 256 grid, D = 40 px), peak memory and the
 machine.
@@ -44,6 +44,8 @@ from ctem._kernels import ejecta as ejecta_kernel  # noqa: E402
 from ctem.degradation import COLLAPSE_TOLERANCE_PX, CRITICAL_TANGENT  # noqa: E402
 
 KERNELS = ("plane+form", "ejecta", "diffusion", "collapse")
+#: Diameters [px] of the tiny-crater runs (the bulk of a run's craters).
+TINY_DIAMETERS_PX = (1.0, 2.0, 4.0, 8.0)
 #: Bound on collapse passes (as ctem.degradation).
 MAX_COLLAPSE_ITER = 100000
 
@@ -90,11 +92,13 @@ class Craters:
 
 
 class Surface:
+    """Flat grids, written once so that no page is first touched while timing."""
+
     def __init__(self, n):
-        self.elevation = np.zeros((n, n))
-        self.ejecta = np.zeros((n, n))
-        self.tag_id = np.zeros((n, n, 1), np.int32)
-        self.tag_baseline = np.zeros((n, n, 1), np.float32)
+        self.elevation = np.full((n, n), 0.0)
+        self.ejecta = np.full((n, n), 0.0)
+        self.tag_id = np.full((n, n, 1), 0, np.int32)
+        self.tag_baseline = np.full((n, n, 1), 0.0, np.float32)
 
 
 def python_loop(surface, craters, pixel_size_m):
@@ -248,17 +252,19 @@ def measure(num_craters, grid, seed, num_tiny):
     t_python = time.perf_counter() - t0
     craters.forms[:, stamp.FORM_PLANE:] = 0.0
     t_compiled = run_compiled(Surface(grid), craters, pix)
-    tiny_d = 1.0 + 9.0 * rng.random(num_tiny) ** 3  # 1-10 px, most near 1
-    tiny = Craters(grid, pix, rng.uniform(0, grid * pix, size=(num_tiny, 2)), tiny_d * pix,
-                   rng.random((num_tiny, ejecta.NUM_RAYS)))
-    t_tiny = run_compiled(Surface(grid), tiny, pix)
+    tiny = {}
+    for d_px in TINY_DIAMETERS_PX:  # each size on a fresh surface, compiled loop
+        num = max(num_tiny // int(d_px) ** 2, 100)
+        craters_d = Craters(grid, pix, rng.uniform(0, grid * pix, size=(num, 2)), np.full(num, d_px * pix),
+                            rng.random((num, ejecta.NUM_RAYS)))
+        tiny[f"{d_px:g}"] = {"num": num, "seconds": run_compiled(Surface(grid), craters_d, pix)}
     twins = twin_speed(rng)
     return {
         "machine": machine(), "num_craters": num_craters, "grid": grid, "seed": seed,
         "median_diameter_px": float(np.median(d_m / pix)), "num_over_100_px": int(np.sum(d_m / pix > 100)),
         "setup_s": t_setup, "compile_s": t_compile, "python_loop_s": t_python, "compiled_loop_s": t_compiled,
         "seconds": seconds, "updates": {k: int(v) for k, v in updates.items()},
-        "tiny": {"num": num_tiny, "median_diameter_px": float(np.median(tiny_d)), "seconds": t_tiny},
+        "tiny": tiny,
         "twins": {k: {"kernel_s": a, "twin_s": b} for k, (a, b) in twins.items()},
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
@@ -275,9 +281,8 @@ def report(r):
         print(f"  {name:11s} {s:8.2f} s {u:16,d} updates {u / max(s, 1e-12) / 1e6:8.1f} M updates/s "
               f"{n / max(s, 1e-12):10,.0f} craters/s")
     print(f"compiled loop: {r['compiled_loop_s']:.2f} s = {n / r['compiled_loop_s']:,.0f} craters/s")
-    t = r["tiny"]
-    print(f"tiny craters (1-10 px, median {t['median_diameter_px']:.1f} px), compiled loop: {t['num']:,} in "
-          f"{t['seconds']:.2f} s = {t['seconds'] / t['num'] * 1e6:.1f} us/crater")
+    print("tiny craters, compiled loop: " + ", ".join(f"D = {d} px: {v['seconds'] / v['num'] * 1e6:.1f} us/crater"
+                                                       for d, v in r["tiny"].items()))
     print(f"peak RSS {r['peak_rss_mib']:.0f} MiB")
     print("kernel vs NumPy twin (256^2 grid, D = 40 px; the twin works on the whole grid):")
     for name, v in r["twins"].items():
@@ -308,11 +313,13 @@ def section(before, after) -> str:
               f"| all, compiled loop | {before['compiled_loop_s']:.2f} | {after['compiled_loop_s']:.2f} | | | "
               f"{n / after['compiled_loop_s']:,.0f} | {before['compiled_loop_s'] / after['compiled_loop_s']:.1f}x |",
               ""]
-    tb, ta = before["tiny"], after["tiny"]
-    lines += [f"Tiny craters (1-10 px, median {ta['median_diameter_px']:.1f} px) through the compiled loop: "
-              f"{tb['seconds'] / tb['num'] * 1e6:.1f} us/crater before, {ta['seconds'] / ta['num'] * 1e6:.1f} "
-              f"us/crater after ({ta['num']:,} craters). Peak memory {after['peak_rss_mib']:.0f} MiB "
-              f"(before {before['peak_rss_mib']:.0f} MiB).", "",
+    lines += ["Tiny craters (the bulk of a run) through the compiled loop, each size on a fresh surface:", "",
+              "| D [px] | craters | before [us/crater] | after [us/crater] | speed-up |", "|---|---|---|---|---|"]
+    for d, va in after["tiny"].items():
+        vb = before["tiny"][d]
+        ub, ua = vb["seconds"] / vb["num"] * 1e6, va["seconds"] / va["num"] * 1e6
+        lines.append(f"| {d} | {va['num']:,} | {ub:.1f} | {ua:.1f} | {ub / ua:.1f}x |")
+    lines += ["", f"Peak memory {after['peak_rss_mib']:.0f} MiB (before {before['peak_rss_mib']:.0f} MiB).", "",
               "Updates: pixels the crater form changed; pixels that received ejecta; window cells x sub-steps "
               "(diffusion); window cells x passes (collapse, the work of full-window passes: the kernel visits "
               "only the box of pixels moved in the pass before, grown by one). The per-kernel times are of "
@@ -353,7 +360,8 @@ def main(argv=None):
     p.add_argument("--num-craters", "--craters", dest="num_craters", type=int, default=10000)
     p.add_argument("--grid", type=int, default=2000)
     p.add_argument("--seed", type=int, default=4)
-    p.add_argument("--num-tiny", type=int, default=100000, help="tiny craters (1-10 px) for the compiled loop")
+    p.add_argument("--num-tiny", type=int, default=40000,
+                   help="1 px craters for the compiled loop (D px: num_tiny / D^2)")
     p.add_argument("--json", help="also write the results to this JSON file")
     p.add_argument("--write-section", metavar="MARKDOWN", help="write the '## Kernels' section of this file")
     p.add_argument("--before", help="JSON of the run before (with --write-section)")

@@ -263,12 +263,11 @@ def _copy_in(z, elevation_m, row0, col0, height, width, n):
     """``z[i, j] = elevation_m[(row0 + i) % n, (col0 + j) % n]`` in at most 2 runs per row."""
     split = min(width, n - col0)
     for i in range(height):
-        src = elevation_m[(row0 + i) % n]
-        dst = z[i]
+        row = (row0 + i) % n
         for j in range(split):
-            dst[j] = src[col0 + j]
+            z[i, j] = elevation_m[row, col0 + j]
         for j in range(split, width):
-            dst[j] = src[col0 + j - n]
+            z[i, j] = elevation_m[row, col0 + j - n]
 
 
 @jit
@@ -276,16 +275,14 @@ def _write_back(elevation_m, ejecta_thickness_m, z, total, row0, col0, height, w
     """Copy the changed window cells back; the ejecta cover changes by ``total``, floored at 0."""
     for i in range(height):
         row = (row0 + i) % n
-        el = elevation_m[row]
-        ej = ejecta_thickness_m[row]
         for j in range(width):
             t = total[i, j]
             if t != 0.0:
                 col = col0 + j
                 if col >= n:
                     col -= n
-                el[col] = z[i, j]
-                ej[col] = max(ej[col] + t, 0.0)
+                elevation_m[row, col] = z[i, j]
+                ejecta_thickness_m[row, col] = max(ejecta_thickness_m[row, col] + t, 0.0)
 
 
 @jit

@@ -228,19 +228,19 @@ def diffuse_window(elevation_m, spec, kappa_window_px2, work):
     z_next = work[1]
     split = min(width, n - col0)
     for i in range(height):
-        src = elevation_m[(row0 + i) % n]
+        row = (row0 + i) % n
         for j in range(split):
-            z[i, j] = src[col0 + j]
+            z[i, j] = elevation_m[row, col0 + j]
         for j in range(split, width):
-            z[i, j] = src[col0 + j - n]
+            z[i, j] = elevation_m[row, col0 + j - n]
     if width < GATHER_MIN_WIDTH:
         _substeps_scatter(z, z_next, kappa, height, width, periodic_rows, periodic_cols, num_substeps)
     else:
         z = _substeps_gather(z, z_next, kappa, height, width, periodic_rows, periodic_cols, num_substeps)
     for i in range(height):
-        dst = elevation_m[(row0 + i) % n]
+        row = (row0 + i) % n
         for j in range(split):
-            dst[col0 + j] = z[i, j]
+            elevation_m[row, col0 + j] = z[i, j]
         for j in range(split, width):
-            dst[col0 + j - n] = z[i, j]
+            elevation_m[row, col0 + j - n] = z[i, j]
     return num_substeps

@@ -94,6 +94,9 @@ def _coverage(spans, suffix, x_m):
     return max(total / num_rays, 1.0 / num_rays)
 
 
+#: Windows of more pixels than this take the ray coverage from sorted spans.
+COVERAGE_TABLE_MIN_PIXELS = 400
+
 #: Odd polynomial ``atan(t) ~ t P(t^2)`` on ``[0, 1]``, coefficients of ``t^1, t^3, ..., t^13``
 #: (iteratively reweighted least squares on Chebyshev nodes; max error 2.5e-7 rad, measured
 #: on 2e6 points; ``tests/ctem/test_kernel_paths.py`` checks the bound).
@@ -219,8 +222,16 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     num_rays = ray_reach_m.shape[0]
     sector = 2.0 * np.pi / num_rays
     log_rt = np.log(rt_m)
-    spans, suffix = _coverage_tables(ray_reach_m, cont_m)
-    ray_limit_m = cont_m + max(spans[num_rays - 1], 0.0)  # beyond: outside every ray
+    # sorted spans pay off from a few hundred pixels; below, the plain sum over the rays
+    use_tables = height * width > COVERAGE_TABLE_MIN_PIXELS
+    if use_tables:
+        spans, suffix = _coverage_tables(ray_reach_m, cont_m)
+    else:
+        spans, suffix = ray_reach_m, ray_reach_m
+    max_span_m = 0.0
+    for j in range(num_rays):
+        max_span_m = max(max_span_m, ray_reach_m[j] - cont_m)
+    ray_limit_m = cont_m + max_span_m  # beyond: outside every ray
     row_c = y_m / pixel_size_m
     col_c = x_m / pixel_size_m
     row_f = int(np.floor(row_c))
@@ -238,7 +249,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
         dy2 = dy * dy
         if dy2 > r2_max:
             continue
-        win_row = window[(row_f + k - row0) % n]
+        i = (row_f + k - row0) % n
         half_px = np.sqrt(r2_max - dy2)
         l_lo = max(b_lo, int(np.floor(col_fr - half_px)) - 1)
         l_hi = min(b_hi, int(np.ceil(col_fr + half_px)) + 1)
@@ -255,11 +266,13 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
                         land = False
                     elif not _in_ray(dy, dx, l_m, cont_m, ray_reach_m, sector):
                         land = False
-                    else:
+                    elif use_tables:
                         coverage = _coverage(spans, suffix, l_m - cont_m)
+                    else:
+                        coverage = ray_coverage(ray_reach_m, cont_m, l_m)
                 if land:
                     thick_m = scale_m * profile_thickness(profile, np.log(l_m) - log_rt)
-                    win_row[jc] += thick_m / coverage
+                    window[i, jc] += thick_m / coverage
                     num_updates += 1
             jc += 1
             if jc == n:
@@ -277,12 +290,9 @@ def add_window(elevation_m, ejecta_thickness_m, spec, window):
     split = min(width, n - col0)  # window columns [0, split) then [split, width) wrap to column 0
     for i in range(spec[WIN_HEIGHT]):
         row = (row0 + i) % n
-        el = elevation_m[row]
-        ej = ejecta_thickness_m[row]
-        win_row = window[i]
         for j in range(width):
-            v = win_row[j]
+            v = window[i, j]
             if v != 0.0:
                 col = col0 + j if j < split else col0 + j - n
-                el[col] += v
-                ej[col] += v
+                elevation_m[row, col] += v
+                ejecta_thickness_m[row, col] += v

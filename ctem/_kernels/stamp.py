@@ -160,14 +160,11 @@ def _disk_columns(dy2, r2_max, frac, lo, hi):
 
 
 @jit
-def _raise_tags(id_row, baseline_row, col, uplift_m):
-    """Add `uplift_m` to the baselines of every occupied tag layer of pixel `col` of a row.
-
-    ``id_row``, ``baseline_row``: the ``(n, L)`` rows ``tag_id[row]``, ``tag_baseline_m[row]``.
-    """
-    for layer in range(id_row.shape[1]):
-        if id_row[col, layer] != 0:
-            baseline_row[col, layer] += uplift_m
+def _raise_tags(tag_id, tag_baseline_m, row, col, uplift_m):
+    """Add `uplift_m` to the baselines of every occupied tag layer of pixel ``(row, col)``."""
+    for layer in range(tag_id.shape[2]):
+        if tag_id[row, col, layer] != 0:
+            tag_baseline_m[row, col, layer] += uplift_m
 
 
 @jit
@@ -179,17 +176,14 @@ def _far_run(elevation_m, tag_id, tag_baseline_m, row, dy2, l_from, l_to, col_fr
     """
     num_updates = 0
     col = col_start
-    id_row = tag_id[row]
-    baseline_row = tag_baseline_m[row]
-    el_row = elevation_m[row]
     for l in range(l_from, l_to + 1):
         dx = l - col_fr
         r2 = dx * dx + dy2
         if r2 <= r2_reach:
             uplift_m = rim_height_m * np.exp(half_drop * np.log(r2_crater / r2))
-            el_row[col] += uplift_m
+            elevation_m[row, col] += uplift_m
             num_updates += 1
-            _raise_tags(id_row, baseline_row, col, uplift_m)
+            _raise_tags(tag_id, tag_baseline_m, row, col, uplift_m)
         col += 1
         if col == n:
             col = 0
@@ -278,10 +272,6 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
         plane_row_m = z0_m + (k - drow0) * pixel_size_m * dzdy
         l_lo, l_hi = _disk_columns(dy2, r2_reach, col_fr, c_lo, c_hi)
         col = (col_base + l_lo) % n
-        el_row = elevation_m[row]
-        ej_row = ejecta_thickness_m[row]
-        id_row = tag_id[row]
-        baseline_row = tag_baseline_m[row]
         for l in range(l_lo, l_hi + 1):
             dx = l - col_fr
             r2 = dx * dx + dy2
@@ -291,16 +281,17 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
                 if r2 < r2_crater:
                     r_m = np.sqrt(r2) * pixel_size_m
                     z_new = plane_m + interior_height_m(r_m, radius_m, depth_m, rim_height_m, floor_m)
-                    ej_row[col] = max(ej_row[col] + z_new - el_row[col], 0.0)
-                    el_row[col] = z_new
+                    ejecta_thickness_m[row, col] = max(ejecta_thickness_m[row, col] + z_new - elevation_m[row, col],
+                                                       0.0)
+                    elevation_m[row, col] = z_new
                 else:
                     uplift_m = rim_height_m * np.exp(half_drop * np.log(r2_crater / r2))
-                    z_old = el_row[col]
+                    z_old = elevation_m[row, col]
                     if r2 < r2_blend:
                         w = (blend_m - np.sqrt(r2) * pixel_size_m) / blend_width_m
                         z_old += (plane_m - z_old) * w * w
-                    el_row[col] = z_old + uplift_m
-                    _raise_tags(id_row, baseline_row, col, uplift_m)
+                    elevation_m[row, col] = z_old + uplift_m
+                    _raise_tags(tag_id, tag_baseline_m, row, col, uplift_m)
             col += 1
             if col == n:
                 col = 0

@@ -106,17 +106,19 @@ def test_sorted_ray_coverage_equals_the_sum_over_rays(rng):
 
 
 @pytest.mark.parametrize("row_c, col_c", [(40.0, 40.0), (0.0, 13.3), (79.9, 0.07), (20.4, 79.7)])
-def test_ejecta_window_on_a_larger_grid_matches_reference(row_c, col_c, rng):
+@pytest.mark.parametrize("diameter_m", [15.0, 60.0])  # ray coverage summed over the rays, or from sorted spans
+def test_ejecta_window_on_a_larger_grid_matches_reference(row_c, col_c, diameter_m, rng):
     n = 80
     table = ejecta.ejecta_table(0.55)
-    form = morphology.crater_dimensions(60.0, transition_diameter_m=1e5, pixel_size_m=PIX_M)
-    blanket = ejecta.ejecta_blanket(form, 60.0 / 2.5, table)
+    form = morphology.crater_dimensions(diameter_m, transition_diameter_m=1e5, pixel_size_m=PIX_M)
+    blanket = ejecta.ejecta_blanket(form, diameter_m / 2.5, table)
     rays = ejecta.draw_ray_reaches_m(blanket, rng=rng)
     rays[:4] = blanket.continuous_radius_m
     x_m, y_m = col_c * PIX_M, row_c * PIX_M
     spec = np.zeros(stamp.WIN_SIZE, np.int64)
     stamp.window_spec(spec, n, PIX_M, x_m, y_m, blanket.max_radius_m, 1)
     h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+    assert (h * w > ejecta_kernel.COVERAGE_TABLE_MIN_PIXELS) == (diameter_m == 60.0)
     got, want = np.full((h + 1, w + 3), 5.0), np.zeros((h, w))
     count = ejecta_kernel.ejecta_window(got, spec, PIX_M, x_m, y_m, blanket.kernel_params(), table.profile, rays)
     assert count == ejecta_reference.ejecta_window(want, spec, PIX_M, x_m, y_m, blanket.kernel_params(),
