@@ -40,6 +40,29 @@ def _table1():
     return rows
 
 
+def _blanketing_sensitivity(grid=256, num_impacts=400_000, factors=(2.5, 25.0)):
+    """Mean R of countable 10-60 m craters at the end of the Sinus Medii test for several
+    blanketing-diffusion constants (an experiment on the sensitivity, not a fit)."""
+    import dataclasses
+
+    from ctem.config import RunSection, TallyConfig
+    from ctem.rplot import rplot_table
+    from ctem.run import simulate
+    from ctem.sandbox import sinus_medii_config
+
+    out = []
+    for factor in factors:
+        cfg = sinus_medii_config(grid=grid, num_impacts=num_impacts, seed=1)
+        cfg = cfg.replace(run=RunSection(seed=1, progress=False, batch_size=50_000),
+                          tally=TallyConfig(cadence=2000, min_cadence=2000),
+                          ejecta=dataclasses.replace(cfg.ejecta, soften_factor=factor))
+        t = simulate(cfg).truth
+        rp = rplot_table(t.loc[t["countable"], "diameter_m"], cfg.surface.side_m**2)
+        rp = rp[(rp["bin_low_m"] >= 10.0) & (rp["bin_high_m"] <= 65.0)]
+        out.append((factor, float(rp["r"].mean())))
+    return out
+
+
 def _sinus_medii(grid=256, num_impacts=400_000):
     from ctem import datasets
     from ctem.config import RunSection, TallyConfig
@@ -156,9 +179,24 @@ def section() -> str:
         near = g.iloc[int(np.argmin(np.abs(np.log(g["diameter_m"].to_numpy() / r["diameter_mean_m"]))))]
         lines.append(f"| {r['bin_low_m']:.1f}-{r['bin_high_m']:.1f} | {r['r']:.3f} | {near['r']:.3f} "
                      f"(at {near['diameter_m']:.1f} m) |")
-    lines += ["", "Our equilibrium R of small craters is higher than Gault's Sinus Medii counts "
-              "(the paper reports a close fit); see the report of issue 6 for the differences "
-              "(reduced domain, our crater form and ejecta model).", "",
+    sens = _blanketing_sensitivity(grid=cfg.surface.grid_size)
+    g_r = g[(g["diameter_m"] >= 10.0) & (g["diameter_m"] <= 60.0)]["r"].mean()
+    lines += ["", "Our equilibrium R of small craters is higher than Gault's Sinus Medii counts, where "
+              "the paper reports a close fit. The equilibrium level is set by how fast craters are "
+              "erased, and the strongest eraser of small craters here is the ejecta-blanketing "
+              "diffusion, whose constant the paper states as K_d = 2.5 b_e l_px (we integrate it for "
+              "one time unit with K_d in m^2, as the original `ejecta_soften`). The same run with the "
+              "constant multiplied by 10 (an experiment, not a tuning: the default stays 2.5):", "",
+              "| soften factor (K_d / (b_e l_px)) | mean R of countable 10-60 m craters | Gault (1970) |",
+              "|---|---|---|"]
+    for factor, r_mean in sens:
+        lines.append(f"| {factor:g} | {r_mean:.3f} | {g_r:.3f} |")
+    lines += ["", "So the stated constant, read with SI units, erases small craters too slowly to give "
+              "Gault's equilibrium, and a ten times stronger one erases them somewhat too fast: Gault's level "
+              "lies between the two. The paper "
+              "does not give the time unit of its diffusion step, and its v1.1 code era also had a "
+              "box-filter softening of radius 10 b_e / l_px pixels (ctem-as-coded 2.5), which smooths "
+              "several times more than the diffusion; either would explain the difference.", "",
               "![Sinus Medii R-plot](figures/sinus_medii_rplot.png)",
               "![Sinus Medii equilibrium](figures/sinus_medii_equilibrium.png)", ""]
     return "\n".join(lines)
