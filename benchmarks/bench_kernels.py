@@ -257,7 +257,8 @@ def measure(num_craters, grid, seed, num_tiny):
         num = max(num_tiny // int(d_px) ** 2, 100)
         craters_d = Craters(grid, pix, rng.uniform(0, grid * pix, size=(num, 2)), np.full(num, d_px * pix),
                             rng.random((num, ejecta.NUM_RAYS)))
-        tiny[f"{d_px:g}"] = {"num": num, "seconds": run_compiled(Surface(grid), craters_d, pix)}
+        best = min(run_compiled(Surface(grid), craters_d, pix) for _ in range(3))  # shared machine: best of 3
+        tiny[f"{d_px:g}"] = {"num": num, "seconds": best}
     twins = twin_speed(rng)
     return {
         "machine": machine(), "num_craters": num_craters, "grid": grid, "seed": seed,
@@ -313,7 +314,8 @@ def section(before, after) -> str:
               f"| all, compiled loop | {before['compiled_loop_s']:.2f} | {after['compiled_loop_s']:.2f} | | | "
               f"{n / after['compiled_loop_s']:,.0f} | {before['compiled_loop_s'] / after['compiled_loop_s']:.1f}x |",
               ""]
-    lines += ["Tiny craters (the bulk of a run) through the compiled loop, each size on a fresh surface:", "",
+    lines += ["Tiny craters (the bulk of a run) through the compiled loop, each size on a fresh surface (best of 3; "
+              "at random places on a 2000^2 grid a tiny crater's cost is mostly memory latency):", "",
               "| D [px] | craters | before [us/crater] | after [us/crater] | speed-up |", "|---|---|---|---|---|"]
     for d, va in after["tiny"].items():
         vb = before["tiny"][d]
