@@ -85,7 +85,8 @@ class Craters:
             blanket = ejecta.ejecta_blanket(form, float(d) / 2 / 1.25, table)
             self.forms[k] = form.kernel_vector()
             self.params[k] = blanket.kernel_params()
-            self.rays_m[k] = blanket.continuous_radius_m + (blanket.max_radius_m - blanket.continuous_radius_m) * rays_u[k]
+            cont_m, max_m = blanket.continuous_radius_m, blanket.max_radius_m
+            self.rays_m[k] = cont_m + (max_m - cont_m) * rays_u[k]
         reach_m = max(self.params[:, ejecta_kernel.EJ_MAX_RADIUS_M].max(), diameter_m.max())
         w = min(n, int(2 * reach_m / pixel_size_m) + 8)
         self.scratch = (np.zeros((w, w)), np.zeros((w, w)), np.zeros((3, w, w)))

@@ -31,7 +31,10 @@ from ctem._numba import jit
 
 @jit
 def _face_flux(c, kappa_a, kappa_b, z_a, z_b):
-    """Flux from cell b into cell a through their face, ``c K_face (z_b - z_a)``, K_face their mean; 0 when K_face is 0."""
+    """Flux from cell b into cell a through their face, ``c K_face (z_b - z_a)`` [m].
+
+    ``K_face`` is the mean of the two diffusivities; the flux is 0 when it is 0.
+    """
     k_face = 0.5 * (kappa_a + kappa_b)
     return c * k_face * (z_b - z_a) if k_face != 0.0 else 0.0
 
