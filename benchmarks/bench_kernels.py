@@ -336,8 +336,10 @@ def section(before, after) -> str:
               "row by row, in vectorised loops, on the box of the pixels moved in the pass before (narrow boxes "
               "keep the scalar scatter); diffusion gathers the four face fluxes per cell into a second buffer "
               "(vectorised) on windows 20 px and wider; the ejecta kernel visits only the disk's columns, skips "
-              "pixels beyond every ray before the azimuth, and takes the ray coverage from sorted spans (O(N) per "
-              "crater instead of per pixel); the crater form visits only the reach disk's columns and computes "
+              "pixels beyond every ray before the azimuth, decides the ray test from a polynomial azimuth "
+              "estimate (np.arctan2 only where the estimate's 2.5e-7 rad could change the answer), and takes the "
+              "ray coverage from sorted spans on windows over 400 px (O(N) per crater instead of per pixel); the "
+              "crater form visits only the reach disk's columns and computes "
               "the rim uplift as exp(p ln(R^2/r^2)). No loop takes a modulo per pixel. Every path keeps the "
               "order of the floating-point sums of the plain loop, which is why collapse and diffusion give the "
               "same bits.", ""]
