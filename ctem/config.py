@@ -464,6 +464,9 @@ class DegradationConfig(Section):
     _section: typing.ClassVar[str] = "degradation"
     slope_collapse: bool = param(True, doc="collapse slopes steeper than critical_slope (CTEM "
                                  "DOCOLLAPSE)")
+    rim_blend_exponent: float = param(20.0, doc="exponent p of the rim-blending weight "
+                                      "((1.5R - r)/0.5R)^p that pulls old terrain toward a new crater's "
+                                      "plane (CTEM 2024: 20, our default; v1.1: 2)", ge=0.0, le=100.0)
     critical_slope: float = param(0.7, doc="critical slope tan(theta) (CTEM CRITSLP: 0.7)",
                                   gt=0.0, le=10.0)
     background_diffusivity_m2: float = param(0.0, doc="uniform diffusion applied to the whole grid "

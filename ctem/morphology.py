@@ -51,6 +51,13 @@ PIKE_RIM_EXPONENT = 0.399
 RIM_DROP = 4.2
 #: Outer radius of the rim-blending zone in crater radii (v1.1 ``RIMFAC``).
 RIM_BLEND_FACTOR = 1.5
+#: Exponent p of the rim-blending weight ``((1.5 R - r) / (0.5 R))^p``: 2 in v1.1, 20 in the
+#: 2024 code (ctem-as-coded 2.3). Default 20: with v1.1's 2 the blending fills the rest of a
+#: partly cookie-cut 1 km crater beside a 2.48 km one (p-score 0.27), while the paper's
+#: Fig. 1 shows that crater still countable; with 20 it stays countable (docs/validation.md).
+RIM_BLEND_EXPONENT = 20.0
+#: The v1.1 value of :data:`RIM_BLEND_EXPONENT`.
+RIM_BLEND_EXPONENT_V11 = 2.0
 #: The rim uplift is cut where it falls below this many pixels (v1.1 ``domain%small``: 1e-5; see above).
 RIM_CUTOFF_PX = 1e-3
 #: Rim-height models for complex craters (see the module docstring).
@@ -97,6 +104,8 @@ class CraterForm:
     """Exterior rim power-law index [dimensionless]."""
     blend_factor: float = RIM_BLEND_FACTOR
     """Outer radius of the rim-blending zone in crater radii [dimensionless]."""
+    blend_exponent: float = RIM_BLEND_EXPONENT
+    """Exponent of the rim-blending weight [dimensionless] (:data:`RIM_BLEND_EXPONENT`)."""
     reach_m: float
     """Outer radius of the exterior rim uplift [m]."""
 
@@ -114,6 +123,7 @@ class CraterForm:
         v[_stamp.FORM_FLOOR_M] = self.floor_m
         v[_stamp.FORM_RIM_DROP] = self.rim_drop
         v[_stamp.FORM_BLEND_FACTOR] = self.blend_factor
+        v[_stamp.FORM_BLEND_EXPONENT] = self.blend_exponent
         v[_stamp.FORM_REACH_M] = self.reach_m
         v[_stamp.FORM_PLANE : _stamp.FORM_PLANE + 3] = (z0_m, dzdx, dzdy)
         return v
@@ -233,6 +243,6 @@ def form_crater(surface: Surface, x_m: float, y_m: float, form: CraterForm, *,
 
 __all__ = [
     "DEPTH_TO_DIAMETER", "RIM_TO_DIAMETER", "PIKE_RIM_COEFF_KM", "PIKE_RIM_EXPONENT", "RIM_DROP",
-    "RIM_BLEND_FACTOR", "RIM_CUTOFF_PX", "RIM_HEIGHT_MODELS", "FLOOR_MODELS", "rim_height_m",
+    "RIM_BLEND_FACTOR", "RIM_BLEND_EXPONENT", "RIM_BLEND_EXPONENT_V11", "RIM_CUTOFF_PX", "RIM_HEIGHT_MODELS", "FLOOR_MODELS", "rim_height_m",
     "CraterForm", "crater_dimensions", "form_crater",
 ]

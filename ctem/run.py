@@ -237,7 +237,7 @@ def explicit_impacts(cfg: SimulationConfig, target) -> tuple[dict, str]:
 
 
 def form_vectors(diameter_m, *, transition_diameter_m: float, pixel_size_m: float,
-                 side_m: float) -> np.ndarray:
+                 side_m: float, blend_exponent: float | None = None) -> np.ndarray:
     """Crater form vectors of :func:`ctem._kernels.stamp.form_crater` for many craters at once.
 
     Vectorised :func:`ctem.morphology.crater_dimensions` (default rim-height and floor
@@ -261,6 +261,7 @@ def form_vectors(diameter_m, *, transition_diameter_m: float, pixel_size_m: floa
     out[:, stamp.FORM_FLOOR_M] = floor
     out[:, stamp.FORM_RIM_DROP] = morphology.RIM_DROP
     out[:, stamp.FORM_BLEND_FACTOR] = morphology.RIM_BLEND_FACTOR
+    out[:, stamp.FORM_BLEND_EXPONENT] = morphology.RIM_BLEND_EXPONENT if blend_exponent is None else blend_exponent
     out[:, stamp.FORM_REACH_M] = reach
     return out
 
@@ -691,7 +692,8 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
                 impacts[:, loop.IMPACT_DIAMETER_M] = chunk["diameter_m"][sel]
                 impacts[:, loop.IMPACT_ID] = ids
                 forms = form_vectors(chunk["diameter_m"][sel], transition_diameter_m=dtr,
-                                     pixel_size_m=px, side_m=side)
+                                     pixel_size_m=px, side_m=side,
+                                     blend_exponent=cfg.degradation.rim_blend_exponent)
                 ej_params, ej_index, rays = ej_model.arrays(chunk, sel, forms)
                 reach = np.maximum(ej_params[:, ek.EJ_MAX_RADIUS_M], chunk["diameter_m"][sel])
                 size = int(min(n, 2 * np.ceil(reach.max() / px) + 6))

@@ -28,11 +28,12 @@ LARGE_D_M = 2480.0
 FIGURE = Path(__file__).resolve().parents[1] / "docs" / "figures" / "fig1_cookie_cut.png"
 
 
-def simulate(*, offset_m=OFFSET_M, blend_factor=None):
+def simulate(*, offset_m=OFFSET_M, blend_factor=None, blend_exponent=None):
     """Form the three craters; return the surfaces and tallies after stages A and B.
 
     ``blend_factor`` overrides the rim-blending zone of the crater form (v1.1 ``RIMFAC``
-    = 1.5 R; 1.0 switches the blending off).
+    = 1.5 R; 1.0 switches the blending off); ``blend_exponent`` its weight's exponent
+    (default :data:`ctem.morphology.RIM_BLEND_EXPONENT` = 20, the 2024 code; v1.1: 2).
     """
     import dataclasses
 
@@ -53,6 +54,8 @@ def simulate(*, offset_m=OFFSET_M, blend_factor=None):
                                             side_m=surface.side_m)
         if blend_factor is not None:
             form = dataclasses.replace(form, blend_factor=blend_factor)
+        if blend_exponent is not None:
+            form = dataclasses.replace(form, blend_exponent=blend_exponent)
         plane = morphology.form_crater(surface, x, y, form, tag_id=layers.tag_id,
                                        tag_baseline_m=layers.tag_baseline_m)
         tag_crater(layers, surface.elevation_m, pixel_size_m=PIXEL_M, x_m=x, y_m=y,
@@ -74,8 +77,9 @@ def hillshade(z, px, azimuth_deg=315.0, altitude_deg=30.0):
     return np.clip(shade, 0, 1)
 
 
-def make_figure(out, no_blend, path=FIGURE):
-    """Save the three-panel figure (countable craters circled in white, p-scores noted)."""
+def make_figure(v11, out, path=FIGURE):
+    """Save the three-panel figure (countable craters circled in white, p-scores noted):
+    stage A, stage B with v1.1's rim blending (exponent 2), stage B with our default (20)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -84,8 +88,8 @@ def make_figure(out, no_blend, path=FIGURE):
     fig, axes = plt.subplots(1, 3, figsize=(15, 5.4))
     lo, hi = 250, 750  # the central 3 km
     panels = [("A", out["A"], "A) two 1 km craters"),
-              ("B", out["B"], "B) + 2.48 km crater (rim blending 1.5 R, as coded)"),
-              ("B", no_blend["B"], "B') same, rim blending off")]
+              ("B", v11["B"], "B) + 2.48 km crater, v1.1 rim blending (w^2)"),
+              ("B", out["B"], "B') same, default rim blending (w^20, CTEM 2024)")]
     for ax, (key, (z, res), title) in zip(axes, panels):
         ax.imshow(hillshade(z, PIXEL_M)[lo:hi, lo:hi], cmap="gray", origin="upper",
                   extent=(lo * PIXEL_M / 1e3, hi * PIXEL_M / 1e3, hi * PIXEL_M / 1e3, lo * PIXEL_M / 1e3))
@@ -108,13 +112,15 @@ def make_figure(out, no_blend, path=FIGURE):
 
 
 def main():
+    from ctem.morphology import RIM_BLEND_EXPONENT_V11
+
     out = simulate()
-    no_blend = simulate(blend_factor=1.0)
-    for key, res in (("A", out["A"][1]), ("B", out["B"][1]), ("B'", no_blend["B"][1])):
+    v11 = simulate(blend_exponent=RIM_BLEND_EXPONENT_V11)
+    for key, res in (("A", out["A"][1]), ("B", out["B"][1]), ("B (v1.1 blending)", v11["B"][1])):
         for cid, n, rd, rs, p, ok in zip(res.crater_id, res.n_pixels, res.r_d, res.r_sigma,
                                          res.p_score, res.countable):
             print(f"{key} crater {cid}: pixels {n}, R_d {rd:.3f}, R_sigma {rs:.2f}, p {p:.2f}, countable {ok}")
-    print(make_figure(out, no_blend))
+    print(make_figure(v11, out))
 
 
 if __name__ == "__main__":

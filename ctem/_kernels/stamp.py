@@ -33,7 +33,8 @@ FORM_RIM_DROP = 4  #: exterior rim power-law index [dimensionless]
 FORM_BLEND_FACTOR = 5  #: outer radius of the rim-blending zone in units of R [dimensionless]
 FORM_REACH_M = 6  #: outer radius of the exterior rim uplift [m]
 FORM_PLANE = 7  #: first of (z0_m, dzdx, dzdy): the pre-impact mean plane
-FORM_SIZE = 10  #: length of the ``form`` vector
+FORM_BLEND_EXPONENT = 10  #: exponent p of the rim-blending weight ``w^p`` [dimensionless]
+FORM_SIZE = 11  #: length of the ``form`` vector
 
 
 @jit
@@ -201,7 +202,8 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
       the ejecta cover changes by the same amount, floored at 0;
     * exterior, ``R <= r <= reach``: the rim uplift ``dz = h (R/r)^rimdrop`` is added; for
       ``r < blend*R`` the old terrain is first pulled toward the plane by
-      ``(plane - z_old) ((blend R - r)/((blend - 1) R))^2`` (fully at the rim crest, not at
+      ``(plane - z_old) ((blend R - r)/((blend - 1) R))^p`` (``p = form[FORM_BLEND_EXPONENT]``:
+      2 in v1.1, 20 in the 2024 code, our default; fully at the rim crest, not at
       all at ``blend*R``); ``dz`` is also added to ``tag_baseline_m[row, col, k]`` for
       every layer with ``tag_id[row, col, k] != 0`` (older craters' reference planes ride
       up on the new rim).
@@ -257,6 +259,7 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     r2_crater = (radius_m / pixel_size_m) ** 2
     r2_blend = (blend_m / pixel_size_m) ** 2
     blend_width_m = blend_m - radius_m
+    blend_exponent = form[FORM_BLEND_EXPONENT]
     half_drop = 0.5 * rim_drop
     a_lo, a_hi, r_lo, r_hi = offset_range(row_c, reach_px, n)
     b_lo, b_hi, c_lo, c_hi = offset_range(col_c, reach_px, n)
@@ -289,7 +292,7 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
                     z_old = elevation_m[row, col]
                     if r2 < r2_blend:
                         w = (blend_m - np.sqrt(r2) * pixel_size_m) / blend_width_m
-                        z_old += (plane_m - z_old) * w * w
+                        z_old += (plane_m - z_old) * w**blend_exponent
                     elevation_m[row, col] = z_old + uplift_m
                     _raise_tags(tag_id, tag_baseline_m, row, col, uplift_m)
             col += 1

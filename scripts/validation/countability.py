@@ -81,8 +81,11 @@ def section() -> str:
     from ctem.tags import TagLayers
 
     fig1 = _script("fig1_cookie_cut")
-    a = fig1.simulate()
-    b = fig1.simulate(blend_factor=1.0)
+    from ctem.morphology import RIM_BLEND_EXPONENT, RIM_BLEND_EXPONENT_V11
+
+    a = fig1.simulate(blend_exponent=RIM_BLEND_EXPONENT_V11)
+    b = fig1.simulate()
+    c = fig1.simulate(blend_factor=1.0)
     no_blend_path = fig1.make_figure(a, b)
     lines = [
         "## Crater tags, cookie cutting and countability (paper Secs. 2.3.1 and 2.4)",
@@ -100,17 +103,21 @@ def section() -> str:
         "| stage | crater | tagged px | R_d | R_sigma | p | countable |",
         "|---|---|---|---|---|---|---|",
     ]
-    for label, res in (("A", a["A"][1]), ("B (blend 1.5 R, as coded)", a["B"][1]),
-                       ("B' (no rim blending)", b["B"][1])):
+    for label, res in (("A", b["A"][1]), (f"B (v1.1 blending, w^{RIM_BLEND_EXPONENT_V11:g})", a["B"][1]),
+                       (f"B' (default blending, w^{RIM_BLEND_EXPONENT:g})", b["B"][1]),
+                       ("B'' (no rim blending)", c["B"][1])):
         for cid, npx, rd, rs, p, ok in zip(res.crater_id, res.n_pixels, res.r_d, res.r_sigma,
                                            res.p_score, res.countable):
             lines.append(f"| {label} | {cid} | {npx} | {rd:.3f} | {rs:.2f} | {p:.2f} | {ok} |")
     lines += [
         "",
-        "The centred crater is erased by cookie cutting in both cases. The partly cut offset "
-        "crater stays countable (as in the paper) only without the rim blending of the crater "
-        "form: the v1.1 blending pulls the old terrain toward the new plane out to 1.5 R = 1.86 km, "
-        "which covers all of the offset crater and fills its remaining bowl.",
+        "The centred crater is erased by cookie cutting in every case. The rim blending pulls the "
+        "old terrain toward the new crater's plane out to 1.5 R = 1.86 km with the weight "
+        "((1.5 R - r)/0.5 R)^p. With v1.1's p = 2 it fills the remaining bowl of the partly cut "
+        "offset crater, which becomes uncountable, contradicting the paper's Fig. 1; with the "
+        "2024 code's p = 20 (our default, `[degradation] rim_blend_exponent`) the blending is "
+        "confined to a thin zone at the new rim and the offset crater stays countable, as the "
+        "paper shows and as without blending.",
         "",
         f"![Fig. 1]({no_blend_path.relative_to(ROOT / 'docs').as_posix()})",
         "",

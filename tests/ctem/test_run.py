@@ -136,6 +136,7 @@ def test_form_vectors_equal_crater_dimensions():
     for row, di in zip(v, d):
         f = morphology.crater_dimensions(di, transition_diameter_m=dtr, pixel_size_m=2.0, side_m=1e6)
         np.testing.assert_allclose(row[: stamp.FORM_PLANE], f.kernel_vector()[: stamp.FORM_PLANE], rtol=1e-12)
+        assert row[stamp.FORM_BLEND_EXPONENT] == f.kernel_vector()[stamp.FORM_BLEND_EXPONENT] == 20.0
 
 
 def test_subresolution_rule_as_v11():

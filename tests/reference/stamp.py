@@ -7,6 +7,7 @@ array-modifying kernels are twinned by functions that modify their arguments the
 import numpy as np
 
 from ctem._kernels.stamp import (
+    FORM_BLEND_EXPONENT,
     FORM_BLEND_FACTOR,
     FORM_DEPTH_M,
     FORM_FLOOR_M,
@@ -73,7 +74,7 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     ejecta_thickness_m[interior] = np.maximum(ejecta_thickness_m[interior] + new[interior] - old[interior], 0.0)
     blend = (~interior) & (r_m < blend_m)
     w = (blend_m - r_m) / (blend_m - radius_m)
-    new[blend] += (plane_m[blend] - old[blend]) * w[blend] ** 2
+    new[blend] += (plane_m[blend] - old[blend]) * w[blend] ** form[FORM_BLEND_EXPONENT]
     # rim uplift of every periodic image of the crater
     uplift = np.zeros_like(old)
     num_images = int(np.ceil(reach_m / (n * pixel_size_m))) + 1
