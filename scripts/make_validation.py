@@ -11,7 +11,6 @@ existing file (each section is stored between ``<!-- section: topic -->`` marker
 
 from __future__ import annotations
 
-import importlib.util
 import platform
 import re
 import sys
@@ -19,14 +18,13 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["scaling", "kernels", "countability", "runs", "calibration"]
+ORDER = ["scaling", "kernels", "countability", "basin_erasure", "runs", "calibration"]
 
 
 def load(topic):
-    spec = importlib.util.spec_from_file_location(f"validation_{topic}", ROOT / "scripts" / "validation" / f"{topic}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    from scripts._load import load_script
+
+    return load_script(f"validation/{topic}")
 
 
 def main(argv):

@@ -9,8 +9,6 @@ beyond the basin's longest ray. Every number is computed here; nothing is tuned.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,11 +18,9 @@ SIZE_EDGES_KM = (8.0, 16.0, 32.0, 64.0, 200.0)
 
 
 def _script():
-    sys.path.insert(0, str(ROOT / "scripts"))
-    spec = importlib.util.spec_from_file_location("fig3_basin_erasure", ROOT / "scripts" / "fig3_basin_erasure.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    from scripts._load import load_script
+
+    return load_script("fig3_basin_erasure")
 
 
 def _size_table(out, lo_r=1.0, hi_r=2.0):

@@ -7,7 +7,6 @@ engine's crater form, the cadence check and a reduced storage/timing benchmark. 
 version of it runs (fewer blocks).
 """
 
-import importlib.util
 import time
 from pathlib import Path
 
@@ -17,10 +16,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _script(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    from scripts._load import load_script
+
+    return load_script(name)
 
 
 def _fresh_and_invariances():

@@ -7,23 +7,16 @@ that the corners lie beyond the basin's longest ray, l_max = 3 * 2.3 R^1.006 = 3
 ``soften_factor`` 0 (off), 2.5 (the paper's) and 25 (x10), the same rays each time.
 """
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from scripts._load import load_script
+
 GRID, PIXEL_M, NUM_PRE, D_MIN_M, D_MAX_M, SEED = 512, 16e3, 1500, 80e3, 240e3, 5
 
 
 def _load_script():
-    sys.path.insert(0, str(ROOT / "scripts"))
-    spec = importlib.util.spec_from_file_location("fig3_basin_erasure", ROOT / "scripts" / "fig3_basin_erasure.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("fig3_basin_erasure")
 
 
 @pytest.fixture(scope="module")

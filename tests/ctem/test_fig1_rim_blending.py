@@ -7,26 +7,15 @@ blending (exponent 20, the 2024 code). With v1.1's exponent 2 the blending fills
 remaining bowl and it is not (docs/validation.md).
 """
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
 from ctem.morphology import RIM_BLEND_EXPONENT, RIM_BLEND_EXPONENT_V11
-
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def fig1():
-    spec = importlib.util.spec_from_file_location("fig1_cookie_cut", ROOT / "scripts" / "fig1_cookie_cut.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from scripts._load import load_script
 
 
 @pytest.fixture(scope="module")
 def script():
-    return fig1()
+    return load_script("fig1_cookie_cut")
 
 
 def test_default_blending_keeps_the_partly_cut_crater_countable(script):

@@ -301,14 +301,9 @@ def test_transition_strength_equalises_the_two_terms_of_eq6():
 
 
 def test_validation_section_runs_and_reports_the_papers_numbers():
-    import importlib.util
-    from pathlib import Path
+    from scripts._load import load_script
 
-    path = Path(__file__).resolve().parents[2] / "scripts" / "validation" / "scaling.py"
-    spec = importlib.util.spec_from_file_location("validation_scaling", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    text = module.section()
+    text = load_script("validation/scaling").section()
     assert text.startswith("## ")
     for quoted in ("930", "2033", "1355", "2.48", "18.3", "~100"):
         assert quoted in text

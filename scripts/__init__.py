@@ -1,0 +1,1 @@
+"""Figure, validation and benchmark-support scripts (run them as files; see README)."""
