@@ -34,3 +34,27 @@ def test_unknown_subcommand_is_exit_2_one_line():
 def test_main_without_command_prints_help(capsys):
     assert main([]) == 0
     assert "usage: ctem" in capsys.readouterr().out
+
+
+import pytest  # noqa: E402
+
+GOOD = '[surface]\ngrid_size = 16\npixel_size_m = 1.0\n[target]\npreset = "lunar-hard-rock"\n'
+
+
+@pytest.mark.parametrize("text, expected", [
+    ('[surface]\ngrid_size = 16\npixel_sise_m = 1.0\n', "unknown key 'pixel_sise_m' (did you mean 'pixel_size_m'?)"),
+    ('[surface]\ngrid_size = 16\npixel_size_m = -1.0\n', "surface.pixel_size_m: must be > 0.0"),
+    (GOOD + '[countability]\nfile = "no-such-countability.toml"\n',
+     "countability.file: file 'no-such-countability.toml' does not exist"),
+    (None, "does not exist"),
+])
+def test_ctem_run_bad_config_is_exit_2_and_one_clear_line(tmp_path, text, expected):
+    cfg = tmp_path / "c.toml"
+    if text is not None:
+        cfg.write_text(text)
+    out = run_ctem("run", str(cfg), "--out", str(tmp_path / "out"), "--no-progress")
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in out.stderr
+    assert expected in lines[0]
+    assert not (tmp_path / "out" / "truth.csv").exists()
