@@ -107,3 +107,63 @@ def test_completeness_and_false_positive_rate_by_diameter():
     assert t.bin_low_m.tolist() == pytest.approx([1000.0, 1000.0 * 2**0.5])
     assert t.completeness.iloc[0] == 0.5 and t.false_positive_rate.iloc[0] == 0.0
     assert t.completeness.iloc[1] == 1.0 and t.false_positive_rate.iloc[1] == 0.5
+
+
+@pytest.mark.parametrize("terrain, seed", [("terra-alta", 31), ("mare-nostrum", 34)])
+def test_image_counter_on_an_engine_surface_is_precise_and_follows_degradation(tmp_path, terrain, seed):
+    """A real Gault sandbox surface (200^2, 1.16 mm/px; seeds apart from the demo's 11-13).
+
+    The counter sees only dem.tif + surface.json; the truth is read here, to score it.
+    Measured when the floors were set (docs/calibration.md): TA s31 69 marks, 0 false
+    positives, median |ln(D_mark/D)| 0.049; MN s34 93 marks, 4 false positives (4.3 %),
+    0.057. The counter before this change made 27-41 % false positives on such surfaces.
+    """
+    from ctem.io import read_dem, read_surface_json
+    from ctem.run import run_config
+    from ctem.sandbox import sandbox_config
+
+    out = tmp_path / "run"
+    run_config(sandbox_config(terrain, 200, seed=seed), out, command="test")
+    meta = read_surface_json(out / "surface.json")
+    c = image_counts(read_dem(out / "dem.tif"), meta)
+    m = match.match_all([match.load_surface(out)], c)
+    num_fp = int((m.status == "false_positive").sum())
+    assert len(c) >= 50
+    assert num_fp / len(c) <= 0.06  # a careful person: the paper's had 4 of 744 (0.5 %)
+    ok = m[m.status == "matched"]
+    ln_ratio = np.log(ok.mark_diameter_m / ok.diameter_m)
+    assert np.median(np.abs(ln_ratio)) < np.log(1.08)
+    assert np.mean(np.abs(ln_ratio) < np.log(1.10)) >= 0.8  # diameters within 10 % for most
+    # Completeness falls with degradation: fresh-looking craters (p >= 0.5) large enough
+    # to be marked are found far more often than degraded ones.
+    px = meta["pixel_size_m"]
+    live = m[m.status.isin(["matched", "missed"]) & (m.diameter_m >= 12 * px)]
+    fresh, degraded = live[live.p_score >= 0.5], live[live.p_score < 0.25]
+    assert fresh.counted.mean() >= 0.75
+    assert fresh.counted.mean() - degraded.counted.mean() >= 0.3
+    assert set(c.diameter_m / px >= 8.0) == {True}  # nothing below min_diameter_px
+
+
+def test_image_counter_rejects_bad_options(rng):
+    from ctem.errors import UserError
+
+    z = rng.normal(0, 0.05, (64, 64))
+    meta = {"pixel_size_m": 1.0, "shape": [64, 64], "surface_id": "n"}
+    for kw in ({"min_diameter_px": 2.0}, {"min_relief": 1.5}, {"min_sectors": 17}, {"min_contrast": -1.0}):
+        with pytest.raises(UserError, match=next(iter(kw))):
+            image_counts(z, meta, **kw)
+
+
+def test_filter_scale_is_the_template_peak_and_the_counter_sizes_the_template(rng):
+    # The filter peaks at 0.895 D on the fresh v1.1 form (computed; between 0.85 and 0.95).
+    from calibration.synthetic import filter_scale_per_diameter, template_crater
+
+    f = filter_scale_per_diameter()
+    assert 0.85 < f < 0.95
+    # A lone fresh 30 px template crater off the pixel grid, at a border: sized within 5 %.
+    z = template_crater(128, 30.0, centre=(0.4, 77.3)) + rng.normal(0, 0.05, (128, 128))
+    c = image_counts(z, {"pixel_size_m": 1.0, "shape": [128, 128], "surface_id": "t"})
+    assert len(c) == 1
+    assert c.diameter_m.iloc[0] == pytest.approx(30.0, rel=0.05)
+    off = match.periodic_offset_m(c.x_m.iloc[0], c.y_m.iloc[0], 77.3, 0.4, (128.0, 128.0))
+    assert float(off) < 1.5
