@@ -163,6 +163,12 @@ def _report(out, surfaces, cal, fitted, paper, loop, timings, total_s):
         "which sees only `dem.tif` and `surface.json` (`counts/`). Run directories with the truth are "
         "in `runs/`.",
         "",
+    ]
+    for s in surfaces:
+        if (out / "runs" / s["name"] / "rplot.png").is_file():
+            lines.append(f"![R-plot of {s['name']}](runs/{s['name']}/rplot.png)")
+    lines += [
+        "",
         # the calibration section links its figures relative to calibration/
         cal["markdown"].replace("](calibration_", "](calibration/calibration_").replace("## Calibration", "## 2. Calibration", 1),
         "",
