@@ -209,7 +209,8 @@ def fit_matches(matches, out_toml, *, rng, method="binned", num_bootstrap=200, t
 
 
 def calibrate(run_dirs, counts_files, out_dir, *, rng, method="binned", num_bootstrap=200,
-              position_tolerance=None, diameter_factor=None, threshold="paper", progress=None):
+              position_tolerance=None, diameter_factor=None, threshold="paper", min_diameter_m=None,
+              progress=None):
     """The whole calibration: match counts to truths, fit, write the countability file.
 
     Parameters
@@ -227,6 +228,11 @@ def calibrate(run_dirs, counts_files, out_dir, *, rng, method="binned", num_boot
         As :func:`calibration.curves.fit_countability`.
     position_tolerance, diameter_factor : float, optional
         Matching tolerances (default the paper's 0.3 and sqrt(2)).
+    min_diameter_m : float, optional
+        Smallest counted crater diameter [m]: only craters at or above it form the
+        population that is matched and fitted (as ``ctem match --min-diameter-m``;
+        default: ``smallest_counted_diameter_m`` of surface.json, else the smallest
+        matched crater, see :func:`calibration.match.match_surface`).
     progress : callable, optional
         ``progress(stage: str, done: int, total: int)``.
 
@@ -250,7 +256,8 @@ def calibrate(run_dirs, counts_files, out_dir, *, rng, method="binned", num_boot
     matches = match.match_all(
         surfaces, counts,
         position_tolerance=match.PAPER_POSITION_TOLERANCE if position_tolerance is None else position_tolerance,
-        diameter_factor=match.PAPER_DIAMETER_FACTOR if diameter_factor is None else diameter_factor)
+        diameter_factor=match.PAPER_DIAMETER_FACTOR if diameter_factor is None else diameter_factor,
+        min_diameter_m=min_diameter_m)
     matches_path = out_dir / "matches.csv"
     write_matches(matches_path, matches)
     say("match", len(surfaces), len(surfaces))

@@ -19,14 +19,25 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+#: Smallest counted crater of the demo [px]. The paper's counter's smallest counted
+#: craters were 9-21 px (its Table 1, with the pixel sizes ctem.sandbox derives), and the
+#: image counter marks nothing below 8 px; 16 px keeps the Gault classes it can see
+#: whole (the 20 mm class is 16.4 px at 1.25 mm/px) and leaves out the 10 mm class at
+#: 8.1 px, which it would mark only in part.
+DEMO_SMALLEST_COUNTED_PX = 16
+
 #: Reduced calibration surfaces: (name, terrain, grid [px], seed). The paper's were
-#: 2000^2 (three), 500^2 and 100^2; the demo uses smaller grids at the pixel sizes
-#: ctem.sandbox derives from Table 1 so that it runs in a few minutes on 2 cores.
+#: 2000^2 (three, about 4 mm/px), 500^2 and 100^2 (about 1.1-1.3 mm/px); the demo's are
+#: 700^2 at the pixel size of the paper's 500^2 surface (:data:`DEMO_PIXEL_TERRAIN_GRID`),
+#: so that the 2-17 cm classes are 16-136 px across and the whole loop runs in a few
+#: minutes on 2 cores.
 DEMO_SURFACES = (
-    ("terra-alta", "terra-alta", 400, 11),
-    ("terra-alta-saturated", "terra-alta", 400, 12),
-    ("mare-nostrum", "mare-nostrum", 400, 13),
+    ("terra-alta", "terra-alta", 700, 11),
+    ("terra-alta-saturated", "terra-alta", 700, 12),
+    ("mare-nostrum", "mare-nostrum", 700, 13),
 )
+#: Whose pixel size the demo surfaces use: ctem.sandbox's for Mare Nostrum on 500^2 (1.25 mm).
+DEMO_PIXEL_TERRAIN_GRID = ("mare-nostrum", 500)
 
 
 def register(subparsers):
@@ -36,7 +47,7 @@ def register(subparsers):
     p.add_argument("--out", default="demo-out", metavar="DIR", help="output folder (default demo-out)")
     p.add_argument("--seed", type=int, default=2015, help="seed of the fit's bootstrap (default 2015)")
     p.add_argument("--grid", type=int, default=None,
-                   help="grid of every calibration surface (default 400; 128-2000)")
+                   help="grid of every calibration surface (default 700; 128-2000)")
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples (default 200)")
     p.set_defaults(func=run)
     return p
@@ -57,7 +68,7 @@ def run(args) -> int:
     from ctem.countability import PAPER, load_countability
     from ctem.errors import UserError
     from ctem.run import run_config
-    from ctem.sandbox import sandbox_config
+    from ctem.sandbox import sandbox_config, sandbox_pixel_size_m
 
     if args.grid is not None and not 128 <= args.grid <= 2000:
         raise UserError(f"--grid: must be in [128, 2000] (got {args.grid})")
@@ -74,7 +85,8 @@ def run(args) -> int:
     for name, terrain, grid, seed in DEMO_SURFACES:
         grid = args.grid or grid
         density = 2e4 if name.endswith("saturated") else None
-        cfg = sandbox_config(terrain, grid, seed=seed, crater_density_per_m2=density)
+        cfg = sandbox_config(terrain, grid, seed=seed, crater_density_per_m2=density,
+                             pixel_size_m=sandbox_pixel_size_m(*DEMO_PIXEL_TERRAIN_GRID))
         _say(f"engine: {name} {grid}^2 at {cfg.surface.pixel_size_m * 1e3:.2f} mm/px (mode measure)")
         res = run_config(cfg, out / "runs" / name, command=f"ctem demo ({name})")
         run_dirs.append(out / "runs" / name)
@@ -98,8 +110,10 @@ def run(args) -> int:
     # 4. match and fit
     t0 = time.perf_counter()
     _say("calibration: matching marks to the truth and fitting p_d(R_d), p_sigma(R_sigma)")
+    smallest_m = DEMO_SMALLEST_COUNTED_PX * max(s["pixel_size_m"] for s in surfaces)
+    _say(f"calibration: smallest counted crater {smallest_m * 1e3:.1f} mm ({DEMO_SMALLEST_COUNTED_PX} px)")
     cal = calibrate(run_dirs, counts_files, out / "calibration", rng=np.random.default_rng(args.seed),
-                    num_bootstrap=args.bootstrap,
+                    num_bootstrap=args.bootstrap, min_diameter_m=smallest_m,
                     progress=lambda stage, done, total: None)
     fitted = load_countability(cal["countability"])
     timings["calibration"] = time.perf_counter() - t0
@@ -110,7 +124,7 @@ def run(args) -> int:
     name, terrain, grid, seed = DEMO_SURFACES[0]
     grid = args.grid or grid
     for label, file in (("paper", None), ("fitted", str(cal["countability"].resolve()))):
-        cfg = sandbox_config(terrain, grid, seed=seed)
+        cfg = sandbox_config(terrain, grid, seed=seed, pixel_size_m=sandbox_pixel_size_m(*DEMO_PIXEL_TERRAIN_GRID))
         cfg = cfg.replace(countability=CountabilityConfig(mode="remove", file=file))
         _say(f"engine again: {name} in mode remove with the {label} countability")
         res = run_config(cfg, out / "loop" / f"{name}-{label}", command=f"ctem demo (loop, {label})")
