@@ -727,7 +727,9 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
             if bar is not None:
                 bar.update(end - pos)
                 el = max(time.perf_counter() - t_start, 1e-9)
-                bar.set_postfix(craters_s=f"{state.num_craters / el:.0f}", countable=state.last_countable)
+                # before the first tally (always, in measure mode) nothing has been measured yet
+                bar.set_postfix(craters_s=f"{state.num_craters / el:.0f}",
+                                countable=state.last_countable if state.num_tallies else "-")
             if stopping:
                 break
         if stop_after is not None and state.position >= stop_after and state.position < total:
