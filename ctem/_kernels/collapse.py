@@ -33,7 +33,7 @@ must vectorise (no negative-index wrap-around compiled in).
 
 import numpy as np
 
-from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH
+from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH, copy_window_in
 from ctem._numba import jit
 
 #: Fraction of a link's excess moved per pass (1 / number of links per pixel).
@@ -259,18 +259,6 @@ def _collapse_closed(z, dz, total, height, width, limit_face, limit_diag, tolera
 
 
 @jit
-def _copy_in(z, elevation_m, row0, col0, height, width, n):
-    """``z[i, j] = elevation_m[(row0 + i) % n, (col0 + j) % n]`` in at most 2 runs per row."""
-    split = min(width, n - col0)
-    for i in range(height):
-        row = (row0 + i) % n
-        for j in range(split):
-            z[i, j] = elevation_m[row, col0 + j]
-        for j in range(split, width):
-            z[i, j] = elevation_m[row, col0 + j - n]
-
-
-@jit
 def _write_back(elevation_m, ejecta_thickness_m, z, total, row0, col0, height, width, n):
     """Copy the changed window cells back; the ejecta cover changes by ``total``, floored at 0."""
     for i in range(height):
@@ -383,7 +371,7 @@ def collapse_window(elevation_m, ejecta_thickness_m, spec, pixel_size_m, critica
     z = work[0]
     dz = work[1]
     total = work[2]
-    _copy_in(z, elevation_m, row0, col0, height, width, n)
+    copy_window_in(z, elevation_m, row0, col0, height, width, n)
     total[:height, :width] = 0.0
     limit_face = critical_tangent * pixel_size_m
     limit_diag = critical_tangent * pixel_size_m * np.sqrt(2.0)

@@ -25,7 +25,7 @@ the scatter loop (:func:`_substeps_scatter`), cheaper there.
 
 import numpy as np
 
-from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH
+from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH, copy_window_in
 from ctem._numba import jit
 
 
@@ -229,13 +229,8 @@ def diffuse_window(elevation_m, spec, kappa_window_px2, work):
     num_substeps = int(np.ceil(4.0 * kappa_max))
     z = work[0]
     z_next = work[1]
-    split = min(width, n - col0)
-    for i in range(height):
-        row = (row0 + i) % n
-        for j in range(split):
-            z[i, j] = elevation_m[row, col0 + j]
-        for j in range(split, width):
-            z[i, j] = elevation_m[row, col0 + j - n]
+    copy_window_in(z, elevation_m, row0, col0, height, width, n)
+    split = min(width, n - col0)  # the write-back below uses the same two column runs
     if width < GATHER_MIN_WIDTH:
         _substeps_scatter(z, z_next, kappa, height, width, periodic_rows, periodic_cols, num_substeps)
     else:

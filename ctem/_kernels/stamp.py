@@ -331,6 +331,20 @@ WIN_SIZE = 5
 
 
 @jit
+def copy_window_in(z, elevation_m, row0, col0, height, width, n):
+    """``z[i, j] = elevation_m[(row0 + i) % n, (col0 + j) % n]``, in place, in at most 2 runs
+    per row (no modulo per pixel); ``0 <= col0 < n`` and ``width <= n``. Shared by the
+    diffusion and collapse kernels to load their wrapped window."""
+    split = min(width, n - col0)
+    for i in range(height):
+        row = (row0 + i) % n
+        for j in range(split):
+            z[i, j] = elevation_m[row, col0 + j]
+        for j in range(split, width):
+            z[i, j] = elevation_m[row, col0 + j - n]
+
+
+@jit
 def window_spec(spec, n, pixel_size_m, x_m, y_m, reach_m, margin_px):
     """Fill `spec` (int64, ``WIN_SIZE``) with the window covering a disk, in place.
 
