@@ -67,6 +67,7 @@ def run(args) -> int:
     from ctem.config import CountabilityConfig
     from ctem.countability import PAPER, load_countability
     from ctem.errors import UserError
+    from ctem.io import read_truth
     from ctem.run import run_config
     from ctem.sandbox import sandbox_config, sandbox_pixel_size_m
 
@@ -127,10 +128,8 @@ def run(args) -> int:
         cfg = sandbox_config(terrain, grid, seed=seed, pixel_size_m=sandbox_pixel_size_m(*DEMO_PIXEL_TERRAIN_GRID))
         cfg = cfg.replace(countability=CountabilityConfig(mode="remove", file=file))
         _say(f"engine again: {name} in mode remove with the {label} countability")
-        res = run_config(cfg, out / "loop" / f"{name}-{label}", command=f"ctem demo (loop, {label})")
-        import pandas as pd
-
-        truth = pd.read_csv(out / "loop" / f"{name}-{label}" / "truth.csv")
+        run_config(cfg, out / "loop" / f"{name}-{label}", command=f"ctem demo (loop, {label})")
+        truth = read_truth(out / "loop" / f"{name}-{label}")
         loop[label] = {"countable": int(truth["countable"].sum()), "formed": len(truth)}
     timings["loop"] = time.perf_counter() - t0
 
