@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ctem.countability import PAPER, p_depth, p_shape
+from ctem.countability import PAPER, p_depth, p_score, p_shape
 
 
 def _pyplot():
@@ -57,37 +57,34 @@ def _predicted_marginal(bins, values, p):
         return np.bincount(idx, weights=p, minlength=len(bins.num_total)) / bins.num_total
 
 
-def plot_depth_ratio(fit, r_d, counted, r_sigma, path):
-    """Paper Fig. 5: (a) cumulative R_d of counted and uncounted craters, (b) the
-    fraction counted in bins of R_d with the fitted p_d and the paper's."""
+def _marginal_figure(x, counted, p, bins, grid, curve, band, label, path):
+    """Two panels: (a) cumulative `x` of counted and uncounted craters, (b) the fraction
+    counted in `bins` of `x` with the fitted `curve` (a function of x and params), the
+    paper's, the bootstrap `band` and the fit's prediction from the p-scores `p`."""
     plt = _pyplot()
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    _cumulative(a, r_d, counted, "depth ratio R_d")
-    grid = fit.band_r_d
-    p = np.minimum(p_depth(r_d, fit.params), p_shape(r_sigma, fit.params))
-    _curve_panel(b, fit.depth_bins, grid, p_depth(grid, fit.params), p_depth(grid, PAPER),
-                 (fit.band_depth_low, fit.band_depth_high), "depth ratio R_d",
-                 _predicted_marginal(fit.depth_bins, r_d, p))
+    _cumulative(a, x, counted, label)
+    _curve_panel(b, bins, grid, curve(grid, band[2]), curve(grid, PAPER), band[:2], label,
+                 _predicted_marginal(bins, x, p))
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return Path(path)
+
+
+def plot_depth_ratio(fit, r_d, counted, r_sigma, path):
+    """Paper Fig. 5: (a) cumulative R_d of counted and uncounted craters, (b) the
+    fraction counted in bins of R_d with the fitted p_d and the paper's."""
+    return _marginal_figure(r_d, counted, p_score(r_d, r_sigma, fit.params), fit.depth_bins,
+                            fit.band_r_d, p_depth, (fit.band_depth_low, fit.band_depth_high, fit.params),
+                            "depth ratio R_d", path)
 
 
 def plot_shape_deviation(fit, r_sigma, counted, r_d, path):
     """Paper Fig. 6: as :func:`plot_depth_ratio` for R_sigma and p_sigma."""
-    plt = _pyplot()
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    _cumulative(a, r_sigma, counted, "shape deviation R_sigma")
-    grid = fit.band_r_sigma
-    p = np.minimum(p_depth(r_d, fit.params), p_shape(r_sigma, fit.params))
-    _curve_panel(b, fit.shape_bins, grid, p_shape(grid, fit.params), p_shape(grid, PAPER),
-                 (fit.band_shape_low, fit.band_shape_high), "shape deviation R_sigma",
-                 _predicted_marginal(fit.shape_bins, r_sigma, p))
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return Path(path)
+    return _marginal_figure(r_sigma, counted, p_score(r_d, r_sigma, fit.params), fit.shape_bins,
+                            fit.band_r_sigma, p_shape, (fit.band_shape_low, fit.band_shape_high, fit.params),
+                            "shape deviation R_sigma", path)
 
 
 def plot_reliability(rel, path, *, title="fraction counted in bins of p-score"):
@@ -125,7 +122,7 @@ def write_figures(fit, r_d, r_sigma, counted, out_dir, *, prefix="calibration_")
     r_d = np.asarray(r_d, float)
     r_sigma = np.asarray(r_sigma, float)
     counted = np.asarray(counted, bool)
-    p = np.minimum(p_depth(r_d, fit.params), p_shape(r_sigma, fit.params))
+    p = p_score(r_d, r_sigma, fit.params)
     return [
         plot_depth_ratio(fit, r_d, counted, r_sigma, out_dir / f"{prefix}depth_ratio.png"),
         plot_shape_deviation(fit, r_sigma, counted, r_d, out_dir / f"{prefix}shape_deviation.png"),

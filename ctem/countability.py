@@ -140,22 +140,23 @@ class CountabilityParams:
         return asdict(self)
 
 
-_FILE_NAMES = {
-    "depth_zero_below": "depth_ratio.zero_below",
-    "depth_one_above": "depth_ratio.one_above",
-    "shape_one_below": "shape_deviation.one_below",
-    "shape_zero_above": "shape_deviation.zero_above",
-    "threshold": "score.threshold",
+#: (file section, key) -> CountabilityParams field: the one map between the file and the class.
+_FIELDS = {
+    ("depth_ratio", "coefficients"): "depth_coefficients",
+    ("depth_ratio", "zero_below"): "depth_zero_below",
+    ("depth_ratio", "one_above"): "depth_one_above",
+    ("shape_deviation", "coefficients"): "shape_coefficients",
+    ("shape_deviation", "one_below"): "shape_one_below",
+    ("shape_deviation", "zero_above"): "shape_zero_above",
+    ("score", "threshold"): "threshold",
 }
+#: field -> "section.key", for error messages
+_FILE_NAMES = {name: f"{section}.{key}" for (section, key), name in _FIELDS.items()}
+#: section -> its allowed keys
+_SCHEMA = {section: {k for (s, k) in _FIELDS if s == section} for (section, _) in _FIELDS}
 
 #: The paper's parameters (Eqs. 15-16, threshold 0.5): the engine's default.
 PAPER = CountabilityParams()
-
-_SCHEMA = {
-    "depth_ratio": {"coefficients", "zero_below", "one_above"},
-    "shape_deviation": {"coefficients", "one_below", "zero_above"},
-    "score": {"threshold"},
-}
 
 
 def parse_countability(data: dict, *, where: str = "countability file") -> CountabilityParams:
@@ -178,25 +179,13 @@ def parse_countability(data: dict, *, where: str = "countability file") -> Count
         for key in body:
             if key not in _SCHEMA[section]:
                 raise UserError(f"{where}: unknown key {section}.{key}{suggest(key, _SCHEMA[section])}")
-    d = data.get("depth_ratio", {})
-    s = data.get("shape_deviation", {})
-    sc = data.get("score", {})
     kwargs = {}
     try:
-        if "coefficients" in d:
-            kwargs["depth_coefficients"] = tuple(float(c) for c in d["coefficients"])
-        if "zero_below" in d:
-            kwargs["depth_zero_below"] = float(d["zero_below"])
-        if "one_above" in d:
-            kwargs["depth_one_above"] = float(d["one_above"])
-        if "coefficients" in s:
-            kwargs["shape_coefficients"] = tuple(float(c) for c in s["coefficients"])
-        if "one_below" in s:
-            kwargs["shape_one_below"] = float(s["one_below"])
-        if "zero_above" in s:
-            kwargs["shape_zero_above"] = float(s["zero_above"])
-        if "threshold" in sc:
-            kwargs["threshold"] = float(sc["threshold"])
+        for (section, key), field_name in _FIELDS.items():
+            if key in data.get(section, {}):
+                value = data[section][key]
+                kwargs[field_name] = (tuple(float(c) for c in value) if key == "coefficients"
+                                      else float(value))
     except (TypeError, ValueError) as exc:
         raise UserError(f"{where}: values must be numbers ({exc})") from None
     kwargs["source"] = where
@@ -241,7 +230,7 @@ def p_depth(r_d, params: CountabilityParams = PAPER):
     >>> float(p_depth(0.05)), float(p_depth(1.0))
     (0.0, 1.0)
     >>> round(float(p_depth(0.5)), 4)
-    0.3286
+    0.3287
     """
     r = np.asarray(r_d, dtype=float)
     c0, c1, c2 = params.depth_coefficients
@@ -282,7 +271,7 @@ def p_score(r_d, r_sigma, params: CountabilityParams = PAPER):
     Examples
     --------
     >>> float(p_score(1.0, -2.0)), float(p_score(0.5, -2.0))
-    (1.0, 0.3286...)
+    (1.0, 0.32875)
     """
     return np.minimum(p_depth(r_d, params), p_shape(r_sigma, params))
 
