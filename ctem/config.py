@@ -135,6 +135,30 @@ def check_value(name: str, value, tp, meta):
     return value
 
 
+def _as_toml_data(v):
+    """A config value as TOML-ready data: sections become dicts, tuples lists."""
+    if isinstance(v, Section):
+        return v.to_dict()
+    if isinstance(v, tuple):
+        return [_as_toml_data(x) for x in v]
+    return v
+
+
+def fields_to_dict(obj, *, drop_empty: bool = False) -> dict:
+    """The dataclass `obj` as a TOML-ready dict; None values (and, with `drop_empty`,
+    empty lists and tables) are left out."""
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if v is None:
+            continue
+        value = _as_toml_data(v)
+        if drop_empty and value in ([], {}):
+            continue
+        out[f.name] = value
+    return out
+
+
 class Section:
     """Mixin for config dataclasses: validation, ``from_dict`` and ``to_dict``.
 
@@ -210,20 +234,7 @@ class Section:
 
     def to_dict(self) -> dict:
         """Return the section as a TOML-ready dict (None values are left out)."""
-        out = {}
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if v is None:
-                continue
-            if isinstance(v, Section):
-                out[f.name] = v.to_dict()
-            elif isinstance(v, tuple) and v and isinstance(v[0], Section):
-                out[f.name] = [x.to_dict() for x in v]
-            elif isinstance(v, tuple):
-                out[f.name] = list(v)
-            else:
-                out[f.name] = v
-        return out
+        return fields_to_dict(self)
 
     @classmethod
     def describe(cls) -> list[tuple[str, str, str, str]]:
@@ -594,20 +605,8 @@ class SimulationConfig:
     }
 
     def to_dict(self) -> dict:
-        """The complete resolved configuration as a TOML-ready dict."""
-        out = {}
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if v is None:
-                continue
-            if isinstance(v, tuple):
-                if v:
-                    out[f.name] = [x.to_dict() for x in v]
-            else:
-                d = v.to_dict()
-                if d:
-                    out[f.name] = d
-        return out
+        """The complete resolved configuration as a TOML-ready dict (empty sections left out)."""
+        return fields_to_dict(self, drop_empty=True)
 
     def replace(self, **changes) -> "SimulationConfig":
         """Return a copy with some sections replaced."""
