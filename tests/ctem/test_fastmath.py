@@ -1,0 +1,65 @@
+"""The arithmetic logarithm, exponential and power of :mod:`ctem._kernels.fastmath`.
+
+They replace the C library inside pixel loops, so they must give the library's values to
+a few ulp over their whole stated domain, and the loops that use them must vectorise.
+"""
+
+import numpy as np
+import pytest
+
+from ctem._numba import jit
+from ctem._kernels import fastmath
+
+
+@jit
+def _apply(kind, x, p, out):
+    for i in range(x.size):
+        if kind == 0:
+            out[i] = fastmath.log_pos(x[i])
+        elif kind == 1:
+            out[i] = fastmath.exp_std(x[i])
+        else:
+            out[i] = fastmath.pow_pos(x[i], p)
+
+
+@jit
+def _pow_loop(x, p, out):
+    for i in range(x.size):
+        out[i] = fastmath.pow_pos(x[i], p)
+
+
+def _run(kind, x, p=0.0):
+    out = np.empty_like(x)
+    _apply(kind, x, p, out)
+    return out
+
+
+def test_log_matches_numpy_over_the_whole_normal_range(rng):
+    x = np.concatenate([np.exp(rng.uniform(-708.0, 709.0, 10**6)), rng.uniform(0.5, 2.0, 10**6),
+                        [np.finfo(float).tiny, np.finfo(float).max, 1.0, 2.0, 0.5, np.sqrt(2.0),
+                         np.nextafter(np.sqrt(2.0), 2.0), np.nextafter(1.0, 0.0), np.nextafter(1.0, 2.0)]])
+    got, want = _run(0, x), np.log(x)
+    assert np.max(np.abs(got - want) / np.maximum(1.0, np.abs(want))) < 5e-16
+    assert _run(0, np.array([1.0]))[0] == 0.0
+
+
+def test_exp_matches_numpy_over_its_domain(rng):
+    y = np.concatenate([rng.uniform(-708.0, 709.0, 10**6), rng.uniform(-1.0, 1.0, 10**6), [-708.0, 0.0, 709.0]])
+    got, want = _run(1, y), np.exp(y)
+    assert np.max(np.abs(got / want - 1.0)) < 4e-16
+    assert _run(1, np.array([0.0]))[0] == 1.0
+
+
+@pytest.mark.parametrize("p", [4.2 / 2, 20.0, 2.0, -1.5, 0.5])
+def test_pow_matches_numpy(p, rng):
+    x = np.exp(rng.uniform(-30.0, 30.0, 10**5))
+    got, want = _run(2, x, p), x**p
+    assert np.max(np.abs(got / want - 1.0) / (np.abs(p * np.log(x)) + 2.0)) < 1e-15
+
+
+def test_a_loop_of_pow_vectorises():
+    """The point of the module: LLVM emits packed (SIMD) double arithmetic for the loop."""
+    x = np.linspace(0.1, 1.0, 64)
+    _pow_loop(x, 2.1, np.empty_like(x))
+    asm = _pow_loop.inspect_asm(_pow_loop.signatures[0])
+    assert any(op in asm for op in ("vmulpd", "vfmadd", "mulpd"))
