@@ -1,0 +1,43 @@
+"""The fast paths of the crater-form kernel give the numbers of the plain one.
+
+Checked against the NumPy twin at the borders and at fractional centres, and, where a
+plain scalar path exists, bit for bit against it.
+"""
+
+import numpy as np
+import pytest
+
+from ctem import morphology, scaling
+from ctem._kernels import stamp
+from tests.ctem._paths import PIX_M
+from tests.reference import stamp as stamp_reference
+
+
+def test_disk_columns_hold_every_pixel_of_the_disk(rng):
+    for _ in range(200):
+        frac, r2_max = rng.random(), rng.uniform(0, 400.0)
+        dy2 = rng.uniform(0, r2_max)
+        lo, hi = stamp._disk_columns(dy2, r2_max, frac, -100, 100)
+        offsets = np.arange(-100, 101)
+        inside = offsets[(offsets - frac) ** 2 + dy2 <= r2_max]
+        assert lo <= inside.min() and inside.max() <= hi and hi - lo <= inside.size + 3
+
+
+@pytest.mark.parametrize("row_c, col_c", [(48.0, 48.0), (0.0, 13.3), (95.9, 7.2), (0.3, 95.7)])
+def test_form_crater_on_a_larger_grid_matches_reference(row_c, col_c, rng):
+    n = 96
+    dtr_m = float(scaling.transition_diameter_m(1.62))
+    form = morphology.crater_dimensions(400.0, transition_diameter_m=dtr_m, pixel_size_m=PIX_M, side_m=n * PIX_M)
+    assert form.reach_m > 0.5 * n * PIX_M  # far periodic images add their rim
+    elevation = rng.normal(size=(n, n))
+    ejecta_m = np.abs(rng.normal(size=(n, n)))
+    tag_id = rng.integers(0, 3, size=(n, n, 3)).astype(np.int32)
+    baseline = rng.normal(size=(n, n, 3)).astype(np.float32)
+    x_m, y_m = col_c * PIX_M, row_c * PIX_M
+    vec = form.kernel_vector(*stamp.mean_plane(elevation, PIX_M, x_m, y_m, form.radius_m))
+    e2, j2, b2 = elevation.copy(), ejecta_m.copy(), baseline.copy()
+    stamp.form_crater(elevation, ejecta_m, tag_id, baseline, PIX_M, x_m, y_m, vec)
+    stamp_reference.form_crater(e2, j2, tag_id, b2, PIX_M, x_m, y_m, vec)
+    np.testing.assert_allclose(elevation, e2, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(ejecta_m, j2, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(baseline, b2, rtol=0, atol=2e-5)
