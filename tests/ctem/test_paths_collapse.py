@@ -1,7 +1,9 @@
-"""The fast paths of the slope-collapse kernel give the numbers of the plain one.
+"""The fast paths of the slope-collapse kernel give the numbers of the plain one, bit for bit.
 
-Checked against the NumPy twin at the borders and at fractional centres, and, where a
-plain scalar path exists, bit for bit against it.
+The closed-window path (vectorised colour runs on the box of the moved pixels, grown by
+``BOX_GROWTH_PX``) and the periodic path (scalar, wrap-around colours) are checked
+against the NumPy twin (whole window every pass) at the borders, at fractional centres
+and on windows that span a periodic axis of odd and even length.
 """
 
 import numpy as np
@@ -13,27 +15,47 @@ from tests.ctem._paths import CENTRES, PIX_M, rough_crater_surface, window
 from tests.reference import collapse as collapse_reference
 
 
-@pytest.mark.parametrize("row_c, col_c", CENTRES)
-def test_collapse_row_passes_match_reference_and_the_scatter_bit_for_bit(row_c, col_c, rng):
-    n = 60
-    spec = window(n, row_c, col_c, 20.0)  # 43 px wide: the vectorised row passes
-    h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
-    assert w >= collapse_kernel.ROWS_MIN_WIDTH and h < n
-    z1 = rough_crater_surface(n, rng)
-    e1 = np.abs(rng.normal(scale=3.0, size=(n, n)))
-    z2, e2 = z1.copy(), e1.copy()
-    i1 = collapse_kernel.collapse_window(z1, e1, spec, PIX_M, 0.7, 1e-6 * PIX_M, 100000, np.full((3, h + 1, w), 9.0))
+def _both(z, e, spec, work_shape):
+    z1, e1, z2, e2 = z.copy(), e.copy(), z.copy(), e.copy()
+    i1 = collapse_kernel.collapse_window(z1, e1, spec, PIX_M, 0.7, 1e-6 * PIX_M, 100000, np.full(work_shape, 9.0))
     i2 = collapse_reference.collapse_window(z2, e2, spec, PIX_M, 0.7, 1e-6 * PIX_M, 100000, None)
-    assert 0 < i1 < 100000 and abs(i1 - i2) <= 1
-    np.testing.assert_allclose(z1, z2, atol=1e-7)
-    np.testing.assert_allclose(e1, e2, atol=1e-7)
-    # the same window relaxed by the plain scalar scatter, pass after pass
-    z3 = rough_crater_surface(n, np.random.default_rng(0))
-    win = z3[np.ix_((spec[0] + np.arange(h)) % n, (spec[1] + np.arange(w)) % n)]
-    a, b = win.copy(), win.copy()
-    ta, tb = np.zeros((h, w)), np.zeros((h, w))
-    limits = (0.7 * PIX_M, 0.7 * PIX_M * np.sqrt(2.0), 1e-6 * PIX_M)
-    na = collapse_kernel._collapse_closed(a, np.zeros((h, w)), ta, h, w, *limits, 100000)
-    nb = collapse_kernel._collapse_scatter(b, np.zeros((h, w)), tb, h, w, False, False, *limits, 100000)
-    assert na == nb > 10
-    assert np.array_equal(a, b) and np.array_equal(ta, tb)
+    return (i1, z1, e1), (i2, z2, e2)
+
+
+@pytest.mark.parametrize("row_c, col_c", CENTRES)
+def test_collapse_box_passes_match_the_whole_window_twin_bit_for_bit(row_c, col_c, rng):
+    n = 60
+    spec = window(n, row_c, col_c, 20.0)  # 43 px: the box shrinks inside the window
+    h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+    assert h < n and w < n
+    z = rough_crater_surface(n, rng)
+    e = np.abs(rng.normal(scale=3.0, size=(n, n)))
+    (i1, z1, e1), (i2, z2, e2) = _both(z, e, spec, (3, h + 1, w + 2))
+    assert i1 == i2 > collapse_kernel.GENTLE_PASSES
+    assert np.array_equal(z1, z2) and np.array_equal(e1, e2)
+    # only the window changed, and the ejecta cover changed as much as the elevation where it stays > 0
+    rows, cols = (spec[0] + np.arange(h)) % n, (spec[1] + np.arange(w)) % n
+    outside = np.ones((n, n), bool)
+    outside[np.ix_(rows, cols)] = False
+    assert np.array_equal(z1[outside], z[outside]) and np.array_equal(e1[outside], e[outside])
+    kept = e1 > 0
+    np.testing.assert_allclose((e1 - e)[kept], (z1 - z)[kept], atol=1e-12)
+    assert np.all(e1 >= 0)
+
+
+@pytest.mark.parametrize("n, rows_periodic", [(41, True), (40, True), (41, False), (40, False)])
+def test_collapse_periodic_windows_match_the_twin_bit_for_bit(n, rows_periodic, rng):
+    # a window that spans the whole grid (odd n: wrap-around colours) or only its columns
+    spec = np.zeros(stamp.WIN_SIZE, np.int64)
+    spec[stamp.WIN_N] = n
+    spec[stamp.WIN_ROW0] = 0 if rows_periodic else n - 7  # rows n-7 .. n-1, 0 .. 21 (wraps)
+    spec[stamp.WIN_COL0] = 5
+    spec[stamp.WIN_HEIGHT] = n if rows_periodic else 29
+    spec[stamp.WIN_WIDTH] = n
+    h, w = spec[stamp.WIN_HEIGHT], n
+    z = rough_crater_surface(n, rng)
+    e = np.abs(rng.normal(scale=3.0, size=(n, n)))
+    (i1, z1, e1), (i2, z2, e2) = _both(z, e, spec, (3, h, w))
+    assert i1 == i2 > collapse_kernel.GENTLE_PASSES
+    assert np.array_equal(z1, z2) and np.array_equal(e1, e2)
+    assert z1.sum() == pytest.approx(z.sum(), abs=1e-9 * n * n)
