@@ -17,25 +17,32 @@ the parity of the origin's index along the axis that separates them (the column 
 the row for the others): the links of one colour share no pixel, so they are relaxed all
 at once from the same heights and the order inside a colour does not matter. On a
 periodic axis of odd length the wrap-around links (origin index ``size - 1``) form a
-third colour. A pass relaxes the colours in the fixed order E0, E1, (E wrap), S0, S1, (S
-wrap), SE0, SE1, (SE wrap), SW0, SW1, (SW wrap), each from the heights left by the one
-before. Passes repeat until no link of a pass was too steep, or ``max_num_iter`` passes
-have been made. Twin: ``tests/reference/collapse.py``.
+third colour. A pass relaxes the colours in the order E0, S0, SE0, SW0, E1, S1, SE1, SW1,
+(E, S, SE, SW wrap) in even passes, with E and S, SE and SW swapped in odd passes (see
+:func:`pass_direction`), each from the heights left by the one before. The first
+:data:`GENTLE_PASSES` = 8 passes move only :data:`GENTLE_FRACTION` = 1/16 of each excess
+(the former Jacobi step), later ones :data:`RELAX_FRACTION` = 1/2 (:func:`pass_fraction`).
+Passes repeat until no link of a pass was too steep, or ``max_num_iter`` passes have been
+made. Twin: ``tests/reference/collapse.py``.
 
 Why this scheme (issue 4). The former Jacobi scheme moved ``1/16`` of every excess per
 pass (``w = 1/8`` per link so that no pixel is over-drawn): its passes grow like ``D^2``
-(D = 32, 64, 128, 200 px fresh bowls on a 1 m/px plane: 79, 265, 1005, 2280 passes) and
-its cost like ``D^4``. Relaxing each link fully within a colour cannot over-draw a pixel
-(one link per pixel per colour) and needs 1, 16, 64, 144 passes on the same bowls; the end
-state differs from the Jacobi one by at most 1.3e-6 px (the tolerance is 1e-6 px) and
-volume is kept to 6e-11 m^3. Measured in one process on this machine (2 shared cores,
-AVX-512): D = 200: 198 ms -> 13 ms; D = 128: 40 ms -> 2.3 ms (numbers of issue 4 in
-``docs/performance.md``). Alternating the colour order from pass to pass (forward, then
-backward) doubles the passes and does not reduce the asymmetry, so the order is fixed. A
-bowl centred on a pixel centre stays mirror symmetric (``x -> -x``, ``y -> -y``) to 0 and
-transpose symmetric (``x <-> y``) to 7e-7 px at D = 200: no direction is preferred
-beyond the tolerance. On rough ground the end state is order dependent (any sequential
-scheme is); ``tests/ctem/test_degradation.py`` bounds how far it is from the Jacobi one.
+and its cost like ``D^4``. Relaxing each link fully within a colour cannot over-draw a
+pixel (one link per pixel per colour). Fresh bowls of the crater form on a 1 m/px plane
+(wall slope 0.76), measured in one process on this machine (2 shared cores): D = 32, 64,
+128, 200 px: 79, 265, 1005, 2280 passes and 0.36, 2.8, 35, 199 ms before; 9, 24, 71, 152
+passes and 0.09, 0.41, 3.5, 16 ms now (4x to 12x); the end states differ by at most
+1.3e-6 px (the tolerance is 1e-6 px), volume is kept to 2e-11 m^3, and a bowl centred on
+a pixel centre stays symmetric under ``x -> -x``, ``y -> -y`` and ``x <-> y`` to 1e-6 px.
+Evidence for the choices: with full relaxation from the first pass in one fixed order
+(E0, E1, S0, S1, ...) white noise of 0.5 px (2 px) collapsed with mean x slopes 4.6 %
+(22 %) below the y ones, the Jacobi scheme 0.1 % (0.8 %); the interleaved, alternating
+order and the 8 gentle passes bring that to 0.8 % (1 %) at the cost of a few passes (D =
+200: 144 -> 152). Reversing the whole order from pass to pass doubles the passes. On
+walls steeper than any fresh crater's (slope 1.0) the order leaves a trace: 0.02-0.04 px
+from the Jacobi end state and of asymmetry, 2-4 % of the largest change; a 100 m step
+ends with rows equal to 1e-5 of the step (row-parity colours of the diagonals). The
+tests (``tests/ctem/test_degradation.py``) hold these bounds.
 
 Implementation. A link is too steep only if its height difference changed since it was
 last relaxed, and within a pass a move can spread by at most one pixel per colour, 6
