@@ -154,7 +154,8 @@ def test_collapse_of_a_fresh_bowl_matches_the_former_jacobi_scheme_and_keeps_its
 def collapse_reference_max_slope(z):
     """Steepest of the 8-neighbour slopes of a non-periodic 1 px grid."""
     return max(np.abs(np.diff(z, axis=1)).max(), np.abs(np.diff(z, axis=0)).max(),
-               np.abs(z[1:, 1:] - z[:-1, :-1]).max() / np.sqrt(2.0), np.abs(z[1:, :-1] - z[:-1, 1:]).max() / np.sqrt(2.0))
+               np.abs(z[1:, 1:] - z[:-1, :-1]).max() / np.sqrt(2.0),
+               np.abs(z[1:, :-1] - z[:-1, 1:]).max() / np.sqrt(2.0))
 
 
 def test_collapse_of_rough_ground_prefers_no_direction():
