@@ -25,10 +25,22 @@ sector edges. A pixel at ``l`` inside a ray gets ``T(l) / c(l)``, where
 ``c(l) = (1/N) sum_j max(0, 1 - (l - l_c)/(L_j - l_c))`` is the fraction of the azimuth
 the rays cover at ``l`` (floored at ``1/N``), so the rays carry the volume the
 continuous profile puts in that annulus instead of discarding the gaps between them.
+
+Speed (issue 4). :func:`ejecta_window` works row by row on contiguous runs of pixels so
+that the per-pixel arithmetic vectorises: the row is cut at the sector edges (lines
+through the centre) into one run per sector, each cut to the disk its ray can reach, so
+that the ray test needs only that sector's span and far fewer pixels are visited than
+in the disk of ``l_max``; the landing pixels are collected into lists, and the
+thickness computed list-wide with :func:`ctem._kernels.fastmath.log_pos`. Which pixels
+receive ejecta is unchanged (each pixel still gets the v1.1 test, with ``np.arctan2``
+wherever the estimate is not decisive); the thickness is the same to rounding (a few
+ulp of the log, the ray coverage as a sum of products with inverse spans; measured
+within 6e-15 relative of the previous kernel on the benchmark's craters).
 """
 
 import numpy as np
 
+from ctem._kernels.fastmath import log_pos
 from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH, offset_range
 from ctem._numba import jit
 
@@ -67,39 +79,9 @@ def ray_coverage(ray_reach_m, continuous_m, l_m):
     return max(total / num_rays, 1.0 / num_rays)
 
 
-@jit
-def _coverage_tables(ray_reach_m, continuous_m):
-    """Ray spans ``L_j - l_c`` sorted increasingly, and the suffix sums of their inverses.
-
-    With ``x = l - l_c`` and ``m`` the number of spans ``<= x``, the sum of
-    :func:`ray_coverage` is ``(N - m) - x * suffix[m]`` (the rays that still reach ``l``
-    contribute ``1 - x / span`` each); O(N) per crater instead of per pixel.
-    """
-    num_rays = ray_reach_m.shape[0]
-    spans = np.sort(ray_reach_m - continuous_m)
-    suffix = np.zeros(num_rays + 1)
-    for k in range(num_rays - 1, -1, -1):
-        suffix[k] = suffix[k + 1] + (1.0 / spans[k] if spans[k] > 0.0 else 0.0)
-    return spans, suffix
-
-
-@jit
-def _coverage(spans, suffix, x_m):
-    """:func:`ray_coverage` at ``x_m = l - l_c > 0`` from :func:`_coverage_tables` (same value to rounding)."""
-    num_rays = spans.shape[0]
-    m = 0
-    for k in range(num_rays):
-        m += spans[k] <= x_m
-    total = (num_rays - m) - x_m * suffix[m]
-    return max(total / num_rays, 1.0 / num_rays)
-
-
-#: Windows of more pixels than this take the ray coverage from sorted spans.
-COVERAGE_TABLE_MIN_PIXELS = 400
-
 #: Odd polynomial ``atan(t) ~ t P(t^2)`` on ``[0, 1]``, coefficients of ``t^1, t^3, ..., t^13``
 #: (iteratively reweighted least squares on Chebyshev nodes; max error 2.5e-7 rad, measured
-#: on 2e6 points; ``tests/ctem/test_kernel_paths.py`` checks the bound).
+#: on 2e6 points; ``tests/ctem/test_paths_ejecta.py`` checks the bound).
 ATAN_COEFFS = (0.9999961121546526, -0.3331736893331785, 0.1980781938407707, -0.13233348447941326,
                0.07962370126088845, -0.03360419850805701, 0.006811775824313563)
 #: Bound on ``|_azimuth_estimate - (arctan2 + pi)|`` that the ray test relies on [rad] (4x the error).
@@ -174,6 +156,184 @@ def _in_ray(dy, dx, l_m, cont_m, ray_reach_m, sector):
     return not l_m > cont_m + (ray_reach_m[j] - cont_m) * (1.0 - u)
 
 
+#: Codes of :func:`_classify_run`: no ejecta, continuous blanket, inside a ray, ray test undecided.
+_NONE, _CONTINUOUS, _RAY, _UNDECIDED = 0, 1, 2, 3
+
+
+@jit
+def _classify_run(lm_run, code_run, count, col_first, col_fr, dy, pixel_size_m, r2_in, r2_max, cont_m,
+                  ray_limit_m, sector_index, span_m, sector):
+    """Distance ``l`` [m] and landing code of the row's pixels ``col_first + t``, ``0 <= t < count``.
+
+    Written to ``lm_run[t]`` and ``code_run[t]``. Codes
+    (:data:`_CONTINUOUS` ...): 0 no ejecta, 1 continuous blanket (``R <= l <= l_c``),
+    2 inside the ray of sector ``sector_index`` (span ``span_m = L_j - l_c``), 3 a ray
+    pixel that this pass does not decide: its azimuth estimate is within
+    ``2 AZIMUTH_TOLERANCE`` of a sector edge, or in another sector than ``sector_index``
+    (``-1``: every ray pixel), or too close to the ray's edge; :func:`_decide_run` decides
+    it. Returns the number of undecided pixels.
+    The arithmetic is the scalar path's (``dx = col - frac``, ``r^2 = dx^2 + dy^2``,
+    ``l = sqrt(r^2) * pixel``, :func:`_azimuth_estimate` and the decided branches of
+    :func:`_in_ray`, which answer as ``np.arctan2`` would), written with selects and with
+    one span per call so that the loop vectorises.
+    """
+    half_sector = 0.5 * sector
+    dy2 = dy * dy
+    ay = abs(dy)
+    rounding_m = 1e-12 * (abs(cont_m) + abs(span_m))
+    reach_m = cont_m + span_m + rounding_m
+    margin_m = abs(span_m) * (2.0 * AZIMUTH_TOLERANCE / half_sector) + rounding_m
+    centre = (sector_index + 0.5) * sector
+    num_undecided = 0
+    for t in range(count):
+        dx = np.float64(col_first + t) - col_fr
+        r2 = dx * dx + dy2
+        lm = np.sqrt(r2) * pixel_size_m
+        ax = abs(dx)
+        big = max(ax, ay)
+        tt = min(ax, ay) / (big if big > 0.0 else 1.0)
+        t2 = tt * tt
+        p = ATAN_COEFFS[6]
+        p = p * t2 + ATAN_COEFFS[5]
+        p = p * t2 + ATAN_COEFFS[4]
+        p = p * t2 + ATAN_COEFFS[3]
+        p = p * t2 + ATAN_COEFFS[2]
+        p = p * t2 + ATAN_COEFFS[1]
+        p = p * t2 + ATAN_COEFFS[0]
+        angle = tt * p
+        angle = 0.5 * np.pi - angle if ay > ax else angle
+        angle = np.pi - angle if dx < 0.0 else angle
+        angle = -angle if dy < 0.0 else angle
+        phi = angle + np.pi
+        q = phi / sector
+        jq = np.int64(q)
+        frac = q - np.float64(jq)
+        decided = (min(frac, 1.0 - frac) * sector > 2.0 * AZIMUTH_TOLERANCE) & (jq == sector_index)
+        u = abs(phi - centre) / half_sector
+        limit_m = cont_m + span_m * (1.0 - u)
+        outside = (lm > reach_m) | (lm > limit_m + margin_m)
+        inside = (lm <= reach_m) & (lm < limit_m - margin_m)
+        ray = _RAY if (decided & inside) else (_NONE if (decided & outside) else _UNDECIDED)
+        zone = _CONTINUOUS if lm <= cont_m else (_NONE if lm > ray_limit_m else ray)
+        code = zone if ((r2 >= r2_in) & (r2 <= r2_max)) else _NONE
+        code_run[t] = code
+        lm_run[t] = lm
+        num_undecided += code == _UNDECIDED
+    return num_undecided
+
+
+@jit
+def _decide_run(lm_run, code_run, count, col_first, col_fr, dy, cont_m, ray_reach_m, sector):
+    """Replace the undecided codes of a classified run by the exact v1.1 test (:func:`_in_ray`)."""
+    for t in range(count):
+        if code_run[t] == _UNDECIDED:
+            dx = np.float64(col_first + t) - col_fr
+            code_run[t] = _RAY if _in_ray(dy, dx, lm_run[t], cont_m, ray_reach_m, sector) else _NONE
+
+
+@jit
+def _collect_run(lm_run, code_run, count, jc, n, cols_c, lm_c, num_c, cols_r, lm_r, num_r):
+    """Append the landing pixels of a decided run to the continuous and the ray list.
+
+    ``jc`` is the window column of the run's first pixel; the continuous list (``cols_c``,
+    ``lm_c``) and the ray list get window columns and distances [m] (stored at every
+    pixel, kept where the code says so: no branch). Returns the new list lengths.
+    """
+    for t in range(count):
+        code = code_run[t]
+        lm = lm_run[t]
+        cols_c[num_c] = jc
+        lm_c[num_c] = lm
+        num_c += code == _CONTINUOUS
+        cols_r[num_r] = jc
+        lm_r[num_r] = lm
+        num_r += code == _RAY
+        jc = 0 if jc + 1 == n else jc + 1
+    return num_c, num_r
+
+
+@jit
+def _bin_position(lm, log_rt, profile):
+    """Position ``t`` of ``ln(l / R_t)`` among the profile's bin centres, clamped to ``[0, bins - 1]``.
+
+    The log is :func:`ctem._kernels.fastmath.log_pos` (a few ulp from ``np.log``); ``l = 0``
+    (only when ``R = 0``) gives -744, and so, as ``-inf`` would, ``t = 0``.
+    """
+    last = np.float64(profile.shape[0] - 3)
+    t = (log_pos(lm) - log_rt - profile[0]) / profile[1]
+    t = 0.0 if t < 0.0 else t
+    return last if t > last else t
+
+
+@jit
+def _profile_at(profile, t):
+    """:func:`profile_thickness` at the clamped position ``t`` of :func:`_bin_position`.
+
+    The same value: ``t = 0`` gives ``1 * T_0 + 0 * T_1``, ``t = bins - 1`` gives
+    ``0 * T_{n-2} + 1 * T_{n-1}``, in between the same formula (needs two bins or more).
+    """
+    i = np.uint64(t)
+    top = np.uint64(profile.shape[0] - 4)
+    i = top if i > top else i
+    w = t - np.float64(i)
+    return (1.0 - w) * profile[i + np.uint64(2)] + w * profile[i + np.uint64(3)]
+
+
+@jit
+def _deposit_continuous(window_row, cols, lm, count, scale_m, log_rt, profile):
+    """Add the continuous-blanket thickness [m] at distances ``lm`` [m] into ``window_row[cols]``.
+
+    Two loops: bin positions (vectorised, in place of ``lm``), then the profile look-up
+    and the additions in order (columns may repeat when the blanket wraps).
+    """
+    for t in range(count):
+        lm[t] = _bin_position(lm[t], log_rt, profile)
+    for t in range(count):
+        window_row[np.uint64(cols[t])] += scale_m * _profile_at(profile, lm[t])
+
+
+@jit
+def _deposit_rays(window_row, cols, lm, cover, count, scale_m, log_rt, profile, cont_m, inv_spans, num_spans,
+                  num_rays):
+    """Add the ray thickness ``T(l) / c(l)`` [m] at distances ``lm`` [m] into ``window_row[cols]``.
+
+    ``c(l)`` is :func:`ray_coverage`, summed ray by ray over all the pixels
+    (``inv_spans``: ``1 / (L_j - l_c)`` of the rays of positive span) so that the loops
+    vectorise; the same value to rounding.
+    """
+    for t in range(count):
+        cover[t] = 0.0
+    for k in range(num_spans):
+        inv = inv_spans[k]
+        for t in range(count):
+            cover[t] += max(0.0, 1.0 - (lm[t] - cont_m) * inv)
+    floor = 1.0 / num_rays
+    for t in range(count):
+        cover[t] = max(cover[t] / num_rays, floor)
+        lm[t] = _bin_position(lm[t], log_rt, profile)
+    for t in range(count):
+        window_row[np.uint64(cols[t])] += scale_m * _profile_at(profile, lm[t]) / cover[t]
+
+
+@jit
+def _sector_edges(num_rays):
+    """``cot`` of the sector edges ``a_j = -pi + j 2 pi / N``, ``j = 0..N`` (``np.inf`` where ``sin a_j = 0``).
+
+    Only the row partition of :func:`ejecta_window` uses them, so their rounding does not
+    matter (a pixel on the wrong side of an edge is undecided and tested exactly).
+    """
+    cot = np.empty(num_rays + 1)
+    for j in range(num_rays + 1):
+        a = -np.pi + j * (2.0 * np.pi / num_rays)
+        s = np.sin(a)
+        cot[j] = np.cos(a) / s if (2 * j != num_rays and j != 0 and j != num_rays) else np.inf
+    return cot
+
+
+#: Windows of fewer pixels than this classify whole rows (no sector partition).
+SECTOR_PARTITION_MIN_PIXELS = 400
+
+
 @jit
 def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_reach_m):
     """Ejecta thickness [m] of one crater on its window; overwrites ``window[:h, :w]``.
@@ -189,7 +349,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     params : ndarray (EJ_SIZE,) float64
         Indexed by the ``EJ_*`` constants.
     profile : ndarray float64
-        Dimensionless profile (module docstring).
+        Dimensionless profile (module docstring), at least two bins.
     ray_reach_m : ndarray (N,) float64
         Reach of each ray [m], in ``[l_c, l_max]``.
 
@@ -200,13 +360,21 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
 
     Notes
     -----
-    Each row visits only the columns of the disk of radius ``l_max`` (plus one pixel),
-    with the wrapped window column stepped without a modulo. A pixel farther than
-    ``l_c + max(L_j - l_c)`` lies outside every ray and is skipped before its azimuth is
-    computed; the ray test estimates the azimuth and calls ``np.arctan2`` only where the
-    estimate could change the answer (:func:`_in_ray`); the ray coverage comes from
-    sorted spans (:func:`_coverage_tables`); the thickness is evaluated only where ejecta
-    land.
+    Row by row. (1) The row's columns within ``l_max`` (plus one pixel) are cut into one
+    piece per sector at the sector edges (lines through the centre, crossing the row at
+    ``dx = dy cot a_j``), and each piece is cut to the disk of radius ``max(L_j, l_c)``
+    plus one pixel, outside which none of its pixels can receive ejecta; small windows
+    and the row through the centre take the whole row as one piece. (2) Each piece is
+    classified without branches (:func:`_classify_run`), with its sector's span. (3) The
+    landing pixels are collected into a continuous and a ray list
+    (:func:`_collect_run`), the few undecided ones decided by the exact test. (4) The
+    thickness is computed list-wide and added into the window row
+    (:func:`_deposit_continuous`, :func:`_deposit_rays`).
+
+    The pieces are disjoint and hold every pixel that can receive ejecta, and each pixel
+    is classified by its own azimuth, so which pixels receive ejecta is exactly the rule
+    of :func:`_in_ray`; the thickness is the same to rounding (``log_pos`` for ``np.log``,
+    the coverage a sum of products with the inverse spans).
     """
     n = spec[WIN_N]
     row0 = spec[WIN_ROW0]
@@ -222,16 +390,6 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     num_rays = ray_reach_m.shape[0]
     sector = 2.0 * np.pi / num_rays
     log_rt = np.log(rt_m)
-    # sorted spans pay off from a few hundred pixels; below, the plain sum over the rays
-    use_tables = height * width > COVERAGE_TABLE_MIN_PIXELS
-    if use_tables:
-        spans, suffix = _coverage_tables(ray_reach_m, cont_m)
-    else:
-        spans, suffix = ray_reach_m, ray_reach_m
-    max_span_m = 0.0
-    for j in range(num_rays):
-        max_span_m = max(max_span_m, ray_reach_m[j] - cont_m)
-    ray_limit_m = cont_m + max_span_m  # beyond: outside every ray
     row_c = y_m / pixel_size_m
     col_c = x_m / pixel_size_m
     row_f = int(np.floor(row_c))
@@ -243,6 +401,27 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     b_lo, b_hi, _, _ = offset_range(col_c, reach_px, n)
     r2_in = (inner_m / pixel_size_m) ** 2
     r2_max = reach_px * reach_px
+    run_max = max(b_hi - b_lo + 3, 1)
+    floats = np.empty((4, run_max))
+    ints = np.empty((3, run_max), np.int64)
+    lm_run, lm_c, lm_r, cover = floats[0], floats[1], floats[2], floats[3]
+    code_run, cols_c, cols_r = ints[0], ints[1], ints[2]
+    tables = np.empty((3, num_rays))
+    sector_span_m, inv_spans, piece_reach2 = tables[0], tables[1], tables[2]
+    num_spans = 0
+    max_span_m = 0.0
+    for j in range(num_rays):
+        span_m = ray_reach_m[j] - cont_m
+        sector_span_m[j] = span_m
+        max_span_m = max(max_span_m, span_m)
+        piece_reach2[j] = (max(ray_reach_m[j], cont_m) / pixel_size_m + 1.0) ** 2
+        if span_m > 0.0:
+            inv_spans[num_spans] = 1.0 / span_m
+            num_spans += 1
+    ray_limit_m = cont_m + max_span_m  # beyond: outside every ray
+    partition = height * width >= SECTOR_PARTITION_MIN_PIXELS
+    cot = _sector_edges(num_rays) if partition else sector_span_m
+    half_rays = num_rays // 2  # sector containing azimuth a = 0+ (the row's first for dy < 0: last)
     num_updates = 0
     for k in range(a_lo, a_hi + 1):
         dy = k - row_fr
@@ -253,30 +432,59 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
         half_px = np.sqrt(r2_max - dy2)
         l_lo = max(b_lo, int(np.floor(col_fr - half_px)) - 1)
         l_hi = min(b_hi, int(np.ceil(col_fr + half_px)) + 1)
-        jc = (col_f + l_lo - col0) % n
-        for l in range(l_lo, l_hi + 1):
-            dx = l - col_fr
-            r2 = dx * dx + dy2
-            if r2 >= r2_in and r2 <= r2_max:
-                l_m = np.sqrt(r2) * pixel_size_m
-                land = True
-                coverage = 1.0
-                if l_m > cont_m:
-                    if l_m > ray_limit_m:
-                        land = False
-                    elif not _in_ray(dy, dx, l_m, cont_m, ray_reach_m, sector):
-                        land = False
-                    elif use_tables:
-                        coverage = _coverage(spans, suffix, l_m - cont_m)
-                    else:
-                        coverage = ray_coverage(ray_reach_m, cont_m, l_m)
-                if land:
-                    thick_m = scale_m * profile_thickness(profile, np.log(l_m) - log_rt)
-                    window[i, jc] += thick_m / coverage
-                    num_updates += 1
-            jc += 1
-            if jc == n:
-                jc = 0
+        if l_hi < l_lo:
+            continue
+        jc_row = (col_f + l_lo - col0) % n
+        num_c = 0
+        num_r = 0
+        if not partition or dy == 0.0:
+            count = l_hi - l_lo + 1
+            if _classify_run(lm_run, code_run, count, l_lo, col_fr, dy, pixel_size_m, r2_in, r2_max, cont_m,
+                             ray_limit_m, -1, 0.0, sector):
+                _decide_run(lm_run, code_run, count, l_lo, col_fr, dy, cont_m, ray_reach_m, sector)
+            num_c, num_r = _collect_run(lm_run, code_run, count, jc_row, n, cols_c, lm_c, num_c, cols_r, lm_r,
+                                        num_r)
+        else:
+            # sectors along the row, left to right: for dy > 0 the azimuth a = atan2(dy, dx)
+            # falls from pi to 0 (sectors N-1 down to N//2), for dy < 0 it rises from -pi to 0
+            # (sectors 0 up to (N+1)//2 - 1); sector j lies between the edges a_j and a_(j+1)
+            if dy > 0.0:
+                j_first, j_last, step = num_rays - 1, half_rays, -1
+            else:
+                j_first, j_last, step = 0, (num_rays + 1) // 2 - 1, 1
+            lo = l_lo
+            j = j_first
+            while True:
+                # right end of the piece: crossing of its right edge (a_j for dy > 0, a_(j+1) for dy < 0)
+                edge = j if step < 0 else j + 1
+                if j == j_last:
+                    hi = l_hi + 1
+                else:
+                    hi = min(max(int(np.ceil(col_fr + dy * cot[edge])), lo), l_hi + 1)
+                reach2 = piece_reach2[j]
+                if reach2 > dy2 and hi > lo:
+                    half = np.sqrt(reach2 - dy2)
+                    c_lo = max(lo, int(np.ceil(col_fr - half)))
+                    c_hi = min(hi - 1, int(np.floor(col_fr + half)))
+                    count = c_hi - c_lo + 1
+                    if count > 0:
+                        if _classify_run(lm_run, code_run, count, c_lo, col_fr, dy, pixel_size_m, r2_in,
+                                         r2_max, cont_m, ray_limit_m, j, sector_span_m[j], sector):
+                            _decide_run(lm_run, code_run, count, c_lo, col_fr, dy, cont_m, ray_reach_m, sector)
+                        jc = jc_row + (c_lo - l_lo)
+                        while jc >= n:
+                            jc -= n
+                        num_c, num_r = _collect_run(lm_run, code_run, count, jc, n, cols_c, lm_c, num_c, cols_r,
+                                                    lm_r, num_r)
+                lo = hi
+                if j == j_last:
+                    break
+                j += step
+        window_row = window[i]
+        _deposit_continuous(window_row, cols_c, lm_c, num_c, scale_m, log_rt, profile)
+        _deposit_rays(window_row, cols_r, lm_r, cover, num_r, scale_m, log_rt, profile, cont_m, inv_spans,
+                      num_spans, num_rays)
+        num_updates += num_c + num_r
     return num_updates
 
 

@@ -15,24 +15,100 @@ from tests.ctem._paths import PIX_M
 from tests.reference import ejecta as ejecta_reference
 
 
-def test_sorted_ray_coverage_equals_the_sum_over_rays(rng):
-    cont_m = 100.0
-    for _ in range(50):
-        reach = cont_m + rng.uniform(0, 300.0, size=20)
-        reach[rng.random(20) < 0.2] = cont_m  # rays of zero span carry nothing
-        spans, suffix = ejecta_kernel._coverage_tables(reach, cont_m)
-        assert np.all(np.diff(spans) >= 0) and suffix[-1] == 0.0
-        for l_m in cont_m + rng.uniform(1e-6, 320.0, size=40):
-            want = ejecta_kernel.ray_coverage(reach, cont_m, l_m)
-            assert ejecta_kernel._coverage(spans, suffix, l_m - cont_m) == pytest.approx(want, rel=1e-13)
-    # all rays of equal reach L: c(l) = 1 - (l - l_c)/(L - l_c) exactly, floored at 1/N
-    spans, suffix = ejecta_kernel._coverage_tables(np.full(20, 300.0), cont_m)
-    assert ejecta_kernel._coverage(spans, suffix, 50.0) == pytest.approx(0.75, rel=1e-14)
-    assert ejecta_kernel._coverage(spans, suffix, 199.0) == pytest.approx(1 / 20, rel=1e-14)
+def test_branch_free_profile_equals_profile_thickness(rng):
+    # the clamped, unsigned-index interpolation gives profile_thickness's value, also beyond both ends
+    table = ejecta.ejecta_table(0.55)
+    prof = table.profile
+    centres = prof[0] + prof[1] * np.arange(prof.size - 2)
+    l_m = np.concatenate([np.exp(rng.uniform(centres[0] - 2, centres[-1] + 2, 5000)), np.exp(centres)])
+    for lm in l_m:
+        want = ejecta_kernel.profile_thickness(prof, np.log(lm))
+        got = ejecta_kernel._profile_at(prof, ejecta_kernel._bin_position(lm, 0.0, prof))
+        assert got == pytest.approx(want, rel=1e-13, abs=0.0)
+    # exactly the end values outside the table
+    assert ejecta_kernel._profile_at(prof, ejecta_kernel._bin_position(1e-6, 0.0, prof)) == prof[2]
+    assert ejecta_kernel._profile_at(prof, ejecta_kernel._bin_position(1e9, 0.0, prof)) == prof[-1]
+
+
+def _blanket_and_spec(n, diameter_m, row_c, col_c, rng, num_rays=ejecta.NUM_RAYS):
+    table = ejecta.ejecta_table(0.55)
+    form = morphology.crater_dimensions(diameter_m, transition_diameter_m=1e5, pixel_size_m=PIX_M)
+    blanket = ejecta.ejecta_blanket(form, diameter_m / 2.5, table)
+    rays = ejecta.draw_ray_reaches_m(blanket, rng=rng, num_rays=num_rays)
+    spec = np.zeros(stamp.WIN_SIZE, np.int64)
+    stamp.window_spec(spec, n, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.max_radius_m, 1)
+    return table, blanket, rays, spec
+
+
+@pytest.mark.parametrize("num_rays", [1, 2, 3, 7, 20, 21])
+def test_sector_partition_for_any_number_of_rays_matches_reference(num_rays, rng):
+    # odd and even N: the sector holding azimuth 0 lies on both sides of the centre row
+    n = 64
+    for row_c, col_c in [(31.5, 20.25), (0.0, 63.9), (17.0, 0.0), (63.99, 40.4)]:
+        table, blanket, rays, spec = _blanket_and_spec(n, 50.0, row_c, col_c, rng, num_rays)
+        h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+        assert h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS
+        args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
+        got, want = np.zeros((h, w)), np.zeros((h, w))
+        count = ejecta_kernel.ejecta_window(got, *args)
+        assert count == ejecta_reference.ejecta_window(want, *args)
+        assert np.array_equal(got != 0, want != 0)  # the same pixels receive ejecta
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=0.0)
+
+
+@numba.njit
+def _plain_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_reach_m):
+    """The kernel's rule pixel by pixel, as the kernel had it before the row passes: every
+    offset within l_max, np.log, ray_coverage and the ray test with np.arctan2."""
+    n, row0, col0, h, w = spec[stamp.WIN_N], spec[stamp.WIN_ROW0], spec[stamp.WIN_COL0], spec[3], spec[4]
+    window[:h, :w] = 0.0
+    rt_m, scale_m, inner_m, cont_m, max_m = params[0], params[1], params[2], params[3], params[4]
+    sector = 2.0 * np.pi / ray_reach_m.size
+    row_c, col_c = y_m / pixel_size_m, x_m / pixel_size_m
+    row_f, col_f = int(np.floor(row_c)), int(np.floor(col_c))
+    a_lo, a_hi, _, _ = stamp.offset_range(row_c, max_m / pixel_size_m, n)
+    b_lo, b_hi, _, _ = stamp.offset_range(col_c, max_m / pixel_size_m, n)
+    r2_in, r2_max = (inner_m / pixel_size_m) ** 2, (max_m / pixel_size_m) ** 2
+    count = 0
+    for k in range(a_lo, a_hi + 1):
+        for l in range(b_lo, b_hi + 1):
+            dy, dx = k - (row_c - row_f), l - (col_c - col_f)
+            r2 = dx * dx + dy * dy
+            if r2 < r2_in or r2 > r2_max:
+                continue
+            l_m = np.sqrt(r2) * pixel_size_m
+            coverage = 1.0
+            if l_m > cont_m:
+                if not _in_ray_plain(dy, dx, l_m, cont_m, ray_reach_m, sector):
+                    continue
+                coverage = ejecta_kernel.ray_coverage(ray_reach_m, cont_m, l_m)
+            thick_m = scale_m * ejecta_kernel.profile_thickness(profile, np.log(l_m) - np.log(rt_m))
+            window[(row_f + k - row0) % n, (col_f + l - col0) % n] += thick_m / coverage
+            count += 1
+    return count
+
+
+@pytest.mark.parametrize("diameter_m", [8.0, 30.0, 80.0])
+def test_row_passes_equal_the_plain_per_pixel_rule(diameter_m, rng):
+    # random fractional centres, integer centres (the row and column through the centre) and
+    # a blanket wider than the grid: the same pixels, the same count, the thickness to rounding
+    n = 48
+    centres = [tuple(rng.uniform(0, n, 2)) for _ in range(5)] + [(24.0, 7.0), (0.0, 0.0), (47.0, 12.5)]
+    for row_c, col_c in centres:
+        table, blanket, rays, spec = _blanket_and_spec(n, diameter_m, row_c, col_c, rng)
+        h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+        args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
+        got, plain = np.full((h, w), np.nan), np.zeros((h, w))
+        count = ejecta_kernel.ejecta_window(got, *args)
+        assert count == _plain_window(plain, *args)
+        assert np.array_equal(got != 0, plain != 0)
+        np.testing.assert_allclose(got, plain, rtol=1e-12, atol=0.0)
+    assert (h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS) == (diameter_m > 8.0)
+    assert blanket.max_radius_m > 0.5 * n * PIX_M or diameter_m < 80.0  # the 80 m blanket wraps
 
 
 @pytest.mark.parametrize("row_c, col_c", [(40.0, 40.0), (0.0, 13.3), (79.9, 0.07), (20.4, 79.7)])
-@pytest.mark.parametrize("diameter_m", [15.0, 60.0])  # ray coverage summed over the rays, or from sorted spans
+@pytest.mark.parametrize("diameter_m", [15.0, 60.0])  # whole rows, or the sector partition
 def test_ejecta_window_on_a_larger_grid_matches_reference(row_c, col_c, diameter_m, rng):
     n = 80
     table = ejecta.ejecta_table(0.55)
@@ -44,7 +120,7 @@ def test_ejecta_window_on_a_larger_grid_matches_reference(row_c, col_c, diameter
     spec = np.zeros(stamp.WIN_SIZE, np.int64)
     stamp.window_spec(spec, n, PIX_M, x_m, y_m, blanket.max_radius_m, 1)
     h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
-    assert (h * w > ejecta_kernel.COVERAGE_TABLE_MIN_PIXELS) == (diameter_m == 60.0)
+    assert (h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS) == (diameter_m == 60.0)
     got, want = np.full((h + 1, w + 3), 5.0), np.zeros((h, w))
     count = ejecta_kernel.ejecta_window(got, spec, PIX_M, x_m, y_m, blanket.kernel_params(), table.profile, rays)
     assert count == ejecta_reference.ejecta_window(want, spec, PIX_M, x_m, y_m, blanket.kernel_params(),
