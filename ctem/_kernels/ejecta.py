@@ -330,8 +330,67 @@ def _sector_edges(num_rays):
     return cot
 
 
-#: Windows of fewer pixels than this classify whole rows (no sector partition).
-SECTOR_PARTITION_MIN_PIXELS = 400
+#: Windows of fewer pixels than this go pixel by pixel (:func:`_ejecta_window_scalar`).
+SECTOR_PARTITION_MIN_PIXELS = 2000
+
+
+@jit
+def _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, row_c, col_c, params, profile, ray_reach_m):
+    """:func:`ejecta_window` pixel by pixel (the previous kernel), for small windows.
+
+    Below :data:`SECTOR_PARTITION_MIN_PIXELS` the row passes cost more than they save
+    (allocations, short runs); this loop needs no scratch. ``window`` is already zeroed.
+    """
+    rt_m = params[EJ_TRANSIENT_RADIUS_M]
+    scale_m = params[EJ_THICKNESS_SCALE_M]
+    cont_m = params[EJ_CONTINUOUS_RADIUS_M]
+    num_rays = ray_reach_m.shape[0]
+    sector = 2.0 * np.pi / num_rays
+    log_rt = np.log(rt_m)
+    max_span_m = 0.0
+    for j in range(num_rays):
+        max_span_m = max(max_span_m, ray_reach_m[j] - cont_m)
+    ray_limit_m = cont_m + max_span_m
+    row_f = int(np.floor(row_c))
+    col_f = int(np.floor(col_c))
+    row_fr = row_c - row_f
+    col_fr = col_c - col_f
+    reach_px = params[EJ_MAX_RADIUS_M] / pixel_size_m
+    a_lo, a_hi, _, _ = offset_range(row_c, reach_px, n)
+    b_lo, b_hi, _, _ = offset_range(col_c, reach_px, n)
+    r2_in = (params[EJ_INNER_RADIUS_M] / pixel_size_m) ** 2
+    r2_max = reach_px * reach_px
+    num_updates = 0
+    for k in range(a_lo, a_hi + 1):
+        dy = k - row_fr
+        dy2 = dy * dy
+        if dy2 > r2_max:
+            continue
+        i = (row_f + k - row0) % n
+        half_px = np.sqrt(r2_max - dy2)
+        l_lo = max(b_lo, int(np.floor(col_fr - half_px)) - 1)
+        l_hi = min(b_hi, int(np.ceil(col_fr + half_px)) + 1)
+        jc = (col_f + l_lo - col0) % n
+        for l in range(l_lo, l_hi + 1):
+            dx = l - col_fr
+            r2 = dx * dx + dy2
+            if r2 >= r2_in and r2 <= r2_max:
+                l_m = np.sqrt(r2) * pixel_size_m
+                land = True
+                coverage = 1.0
+                if l_m > cont_m:
+                    if l_m > ray_limit_m or not _in_ray(dy, dx, l_m, cont_m, ray_reach_m, sector):
+                        land = False
+                    else:
+                        coverage = ray_coverage(ray_reach_m, cont_m, l_m)
+                if land:
+                    thick_m = scale_m * profile_thickness(profile, np.log(l_m) - log_rt)
+                    window[i, jc] += thick_m / coverage
+                    num_updates += 1
+            jc += 1
+            if jc == n:
+                jc = 0
+    return num_updates
 
 
 @jit
@@ -364,7 +423,8 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     piece per sector at the sector edges (lines through the centre, crossing the row at
     ``dx = dy cot a_j``), and each piece is cut to the disk of radius ``max(L_j, l_c)``
     plus one pixel, outside which none of its pixels can receive ejecta; small windows
-    and the row through the centre take the whole row as one piece. (2) Each piece is
+    go pixel by pixel (:func:`_ejecta_window_scalar`), the row through the centre is one
+    piece. (2) Each piece is
     classified without branches (:func:`_classify_run`), with its sector's span. (3) The
     landing pixels are collected into a continuous and a ray list
     (:func:`_collect_run`), the few undecided ones decided by the exact test. (4) The
@@ -382,6 +442,9 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     height = spec[WIN_HEIGHT]
     width = spec[WIN_WIDTH]
     window[:height, :width] = 0.0
+    if height * width < SECTOR_PARTITION_MIN_PIXELS:
+        return _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, y_m / pixel_size_m, x_m / pixel_size_m,
+                                     params, profile, ray_reach_m)
     rt_m = params[EJ_TRANSIENT_RADIUS_M]
     scale_m = params[EJ_THICKNESS_SCALE_M]
     inner_m = params[EJ_INNER_RADIUS_M]
@@ -419,8 +482,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
             inv_spans[num_spans] = 1.0 / span_m
             num_spans += 1
     ray_limit_m = cont_m + max_span_m  # beyond: outside every ray
-    partition = height * width >= SECTOR_PARTITION_MIN_PIXELS
-    cot = _sector_edges(num_rays) if partition else sector_span_m
+    cot = _sector_edges(num_rays)
     half_rays = num_rays // 2  # sector containing azimuth a = 0+ (the row's first for dy < 0: last)
     num_updates = 0
     for k in range(a_lo, a_hi + 1):
@@ -437,7 +499,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
         jc_row = (col_f + l_lo - col0) % n
         num_c = 0
         num_r = 0
-        if not partition or dy == 0.0:
+        if dy == 0.0:  # the row through the centre: one run, every ray pixel by the exact test
             count = l_hi - l_lo + 1
             if _classify_run(lm_run, code_run, count, l_lo, col_fr, dy, pixel_size_m, r2_in, r2_max, cont_m,
                              ray_limit_m, -1, 0.0, sector):

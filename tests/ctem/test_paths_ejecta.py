@@ -45,7 +45,7 @@ def test_sector_partition_for_any_number_of_rays_matches_reference(num_rays, rng
     # odd and even N: the sector holding azimuth 0 lies on both sides of the centre row
     n = 64
     for row_c, col_c in [(31.5, 20.25), (0.0, 63.9), (17.0, 0.0), (63.99, 40.4)]:
-        table, blanket, rays, spec = _blanket_and_spec(n, 50.0, row_c, col_c, rng, num_rays)
+        table, blanket, rays, spec = _blanket_and_spec(n, 90.0, row_c, col_c, rng, num_rays)
         h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
         assert h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS
         args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
@@ -103,12 +103,12 @@ def test_row_passes_equal_the_plain_per_pixel_rule(diameter_m, rng):
         assert count == _plain_window(plain, *args)
         assert np.array_equal(got != 0, plain != 0)
         np.testing.assert_allclose(got, plain, rtol=1e-12, atol=0.0)
-    assert (h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS) == (diameter_m > 8.0)
+    assert (h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS) == (diameter_m == 80.0)
     assert blanket.max_radius_m > 0.5 * n * PIX_M or diameter_m < 80.0  # the 80 m blanket wraps
 
 
 @pytest.mark.parametrize("row_c, col_c", [(40.0, 40.0), (0.0, 13.3), (79.9, 0.07), (20.4, 79.7)])
-@pytest.mark.parametrize("diameter_m", [15.0, 60.0])  # whole rows, or the sector partition
+@pytest.mark.parametrize("diameter_m", [15.0, 80.0])  # pixel by pixel, or the row passes
 def test_ejecta_window_on_a_larger_grid_matches_reference(row_c, col_c, diameter_m, rng):
     n = 80
     table = ejecta.ejecta_table(0.55)
@@ -120,7 +120,7 @@ def test_ejecta_window_on_a_larger_grid_matches_reference(row_c, col_c, diameter
     spec = np.zeros(stamp.WIN_SIZE, np.int64)
     stamp.window_spec(spec, n, PIX_M, x_m, y_m, blanket.max_radius_m, 1)
     h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
-    assert (h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS) == (diameter_m == 60.0)
+    assert (h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS) == (diameter_m == 80.0)
     got, want = np.full((h + 1, w + 3), 5.0), np.zeros((h, w))
     count = ejecta_kernel.ejecta_window(got, spec, PIX_M, x_m, y_m, blanket.kernel_params(), table.profile, rays)
     assert count == ejecta_reference.ejecta_window(want, spec, PIX_M, x_m, y_m, blanket.kernel_params(),
