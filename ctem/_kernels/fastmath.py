@@ -15,7 +15,8 @@ error of ``ln x`` times ``p``, as for any ``exp(p ln x)``).
 
 Domains (the callers guarantee them; nothing is checked, for speed): :func:`log_pos`
 needs a positive, normal, finite ``x`` (``2.2e-308 <= x < inf``); :func:`exp_std` needs
-``-708 <= y <= 709`` (no overflow or subnormal result); :func:`pow_pos` both.
+``y <= 709`` (no overflow) and gives 0 below ``-708`` (where ``e^y`` would be subnormal);
+:func:`pow_pos` both.
 
 Algorithms (the textbook ones, e.g. Muller 2016, *Elementary Functions*, 3rd ed., ch. 11):
 
@@ -67,6 +68,8 @@ _LOG2E = 1.4426950408889634
 #: Cody-Waite split of ln 2: the high part has trailing zero bits, so ``k * _LN2_HI`` is exact.
 _LN2_HI = 0.6931471803691238
 _LN2_LO = 1.9082149292705877e-10
+#: Below this argument :func:`exp_std` returns 0 (``e^-708 = 3.3e-308``, just above the subnormals).
+_EXP_MIN = -708.0
 
 
 @jit(inline="always")
@@ -94,7 +97,9 @@ def log_pos(x):
 
 @jit(inline="always")
 def exp_std(y):
-    """``e^y`` for ``-708 <= y <= 709``, as plain arithmetic."""
+    """``e^y`` for ``y <= 709`` (0 for ``y < -708``), as plain arithmetic."""
+    low = y < _EXP_MIN
+    y = _EXP_MIN if low else y
     k = np.floor(y * _LOG2E + 0.5)
     f = (y - k * _LN2_HI) - k * _LN2_LO
     p = 1.0 / 6227020800.0
@@ -111,12 +116,12 @@ def exp_std(y):
     p = p * f + 0.5
     p = p * f + 1.0
     p = p * f + 1.0
-    return p * _bits_float((np.int64(k) + 1023) << 52)
+    return 0.0 if low else p * _bits_float((np.int64(k) + 1023) << 52)
 
 
 @jit(inline="always")
 def pow_pos(x, p):
-    """``x ** p`` for a positive, normal ``x`` with ``-708 <= p ln x <= 709``, as plain arithmetic."""
+    """``x ** p`` for a positive, normal ``x`` with ``p ln x <= 709`` (0 below ``e^-708``), as plain arithmetic."""
     return exp_std(p * log_pos(x))
 
 

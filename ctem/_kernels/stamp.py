@@ -22,6 +22,7 @@ order.
 
 import numpy as np
 
+from ctem._kernels import fastmath
 from ctem._numba import jit
 
 # Layout of the ``form`` parameter vector of :func:`form_crater` (all SI).
@@ -139,56 +140,170 @@ def mean_plane(elevation_m, pixel_size_m, x_m, y_m, radius_m):
     return det_a / det, det_b / det / pixel_size_m, det_c / det / pixel_size_m
 
 
-@jit
-def interior_height_m(r_m, radius_m, depth_m, rim_height_m, floor_m):
+@jit(inline="always")
+def interior_height_m(r2_ratio, depth_m, rim_height_m, floor_m):
     """Crater interior relative to the pre-impact plane [m] (ctem-as-coded 2.3, v1.1).
 
     Parabolic bowl ``-(d - h) + d (r/R)^2`` (rim crest ``h`` above the plane at ``r = R``,
-    vertex ``d - h`` below it), clipped from below at the flat floor ``floor_m``.
+    vertex ``d - h`` below it), clipped from below at the flat floor ``floor_m``;
+    ``r2_ratio = (r/R)^2``.
     """
-    z = -(depth_m - rim_height_m) + depth_m * (r_m / radius_m) ** 2
-    return max(z, floor_m)
+    return max(-(depth_m - rim_height_m) + depth_m * r2_ratio, floor_m)
+
+
+@jit(inline="always")
+def _inside(l, frac, dy2, r2_limit, strict):
+    """Whether offset ``l`` of a row at ``dy2`` lies inside the disk ``r^2 < r2_limit`` (``<=`` if not strict)."""
+    dx = l - frac
+    r2 = dx * dx + dy2
+    return r2 < r2_limit if strict else r2 <= r2_limit
 
 
 @jit
-def _disk_columns(dy2, r2_max, frac, lo, hi):
-    """Offsets ``l`` in ``[lo, hi]`` that can satisfy ``(l - frac)^2 + dy2 <= r2_max`` (one extra each side).
+def row_run(dy2, r2_limit, frac, lo, hi, strict):
+    """The offsets ``l`` in ``[lo, hi]`` of one row inside a disk, as a run ``(a, b)`` (``a > b``: none).
 
-    The callers still test every pixel; this only spares the corners of the square.
+    Inside means ``(l - frac)^2 + dy2 < r2_limit`` (``<=`` when not `strict`), the very
+    test a per-pixel loop would make: the ends come from a square root and are then moved
+    until that test holds at both and fails just outside (the set is an interval, the
+    disk being convex), so a run holds exactly the pixels the per-pixel test accepts.
     """
-    half = np.sqrt(max(r2_max - dy2, 0.0))
-    return max(lo, int(np.floor(frac - half)) - 1), min(hi, int(np.ceil(frac + half)) + 1)
+    half = np.sqrt(max(r2_limit - dy2, 0.0))
+    a = max(lo, int(np.ceil(frac - half)))
+    b = min(hi, int(np.floor(frac + half)))
+    while a <= b and not _inside(a, frac, dy2, r2_limit, strict):
+        a += 1
+    while a - 1 >= lo and _inside(a - 1, frac, dy2, r2_limit, strict):
+        a -= 1
+    while b >= a and not _inside(b, frac, dy2, r2_limit, strict):
+        b -= 1
+    while b + 1 <= hi and _inside(b + 1, frac, dy2, r2_limit, strict):
+        b += 1
+    return a, b
+
+
+@jit(inline="always")
+def _bowl_value(l, col_fr, dy2, inv_r2_crater, plane_row_m, plane_step_m, dcol0, depth_m, rim_height_m, floor_m):
+    """New elevation of the interior pixel at offset `l` of a row [m]: plane plus :func:`interior_height_m`."""
+    dx = l - col_fr
+    return (plane_row_m + (l - dcol0) * plane_step_m) + interior_height_m((dx * dx + dy2) * inv_r2_crater, depth_m,
+                                                                          rim_height_m, floor_m)
+
+
+@jit(inline="always")
+def _uplift_value(r2, r2_crater, rim_height_m, half_drop):
+    """Exterior rim uplift ``h (R^2/r^2)^(rimdrop/2)`` [m] at ``r^2 = r2`` [px^2], as plain arithmetic
+    (:func:`ctem._kernels.fastmath.pow_pos`, for the vectorised runs)."""
+    return rim_height_m * fastmath.pow_pos(r2_crater / r2, half_drop)
+
+
+@jit(inline="always")
+def _blend_weight(r2, blend_px, blend_width_px):
+    """Rim-blending weight ``(blend R - r)/((blend - 1) R)`` at ``r^2 = r2`` [px^2], at least :data:`_TINY`."""
+    return max((blend_px - np.sqrt(r2)) / blend_width_px, _TINY)
+
+
+@jit(inline="always")
+def _blended_m(z_old, l, plane_row_m, plane_step_m, dcol0, weight):
+    """Old terrain pulled toward the plane by ``weight`` (the blending weight to the power ``p``) [m]."""
+    return z_old + ((plane_row_m + (l - dcol0) * plane_step_m) - z_old) * weight
 
 
 @jit
-def _raise_tags(tag_id, tag_baseline_m, row, col, uplift_m):
-    """Add `uplift_m` to the baselines of every occupied tag layer of pixel ``(row, col)``."""
-    for layer in range(tag_id.shape[2]):
-        if tag_id[row, col, layer] != 0:
-            tag_baseline_m[row, col, layer] += uplift_m
+def _bowl_run(erow, jrow, c0, m, l0, col_fr, dy2, inv_r2_crater, plane_row_m, plane_step_m, dcol0, depth_m,
+              rim_height_m, floor_m):
+    """Interior of one contiguous run: ``m`` grid columns from ``c0`` (offsets from ``l0``).
+
+    Branch-free, unsigned column indices: the loop vectorises.
+    """
+    for t in range(m):
+        j = np.uint64(c0 + t)
+        z_new = _bowl_value(l0 + t, col_fr, dy2, inv_r2_crater, plane_row_m, plane_step_m, dcol0, depth_m,
+                            rim_height_m, floor_m)
+        jrow[j] = max(jrow[j] + z_new - erow[j], 0.0)
+        erow[j] = z_new
 
 
 @jit
-def _far_run(elevation_m, tag_id, tag_baseline_m, row, dy2, l_from, l_to, col_fr, col_start, n, r2_reach,
-             r2_crater, rim_height_m, half_drop):
-    """Rim uplift of a further periodic image on offsets ``l_from..l_to`` of one row; returns the updates.
+def _rim_run(erow, uplift_m, c0, m, l0, col_fr, dy2, r2_crater, rim_height_m, half_drop):
+    """Exterior of one contiguous run (``m`` grid columns from ``c0``, offsets from ``l0``): add
+    the rim uplift, also written to ``uplift_m[:m]``. Branch-free: the loop vectorises."""
+    for t in range(m):
+        j = np.uint64(c0 + t)
+        dx = (l0 + t) - col_fr
+        up = _uplift_value(dx * dx + dy2, r2_crater, rim_height_m, half_drop)
+        erow[j] += up
+        uplift_m[t] = up
 
-    `col_start` is the grid column of offset `l_from`.
-    """
+
+@jit
+def _blend_run(erow, uplift_m, c0, m, l0, col_fr, dy2, r2_crater, rim_height_m, half_drop, plane_row_m,
+               plane_step_m, dcol0, blend_px, blend_width_px, blend_exponent):
+    """:func:`_rim_run` in the blending annulus, the old terrain blended first (:func:`_blended_m`)."""
+    for t in range(m):
+        j = np.uint64(c0 + t)
+        dx = (l0 + t) - col_fr
+        r2 = dx * dx + dy2
+        up = _uplift_value(r2, r2_crater, rim_height_m, half_drop)
+        weight = fastmath.pow_pos(_blend_weight(r2, blend_px, blend_width_px), blend_exponent)
+        erow[j] = _blended_m(erow[j], l0 + t, plane_row_m, plane_step_m, dcol0, weight) + up
+        uplift_m[t] = up
+
+
+@jit
+def _raise_tags(tid_row, tb_row, uplift_m, c0, m):
+    """Add ``uplift_m[t]`` to the baseline of every occupied tag layer of grid column ``c0 + t``
+    (adding 0.0 to the empty layers leaves their float32 baselines unchanged)."""
+    num_layers = tid_row.shape[1]
+    for t in range(m):
+        j = np.uint64(c0 + t)
+        up = uplift_m[t]
+        for layer in range(num_layers):
+            tb_row[j, layer] += up if tid_row[j, layer] != 0 else 0.0
+
+
+@jit(inline="always")
+def _mixed_run(erow, jrow, tid_row, tb_row, c0, m, l0, col_fr, dy2, r2_reach, r2_crater, inv_r2_crater, r2_blend,
+               rim_height_m, half_drop, plane_row_m, plane_step_m, dcol0, depth_m, floor_m, blend_px, blend_width_px,
+               blend_exponent):
+    """A short piece of a row, each pixel tested on its own (outside the reach, interior,
+    blending or exterior); returns the pixels changed. Rows narrower than
+    :data:`ROW_RUNS_MIN_WIDTH` go this way: for them the run bounds cost more than they
+    save. The formulas are those of the runs; the powers are the C library's (faster one
+    value at a time than :mod:`ctem._kernels.fastmath`), so the two paths agree to a few
+    1e-16 relative rather than bit for bit."""
+    num_layers = tid_row.shape[1]
     num_updates = 0
-    col = col_start
-    for l in range(l_from, l_to + 1):
+    for t in range(m):
+        j = c0 + t
+        l = l0 + t
         dx = l - col_fr
         r2 = dx * dx + dy2
-        if r2 <= r2_reach:
-            uplift_m = rim_height_m * np.exp(half_drop * np.log(r2_crater / r2))
-            elevation_m[row, col] += uplift_m
-            num_updates += 1
-            _raise_tags(tag_id, tag_baseline_m, row, col, uplift_m)
-        col += 1
-        if col == n:
-            col = 0
+        if r2 > r2_reach:
+            continue
+        num_updates += 1
+        if r2 < r2_crater:
+            z_new = _bowl_value(l, col_fr, dy2, inv_r2_crater, plane_row_m, plane_step_m, dcol0, depth_m,
+                                rim_height_m, floor_m)
+            jrow[j] = max(jrow[j] + z_new - erow[j], 0.0)
+            erow[j] = z_new
+        else:
+            up = rim_height_m * np.exp(half_drop * np.log(r2_crater / r2))
+            z_old = erow[j]
+            if r2 < r2_blend:
+                weight = _blend_weight(r2, blend_px, blend_width_px) ** blend_exponent
+                z_old = _blended_m(z_old, l, plane_row_m, plane_step_m, dcol0, weight)
+            erow[j] = z_old + up
+            for layer in range(num_layers):
+                tb_row[j, layer] += up if tid_row[j, layer] != 0 else 0.0
     return num_updates
+
+
+#: Rows of the reach disk at least this wide are cut into runs by kind (vectorised loops).
+ROW_RUNS_MIN_WIDTH = 16
+
+#: Smallest blending weight passed to the power (``w = 0`` exactly at the blend radius): ``tiny^p = 0``.
+_TINY = 1e-300
 
 
 @jit
@@ -198,7 +313,7 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     Modifies ``elevation_m``, ``ejecta_thickness_m`` and ``tag_baseline_m`` in place
     (ctem-as-coded 2.3, v1.1 ``crater_form_interior`` / ``crater_form_exterior``):
 
-    * interior, ``r < R``: the elevation is *replaced* by ``plane + interior_height_m(r)``;
+    * interior, ``r < R``: the elevation is *replaced* by ``plane + interior_height_m``;
       the ejecta cover changes by the same amount, floored at 0;
     * exterior, ``R <= r <= reach``: the rim uplift ``dz = h (R/r)^rimdrop`` is added; for
       ``r < blend*R`` the old terrain is first pulled toward the plane by
@@ -231,21 +346,25 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     Preconditions (checked by :func:`ctem.morphology.form_crater`):
     ``2 * blend * R <= n * pixel_size_m``, ``R > 0``, ``reach >= blend * R``.
 
-    Each row visits only the columns of the reach disk (:func:`_disk_columns`), with the
-    wrapped grid column stepped without a modulo; the uplift ``h (R/r)^rimdrop`` is
-    evaluated as ``h exp((rimdrop/2) ln(R^2/r^2))`` (13 % cheaper than ``pow``, equal to
-    a few 1e-16 relative).
+    Each row at least :data:`ROW_RUNS_MIN_WIDTH` wide is cut into runs (:func:`row_run`): the interior disk, the blending annulus
+    and the rest of the reach disk, each split where the grid columns wrap, so every run
+    is a contiguous piece of a grid row that a branch-free loop treats (vectorised:
+    :func:`_bowl_run`, :func:`_blend_run`, :func:`_rim_run`, then :func:`_raise_tags`). A run holds exactly the pixels that the
+    per-pixel distance tests accept. Narrower rows classify each pixel
+    (:func:`_mixed_run`, the same formulas; the powers to a few 1e-16). The powers of the runs are :func:`ctem._kernels.fastmath.pow_pos`
+    (a few 1e-16 relative from ``**``).
     """
     n = elevation_m.shape[0]
     radius_m = form[FORM_RADIUS_M]
     depth_m = form[FORM_DEPTH_M]
     rim_height_m = form[FORM_RIM_HEIGHT_M]
     floor_m = form[FORM_FLOOR_M]
-    rim_drop = form[FORM_RIM_DROP]
-    blend_m = form[FORM_BLEND_FACTOR] * radius_m
+    half_drop = 0.5 * form[FORM_RIM_DROP]
+    blend_px = form[FORM_BLEND_FACTOR] * radius_m / pixel_size_m
     z0_m = form[FORM_PLANE]
-    dzdx = form[FORM_PLANE + 1]
-    dzdy = form[FORM_PLANE + 2]
+    plane_step_m = pixel_size_m * form[FORM_PLANE + 1]
+    row_step_m = pixel_size_m * form[FORM_PLANE + 2]
+    blend_exponent = form[FORM_BLEND_EXPONENT]
     row_c = y_m / pixel_size_m
     col_c = x_m / pixel_size_m
     row_f = np.floor(row_c)
@@ -257,14 +376,18 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     reach_px = form[FORM_REACH_M] / pixel_size_m
     r2_reach = reach_px * reach_px
     r2_crater = (radius_m / pixel_size_m) ** 2
-    r2_blend = (blend_m / pixel_size_m) ** 2
-    blend_width_m = blend_m - radius_m
-    blend_exponent = form[FORM_BLEND_EXPONENT]
-    half_drop = 0.5 * rim_drop
+    inv_r2_crater = 1.0 / r2_crater
+    r2_blend = blend_px * blend_px
+    blend_width_px = blend_px - radius_m / pixel_size_m
     a_lo, a_hi, r_lo, r_hi = offset_range(row_c, reach_px, n)
     b_lo, b_hi, c_lo, c_hi = offset_range(col_c, reach_px, n)
-    num_updates = 0
     col_base = int(col_f) % n
+    # scratch for the uplift of a run, only where some row is cut into runs (no allocation for small craters)
+    if 2.0 * reach_px + 3.0 >= ROW_RUNS_MIN_WIDTH:
+        uplift_m = np.empty(min(b_hi - b_lo + 1, n) + 1)
+    else:
+        uplift_m = elevation_m[0, :0]
+    num_updates = 0
     # Near pass: every pixel once, at its minimum-image offset.
     for k in range(r_lo, r_hi + 1):
         dy = k - row_fr
@@ -272,51 +395,95 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
         if dy2 > r2_reach:
             continue
         row = int(row_f + k) % n
-        plane_row_m = z0_m + (k - drow0) * pixel_size_m * dzdy
-        l_lo, l_hi = _disk_columns(dy2, r2_reach, col_fr, c_lo, c_hi)
-        col = (col_base + l_lo) % n
-        for l in range(l_lo, l_hi + 1):
-            dx = l - col_fr
-            r2 = dx * dx + dy2
-            if r2 <= r2_reach:
-                plane_m = plane_row_m + (l - dcol0) * pixel_size_m * dzdx
-                num_updates += 1
-                if r2 < r2_crater:
-                    r_m = np.sqrt(r2) * pixel_size_m
-                    z_new = plane_m + interior_height_m(r_m, radius_m, depth_m, rim_height_m, floor_m)
-                    ejecta_thickness_m[row, col] = max(ejecta_thickness_m[row, col] + z_new - elevation_m[row, col],
-                                                       0.0)
-                    elevation_m[row, col] = z_new
+        erow = elevation_m[row]
+        jrow = ejecta_thickness_m[row]
+        tid_row = tag_id[row]
+        tb_row = tag_baseline_m[row]
+        plane_row_m = z0_m + (k - drow0) * row_step_m
+        half_px = np.sqrt(r2_reach - dy2)
+        if 2.0 * half_px + 3.0 < ROW_RUNS_MIN_WIDTH:
+            # short row: the columns of the reach disk plus one each side, each pixel tested
+            a = max(c_lo, int(np.floor(col_fr - half_px)) - 1)
+            b = min(c_hi, int(np.ceil(col_fr + half_px)) + 1)
+            col = (col_base + a) % n
+            while a <= b:  # at most two pieces: up to the last grid column, then from column 0
+                m = min(b - a + 1, n - col)
+                num_updates += _mixed_run(erow, jrow, tid_row, tb_row, col, m, a, col_fr, dy2, r2_reach, r2_crater,
+                                          inv_r2_crater, r2_blend, rim_height_m, half_drop, plane_row_m,
+                                          plane_step_m, dcol0, depth_m, floor_m, blend_px, blend_width_px,
+                                          blend_exponent)
+                a += m
+                col = 0
+            continue
+        reach_a, reach_b = row_run(dy2, r2_reach, col_fr, c_lo, c_hi, False)
+        blend_a, blend_b = row_run(dy2, r2_blend, col_fr, reach_a, reach_b, True)
+        bowl_a, bowl_b = row_run(dy2, r2_crater, col_fr, blend_a, blend_b, True)
+        if blend_a > blend_b:  # the row misses the blending disk: one exterior run
+            blend_a, blend_b = reach_b + 1, reach_b
+        if bowl_a > bowl_b:  # the row misses the crater: one blending run
+            bowl_a, bowl_b = blend_b + 1, blend_b
+        # runs (first, last offset, kind): 0 exterior, 1 blending, 2 interior
+        for part in range(5):
+            if part == 0:
+                a, b, kind = reach_a, blend_a - 1, 0
+            elif part == 1:
+                a, b, kind = blend_a, bowl_a - 1, 1
+            elif part == 2:
+                a, b, kind = bowl_a, bowl_b, 2
+            elif part == 3:
+                a, b, kind = bowl_b + 1, blend_b, 1
+            else:
+                a, b, kind = blend_b + 1, reach_b, 0
+            if a > b:
+                continue
+            num_updates += b - a + 1
+            col = (col_base + a) % n
+            while a <= b:  # at most two pieces: up to the last grid column, then from column 0
+                m = min(b - a + 1, n - col)
+                if kind == 2:
+                    _bowl_run(erow, jrow, col, m, a, col_fr, dy2, inv_r2_crater, plane_row_m, plane_step_m, dcol0,
+                              depth_m, rim_height_m, floor_m)
                 else:
-                    uplift_m = rim_height_m * np.exp(half_drop * np.log(r2_crater / r2))
-                    z_old = elevation_m[row, col]
-                    if r2 < r2_blend:
-                        w = (blend_m - np.sqrt(r2) * pixel_size_m) / blend_width_m
-                        z_old += (plane_m - z_old) * w**blend_exponent
-                    elevation_m[row, col] = z_old + uplift_m
-                    _raise_tags(tag_id, tag_baseline_m, row, col, uplift_m)
-            col += 1
-            if col == n:
+                    if kind == 1:
+                        _blend_run(erow, uplift_m, col, m, a, col_fr, dy2, r2_crater, rim_height_m, half_drop,
+                                   plane_row_m, plane_step_m, dcol0, blend_px, blend_width_px, blend_exponent)
+                    else:
+                        _rim_run(erow, uplift_m, col, m, a, col_fr, dy2, r2_crater, rim_height_m, half_drop)
+                    _raise_tags(tid_row, tb_row, uplift_m, col, m)
+                a += m
                 col = 0
     if a_lo == r_lo and a_hi == r_hi and b_lo == c_lo and b_hi == c_hi:
         return num_updates
-    # Far pass: further periodic images of the crater add their rim uplift only.
+    # Far pass: further periodic images of the crater add their rim uplift only, on the
+    # offsets of the reach disk outside the near (minimum-image) ranges.
     for k in range(a_lo, a_hi + 1):
         dy = k - row_fr
         dy2 = dy * dy
         if dy2 > r2_reach:
             continue
         row = int(row_f + k) % n
-        l_lo, l_hi = _disk_columns(dy2, r2_reach, col_fr, b_lo, b_hi)
-        if r_lo <= k <= r_hi:  # the near columns of this row were done in the near pass
-            num_updates += _far_run(elevation_m, tag_id, tag_baseline_m, row, dy2, l_lo, min(l_hi, c_lo - 1),
-                                    col_fr, (col_base + l_lo) % n, n, r2_reach, r2_crater, rim_height_m, half_drop)
-            start = max(l_lo, c_hi + 1)
-            num_updates += _far_run(elevation_m, tag_id, tag_baseline_m, row, dy2, start, l_hi, col_fr,
-                                    (col_base + start) % n, n, r2_reach, r2_crater, rim_height_m, half_drop)
-        else:
-            num_updates += _far_run(elevation_m, tag_id, tag_baseline_m, row, dy2, l_lo, l_hi, col_fr,
-                                    (col_base + l_lo) % n, n, r2_reach, r2_crater, rim_height_m, half_drop)
+        erow = elevation_m[row]
+        tid_row = tag_id[row]
+        tb_row = tag_baseline_m[row]
+        reach_a, reach_b = row_run(dy2, r2_reach, col_fr, b_lo, b_hi, False)
+        near_row = r_lo <= k <= r_hi  # the near columns of this row were done in the near pass
+        for part in range(2 if near_row else 1):
+            if not near_row:
+                a, b = reach_a, reach_b
+            elif part == 0:
+                a, b = reach_a, min(reach_b, c_lo - 1)
+            else:
+                a, b = max(reach_a, c_hi + 1), reach_b
+            if a > b:
+                continue
+            num_updates += b - a + 1
+            col = (col_base + a) % n
+            while a <= b:
+                m = min(b - a + 1, n - col)
+                _rim_run(erow, uplift_m, col, m, a, col_fr, dy2, r2_crater, rim_height_m, half_drop)
+                _raise_tags(tid_row, tb_row, uplift_m, col, m)
+                a += m
+                col = 0
     return num_updates
 
 

@@ -4,6 +4,7 @@ They replace the C library inside pixel loops, so they must give the library's v
 a few ulp over their whole stated domain, and the loops that use them must vectorise.
 """
 
+import numba
 import numpy as np
 import pytest
 
@@ -22,7 +23,6 @@ def _apply(kind, x, p, out):
             out[i] = fastmath.pow_pos(x[i], p)
 
 
-@jit
 def _pow_loop(x, p, out):
     for i in range(x.size):
         out[i] = fastmath.pow_pos(x[i], p)
@@ -48,6 +48,7 @@ def test_exp_matches_numpy_over_its_domain(rng):
     got, want = _run(1, y), np.exp(y)
     assert np.max(np.abs(got / want - 1.0)) < 4e-16
     assert _run(1, np.array([0.0]))[0] == 1.0
+    assert np.all(_run(1, np.array([-708.5, -1e4, -np.inf])) == 0.0)  # no wrapped exponent bits below e^-708
 
 
 @pytest.mark.parametrize("p", [4.2 / 2, 20.0, 2.0, -1.5, 0.5])
@@ -60,6 +61,7 @@ def test_pow_matches_numpy(p, rng):
 def test_a_loop_of_pow_vectorises():
     """The point of the module: LLVM emits packed (SIMD) double arithmetic for the loop."""
     x = np.linspace(0.1, 1.0, 64)
-    _pow_loop(x, 2.1, np.empty_like(x))
-    asm = _pow_loop.inspect_asm(_pow_loop.signatures[0])
+    loop = numba.njit(error_model="numpy")(_pow_loop)  # the kernels' options, no cache: cached code has no asm
+    loop(x, 2.1, np.empty_like(x))
+    asm = loop.inspect_asm(loop.signatures[0])
     assert any(op in asm for op in ("vmulpd", "vfmadd", "mulpd"))

@@ -13,14 +13,24 @@ from tests.ctem._paths import PIX_M
 from tests.reference import stamp as stamp_reference
 
 
-def test_disk_columns_hold_every_pixel_of_the_disk(rng):
-    for _ in range(200):
-        frac, r2_max = rng.random(), rng.uniform(0, 400.0)
-        dy2 = rng.uniform(0, r2_max)
-        lo, hi = stamp._disk_columns(dy2, r2_max, frac, -100, 100)
-        offsets = np.arange(-100, 101)
-        inside = offsets[(offsets - frac) ** 2 + dy2 <= r2_max]
-        assert lo <= inside.min() and inside.max() <= hi and hi - lo <= inside.size + 3
+@pytest.mark.parametrize("strict", [False, True])
+def test_row_runs_hold_exactly_the_pixels_of_the_disk(strict, rng):
+    """A run is the set the per-pixel test accepts, also for radii that fall on a pixel
+    (r^2 an integer plus the row's dy^2) and for rows that only touch the disk."""
+    offsets = np.arange(-100, 101)
+    for case in range(600):
+        frac = rng.random() if case % 3 else 0.0
+        dy = rng.integers(-20, 21) - (rng.random() if case % 2 else 0.0)
+        dy2 = dy * dy
+        r2 = dy2 + (rng.integers(0, 300) if case % 4 == 0 else rng.uniform(-5.0, 300.0))
+        lo, hi = sorted(rng.integers(-100, 101, size=2))
+        r2_pixels = (offsets - frac) ** 2 + dy2
+        inside = offsets[((r2_pixels < r2) if strict else (r2_pixels <= r2)) & (offsets >= lo) & (offsets <= hi)]
+        a, b = stamp.row_run(dy2, r2, frac, lo, hi, strict)
+        if inside.size:
+            assert (a, b) == (inside.min(), inside.max())
+        else:
+            assert a > b
 
 
 @pytest.mark.parametrize("row_c, col_c", [(48.0, 48.0), (0.0, 13.3), (95.9, 7.2), (0.3, 95.7)])
