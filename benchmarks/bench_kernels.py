@@ -174,6 +174,52 @@ def compiled_loop(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel
     return total
 
 
+@numba.njit(nogil=True)
+def compiled_stamping(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, xy_m, diameter_m, forms,
+                      params, profile, rays_m, window, seconds):
+    """Stamping only (mean plane + form, then the ejecta window added to the grid), one compiled call.
+
+    Returns the updates of the form and of the ejecta; ``seconds[:]`` gets the time of
+    each (clock read around every call, ~20 ns each).
+    """
+    n = elevation_m.shape[0]
+    spec = np.zeros(stamp.WIN_SIZE, np.int64)
+    num_form = 0
+    num_ejecta = 0
+    for k in range(diameter_m.size):
+        x_m = xy_m[k, 0]
+        y_m = xy_m[k, 1]
+        form = forms[k]
+        with numba.objmode(t0="float64"):
+            t0 = time.perf_counter()
+        z0_m, dzdx, dzdy = stamp.mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * diameter_m[k])
+        form[stamp.FORM_PLANE] = z0_m
+        form[stamp.FORM_PLANE + 1] = dzdx
+        form[stamp.FORM_PLANE + 2] = dzdy
+        num_form += stamp.form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, x_m,
+                                      y_m, form)
+        with numba.objmode(t1="float64"):
+            t1 = time.perf_counter()
+        stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[k, ejecta_kernel.EJ_MAX_RADIUS_M], 1)
+        num_ejecta += ejecta_kernel.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[k], profile, rays_m[k])
+        ejecta_kernel.add_window(elevation_m, ejecta_thickness_m, spec, window)
+        with numba.objmode(t2="float64"):
+            t2 = time.perf_counter()
+        seconds[0] += t1 - t0
+        seconds[1] += t2 - t1
+    return num_form, num_ejecta
+
+
+def run_stamping(surface, craters, pixel_size_m):
+    seconds = np.zeros(2)
+    num_form, num_ejecta = compiled_stamping(surface.elevation, surface.ejecta, surface.tag_id, surface.tag_baseline,
+                                             pixel_size_m, craters.xy_m, craters.diameter_m, craters.forms,
+                                             craters.params, craters.profile, craters.rays_m, craters.scratch[0],
+                                             seconds)
+    return {"form_s": seconds[0], "ejecta_s": seconds[1], "form_updates": int(num_form),
+            "ejecta_updates": int(num_ejecta)}
+
+
 def run_compiled(surface, craters, pixel_size_m):
     window, kappa, work = craters.scratch
     t0 = time.perf_counter()
@@ -247,12 +293,14 @@ def measure(num_craters, grid, seed, num_tiny):
     t0 = time.perf_counter()
     python_loop(Surface(64), warm, pix)
     run_compiled(Surface(64), warm, pix)
+    run_stamping(Surface(64), warm, pix)
     t_compile = time.perf_counter() - t0
     t0 = time.perf_counter()
     seconds, updates = python_loop(Surface(grid), craters, pix)
     t_python = time.perf_counter() - t0
     craters.forms[:, stamp.FORM_PLANE:] = 0.0
     t_compiled = run_compiled(Surface(grid), craters, pix)
+    stamping = run_stamping(Surface(grid), craters, pix)
     tiny = {}
     for d_px in TINY_DIAMETERS_PX:  # each size on a fresh surface, compiled loop
         num = max(num_tiny // int(d_px) ** 2, 100)
@@ -266,7 +314,7 @@ def measure(num_craters, grid, seed, num_tiny):
         "median_diameter_px": float(np.median(d_m / pix)), "num_over_100_px": int(np.sum(d_m / pix > 100)),
         "setup_s": t_setup, "compile_s": t_compile, "python_loop_s": t_python, "compiled_loop_s": t_compiled,
         "seconds": seconds, "updates": {k: int(v) for k, v in updates.items()},
-        "tiny": tiny,
+        "tiny": tiny, "stamping": stamping,
         "twins": {k: {"kernel_s": a, "twin_s": b} for k, (a, b) in twins.items()},
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
@@ -283,6 +331,10 @@ def report(r):
         print(f"  {name:11s} {s:8.2f} s {u:16,d} updates {u / max(s, 1e-12) / 1e6:8.1f} M updates/s "
               f"{n / max(s, 1e-12):10,.0f} craters/s")
     print(f"compiled loop: {r['compiled_loop_s']:.2f} s = {n / r['compiled_loop_s']:,.0f} craters/s")
+    st = r["stamping"]
+    print(f"stamping only, compiled loop: form {st['form_updates'] / st['form_s'] / 1e6:.1f} M updates/s, "
+          f"ejecta {st['ejecta_updates'] / st['ejecta_s'] / 1e6:.1f} M updates/s, together "
+          f"{(st['form_updates'] + st['ejecta_updates']) / (st['form_s'] + st['ejecta_s']) / 1e6:.1f} M updates/s")
     print("tiny craters, compiled loop: " + ", ".join(f"D = {d} px: {v['seconds'] / v['num'] * 1e6:.1f} us/crater"
                                                        for d, v in r["tiny"].items()))
     print(f"peak RSS {r['peak_rss_mib']:.0f} MiB")
