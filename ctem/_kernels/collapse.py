@@ -55,6 +55,10 @@ row views with unsigned indices (vectorised; :func:`_relax_run`, :func:`_relax_e
 Windows that span a whole periodic axis take the scalar :func:`_collapse_periodic` (whole
 window each pass, wrap-around colours). The grid is untouched until the end, when each
 changed cell takes its new height and its ejecta cover the change (:func:`_write_back`).
+A closed window is first scanned for a too-steep link straight on the grid
+(:func:`_any_steep`, the test of the first pass): with none, nothing can move and the
+kernel returns at once, without copying the window (most small craters: their
+pixel-scale walls are below the critical slope).
 """
 
 import numpy as np
@@ -251,6 +255,34 @@ def _collapse_periodic(z, height, width, periodic_rows, periodic_cols, limit_fac
 
 
 @jit
+def _any_steep(elevation_m, row0, col0, height, width, n, limit_face, limit_diag, tolerance_m):
+    """Whether any link of a closed window (E, S, SE, SW of each cell, both ends inside) is too
+    steep, read straight from the grid; when none is, a pass moves nothing."""
+    for i in range(height):
+        row = (row0 + i) % n
+        row_below = (row0 + i + 1) % n
+        below = i + 1 < height
+        for j in range(width):
+            col = col0 + j
+            col = col - n if col >= n else col
+            z = elevation_m[row, col]
+            if j + 1 < width:
+                right = col + 1 if col + 1 < n else 0
+                if abs(elevation_m[row, right] - z) - limit_face > tolerance_m:
+                    return True
+                if below and abs(elevation_m[row_below, right] - z) - limit_diag > tolerance_m:
+                    return True
+            if below:
+                if abs(elevation_m[row_below, col] - z) - limit_face > tolerance_m:
+                    return True
+                if j > 0:
+                    left = col - 1 if col > 0 else n - 1
+                    if abs(elevation_m[row_below, left] - z) - limit_diag > tolerance_m:
+                        return True
+    return False
+
+
+@jit
 def _write_back(elevation_m, ejecta_thickness_m, z, row0, col0, height, width, n):
     """Give each changed window cell its new height; its ejecta cover changes as much, floored at 0."""
     for i in range(height):
@@ -300,10 +332,13 @@ def collapse_window(elevation_m, ejecta_thickness_m, spec, pixel_size_m, critica
     width = spec[WIN_WIDTH]
     periodic_rows = height == n
     periodic_cols = width == n
-    z = work[0]
-    copy_window_in(z, elevation_m, row0, col0, height, width, n)
     limit_face = critical_tangent * pixel_size_m
     limit_diag = critical_tangent * pixel_size_m * np.sqrt(2.0)
+    if not (periodic_rows or periodic_cols) and not _any_steep(elevation_m, row0, col0, height, width, n,
+                                                                limit_face, limit_diag, tolerance_m):
+        return 0  # the first pass would move nothing (most small craters): skip the set-up
+    z = work[0]
+    copy_window_in(z, elevation_m, row0, col0, height, width, n)
     if periodic_rows or periodic_cols:
         num_iter = _collapse_periodic(z, height, width, periodic_rows, periodic_cols, limit_face, limit_diag,
                                       tolerance_m, max_num_iter)

@@ -59,3 +59,25 @@ def test_collapse_periodic_windows_match_the_twin_bit_for_bit(n, rows_periodic, 
     assert i1 == i2 > collapse_kernel.GENTLE_PASSES
     assert np.array_equal(z1, z2) and np.array_equal(e1, e2)
     assert z1.sum() == pytest.approx(z.sum(), abs=1e-9 * n * n)
+
+
+@pytest.mark.parametrize("row_c, col_c", CENTRES)
+def test_the_steep_link_precheck_agrees_with_the_first_pass(row_c, col_c, rng):
+    """Small windows (most craters) are first scanned for a too-steep link straight on the
+    grid, across the wrapped borders; with none, the kernel returns 0 passes as the twin
+    does, and with one (placed at each corner of the window in turn) it relaxes."""
+    n = 60
+    spec = window(n, row_c, col_c, 3.0)
+    h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+    rows = (spec[stamp.WIN_ROW0] + np.arange(h)) % n
+    cols = (spec[stamp.WIN_COL0] + np.arange(w)) % n
+    gentle = rng.uniform(0.0, 0.3 * PIX_M, size=(n, n))  # every slope below 0.7 by far
+    (i1, z1, _), (i2, _, _) = _both(gentle, np.zeros((n, n)), spec, (3, h, w))
+    assert i1 == i2 == 0 and np.array_equal(z1, gentle)
+    for a, b in ((0, 0), (0, w - 1), (h - 1, 0), (h - 1, w - 1)):
+        z = gentle.copy()
+        z[rows[a], cols[b]] += 2.0 * PIX_M  # steep against its neighbours inside the window
+        assert collapse_kernel._any_steep(z, spec[0], spec[1], h, w, n, 0.7 * PIX_M, 0.7 * np.sqrt(2) * PIX_M,
+                                          1e-6 * PIX_M)
+        (i1, z1, e1), (i2, z2, e2) = _both(z, np.zeros((n, n)), spec, (3, h, w))
+        assert i1 == i2 > 0 and np.array_equal(z1, z2) and np.array_equal(e1, e2)
