@@ -18,8 +18,10 @@ row-major order of the face's first cell, east face before south face): each sub
 *gathers* the four face fluxes of every cell in that same order and writes the new
 height into a second buffer (the two halves of `work` alternate), so that the loop over
 the inner cells of a row has no dependence between cells and no branch and vectorises
-(:func:`_closed_row`; on a periodic window the border cells, where the wrap changes the
-order, take :func:`_cell_change`). Windows narrower than :data:`GATHER_MIN_WIDTH` keep
+(:func:`_inner_span`; the window's border cells, where faces are missing or wrap, take
+:func:`_cell_change`). On a closed window only the *active* cells are visited, those
+whose own or a neighbour's diffusivity is not 0 (:func:`_active_runs`): the blanket
+fills a disk and its rays leave gaps, so about half of the window never changes. Windows narrower than :data:`GATHER_MIN_WIDTH` keep
 the scatter loop (:func:`_substeps_scatter`), cheaper there.
 """
 
@@ -78,50 +80,110 @@ def _cell_change(z, kappa, i, j, height, width, periodic_rows, periodic_cols, c)
 
 
 @jit
-def _inner_row(z, kappa, z_next, i, width, c):
-    """``z_next[i, j]`` = the new height of the inner cells ``1 <= j <= width - 2`` of an inner row ``i``.
+def _inner_span(z, kappa, z_next, i, lo, hi, c):
+    """``z_next[i, j]`` = the new height of the cells ``lo <= j <= hi`` of row ``i``, all four of
+    whose faces exist (``0 < i < height - 1``, ``1 <= lo``, ``hi <= width - 2``).
 
-    All four faces exist and the order is the plain one; no branch, vectorised.
+    The order is the plain one; no branch, unsigned indices: vectorised.
     """
-    for j in range(1, width - 1):
+    for t in range(hi - lo + 1):
+        j = np.uint64(lo + t)
+        jl = np.uint64(lo + t - 1)
+        jr = np.uint64(lo + t + 1)
         zij = z[i, j]
         kij = kappa[i, j]
         q_up = _face_flux(c, kappa[i - 1, j], kij, z[i - 1, j], zij)
-        q_left = _face_flux(c, kappa[i, j - 1], kij, z[i, j - 1], zij)
-        q_east = _face_flux(c, kij, kappa[i, j + 1], zij, z[i, j + 1])
+        q_left = _face_flux(c, kappa[i, jl], kij, z[i, jl], zij)
+        q_east = _face_flux(c, kij, kappa[i, jr], zij, z[i, jr])
         q_south = _face_flux(c, kij, kappa[i + 1, j], zij, z[i + 1, j])
         z_next[i, j] = zij + ((((0.0 - q_up) - q_left) + q_east) + q_south)
 
 
 @jit
-def _closed_row(z, kappa, z_next, i, height, width, c):
-    """``z_next[i, :width]`` = the new heights of row ``i`` of a closed window (no face leaves it).
+def _active(kappa, i, j, height, width):
+    """Whether a cell of a closed window can change: its own or a neighbour's diffusivity is not 0."""
+    return (kappa[i, j] != 0.0 or (i > 0 and kappa[i - 1, j] != 0.0) or (i + 1 < height and kappa[i + 1, j] != 0.0)
+            or (j > 0 and kappa[i, j - 1] != 0.0) or (j + 1 < width and kappa[i, j + 1] != 0.0))
 
-    Missing faces (above the first row, below the last, left of column 0, right of the
-    last column) carry no flux; the inner columns take a vectorised loop.
+
+@jit
+def _active_runs(kappa, height, width):
+    """The runs ``(row, first, last)`` of the active cells (:func:`_active`) of a closed window, row-major.
+
+    Every face of a cell outside them has ``K_face = 0``, so it never changes: a sub-step
+    needs only the runs (the corners of the window beyond the blanket, the gaps between
+    the rays).
     """
-    up = i > 0
-    down = i + 1 < height
-    iu = i - 1 if up else i
-    i_d = i + 1 if down else i
-    for j in range(1, width - 1):
-        zij = z[i, j]
-        kij = kappa[i, j]
-        q_up = _face_flux(c, kappa[iu, j], kij, z[iu, j], zij) if up else 0.0
-        q_left = _face_flux(c, kappa[i, j - 1], kij, z[i, j - 1], zij)
-        q_east = _face_flux(c, kij, kappa[i, j + 1], zij, z[i, j + 1])
-        q_south = _face_flux(c, kij, kappa[i_d, j], zij, z[i_d, j]) if down else 0.0
-        z_next[i, j] = zij + ((((0.0 - q_up) - q_left) + q_east) + q_south)
-    for j in (0, width - 1):
-        zij = z[i, j]
-        kij = kappa[i, j]
-        q_up = _face_flux(c, kappa[iu, j], kij, z[iu, j], zij) if up else 0.0
-        q_left = _face_flux(c, kappa[i, j - 1], kij, z[i, j - 1], zij) if j > 0 else 0.0
-        q_east = _face_flux(c, kij, kappa[i, j + 1], zij, z[i, j + 1]) if j + 1 < width else 0.0
-        q_south = _face_flux(c, kij, kappa[i_d, j], zij, z[i_d, j]) if down else 0.0
-        z_next[i, j] = zij + ((((0.0 - q_up) - q_left) + q_east) + q_south)
-        if width == 1:
-            break
+    num_runs = 0
+    for i in range(height):
+        inside = False
+        for j in range(width):
+            active = _active(kappa, i, j, height, width)
+            num_runs += active and not inside
+            inside = active
+    runs = np.empty((num_runs, 3), np.int64)
+    k = 0
+    for i in range(height):
+        inside = False
+        for j in range(width):
+            active = _active(kappa, i, j, height, width)
+            if active and not inside:
+                runs[k, 0] = i
+                runs[k, 1] = j
+            if inside and not active:
+                runs[k, 2] = j - 1
+                k += 1
+            inside = active
+        if inside:
+            runs[k, 2] = width - 1
+            k += 1
+    return runs
+
+
+#: Cell sub-steps (window cells x sub-steps) from which a closed window is first cut into active runs.
+ACTIVE_RUNS_MIN_WORK = 200000
+
+
+@jit
+def _substeps_runs(z, z_next, kappa, height, width, num_substeps):
+    """The sub-steps of a closed window on its active runs only (:func:`_active_runs`), gathering
+    per cell into the other buffer; returns the buffer holding the result.
+
+    Same numbers, bit for bit, as every cell of every row: a cell outside the runs
+    would get a change of exactly 0. Both buffers start as copies of the
+    window, so the cells outside the runs hold their heights in either.
+    """
+    c = 1.0 / num_substeps
+    if height * width * num_substeps >= ACTIVE_RUNS_MIN_WORK:
+        runs = _active_runs(kappa, height, width)
+        for i in range(height):
+            for j in range(width):
+                z_next[i, j] = z[i, j]
+    else:  # little work: finding the runs costs more than it saves; every row is one run
+        runs = np.empty((height, 3), np.int64)
+        for i in range(height):
+            runs[i, 0] = i
+            runs[i, 1] = 0
+            runs[i, 2] = width - 1
+    for _ in range(num_substeps):
+        for r in range(runs.shape[0]):
+            i = runs[r, 0]
+            a = runs[r, 1]
+            b = runs[r, 2]
+            if 0 < i < height - 1:
+                lo = max(a, 1)
+                hi = min(b, width - 2)
+                if a == 0:
+                    z_next[i, 0] = z[i, 0] + _cell_change(z, kappa, i, 0, height, width, False, False, c)
+                if lo <= hi:
+                    _inner_span(z, kappa, z_next, i, lo, hi, c)
+                if b == width - 1 and width > 1:
+                    z_next[i, b] = z[i, b] + _cell_change(z, kappa, i, b, height, width, False, False, c)
+            else:
+                for j in range(a, b + 1):
+                    z_next[i, j] = z[i, j] + _cell_change(z, kappa, i, j, height, width, False, False, c)
+        z, z_next = z_next, z
+    return z
 
 
 @jit
@@ -165,15 +227,18 @@ def _substeps_scatter(z, dz, kappa_window_px2, height, width, periodic_rows, per
 
 @jit
 def _substeps_gather(z, z_next, kappa, height, width, periodic_rows, periodic_cols, num_substeps):
-    """The sub-steps gathering per cell into the other buffer; returns the buffer holding the result."""
+    """The sub-steps gathering per cell into the other buffer; returns the buffer holding the result.
+
+    A closed window goes by its active runs (:func:`_substeps_runs`); a periodic one row by
+    row, the border cells (where the wrap changes the order) by :func:`_cell_change`.
+    """
+    if not (periodic_rows or periodic_cols):
+        return _substeps_runs(z, z_next, kappa, height, width, num_substeps)
     c = 1.0 / num_substeps
-    closed = not (periodic_rows or periodic_cols)
     for _ in range(num_substeps):
         for i in range(height):
-            if closed:
-                _closed_row(z, kappa, z_next, i, height, width, c)
-            elif 0 < i < height - 1 and width > 2:
-                _inner_row(z, kappa, z_next, i, width, c)
+            if 0 < i < height - 1 and width > 2:
+                _inner_span(z, kappa, z_next, i, 1, width - 2, c)
                 z_next[i, 0] = z[i, 0] + _cell_change(z, kappa, i, 0, height, width, periodic_rows,
                                                       periodic_cols, c)
                 z_next[i, width - 1] = z[i, width - 1] + _cell_change(z, kappa, i, width - 1, height, width,

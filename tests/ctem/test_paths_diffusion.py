@@ -37,3 +37,32 @@ def test_diffusion_gather_matches_reference_and_the_scatter_bit_for_bit(row_c, c
     out = diffusion_kernel._substeps_gather(a, np.empty((h, w)), kappa, h, w, *periodic, steps)
     diffusion_kernel._substeps_scatter(b, np.empty((h, w)), kappa, h, w, *periodic, steps)
     assert np.array_equal(out, b)
+
+
+@pytest.mark.parametrize("row_c, col_c", CENTRES)
+def test_diffusion_on_a_rayed_blanket_visits_only_active_cells_bit_for_bit(row_c, col_c, rng):
+    """A blanket of wedges with gaps (as the rays leave) and zero corners: the runs of active
+    cells give the numbers of the scatter over every cell, and the twin's."""
+    n = 64
+    spec = window(n, row_c, col_c, 25.0)
+    h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+    assert h < n and w >= diffusion_kernel.GATHER_MIN_WIDTH
+    rows, cols = np.indices((h, w))
+    dy, dx = rows - h / 2 + 0.3, cols - w / 2 - 0.2
+    r = np.hypot(dx, dy)
+    wedge = np.mod(np.arctan2(dy, dx) * 10 / np.pi, 2.0) < 0.7  # 10 rays, 35 % of the azimuth
+    kappa = np.where((r < 6) | ((r < 12.5) & wedge), rng.uniform(0.1, 20.0, size=(h, w)), 0.0)
+    kappa[h // 2, :] = 0.0  # a row cut in two
+    assert h * w * np.ceil(4 * kappa.max()) >= diffusion_kernel.ACTIVE_RUNS_MIN_WORK  # the runs are used
+    runs = diffusion_kernel._active_runs(kappa, h, w)
+    assert runs.shape[0] > h // 2 and np.sum(runs[:, 2] - runs[:, 1] + 1) < 0.6 * h * w
+    z1 = rng.normal(size=(n, n))
+    z2 = z1.copy()
+    steps = diffusion_kernel.diffuse_window(z1, spec, kappa, np.empty((2, h, w)))
+    diffusion_reference.diffuse_window(z2, spec, kappa, None)
+    np.testing.assert_allclose(z1, z2, atol=1e-12)
+    win = rng.normal(size=(h, w))
+    a, b = win.copy(), win.copy()
+    out = diffusion_kernel._substeps_gather(a, np.empty((h, w)), kappa, h, w, False, False, steps)
+    diffusion_kernel._substeps_scatter(b, np.empty((h, w)), kappa, h, w, False, False, steps)
+    assert np.array_equal(out, b)
