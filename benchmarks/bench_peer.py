@@ -100,14 +100,18 @@ def main(argv=None):
     print("\n| stages on (ejecta at 4 R) | ms/crater (loop) | stage increment [ms/crater] |")
     print("|---|---|---|")
     prev = 0.0
+    increments = {}
     for label, c in variants.items():
         ms = 1e3 * simulate(c).timings_s["form_tag"] / len(rows)
         print(f"| {label} | {ms:.2f} | {ms - prev:+.2f} |")
         lines.append(f"| {label} | {ms:.2f} | {ms - prev:+.2f} |")
+        increments[label] = ms - prev
         prev = ms
-    lines += ["", "On this list slope collapse dominates: every fresh bowl is steeper than the critical slope "
-              "near its rim (the parabola's rim slope 2d/R = 0.76 > 0.7), and the collapse kernel relaxes it "
-              "in many explicit passes over a window of half-width D.", ""]
+    top = max(increments, key=increments.get)
+    lines += ["", f"The largest increment on this list is '{top.lstrip('+ ')}' ({increments[top]:.2f} ms of "
+              f"{prev:.2f} ms per crater). Every fresh bowl is steeper than the critical slope near its rim "
+              "(the parabola's rim slope 2d/R = 0.76 > 0.7), so slope collapse works on every crater of more "
+              "than about 20 px (`ctem/_kernels/collapse.py` says how many passes it needs).", ""]
     if a.append:
         from bench_runs import replace_sections
 
