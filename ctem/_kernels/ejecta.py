@@ -26,16 +26,15 @@ sector edges. A pixel at ``l`` inside a ray gets ``T(l) / c(l)``, where
 the rays cover at ``l`` (floored at ``1/N``), so the rays carry the volume the
 continuous profile puts in that annulus instead of discarding the gaps between them.
 
-Speed (issue 4). :func:`ejecta_window` works row by row on contiguous runs of pixels so
-that the per-pixel arithmetic vectorises: the row is cut at the sector edges (lines
-through the centre) into one run per sector, each cut to the disk its ray can reach, so
-that the ray test needs only that sector's span and far fewer pixels are visited than
-in the disk of ``l_max``; the landing pixels are collected into lists, and the
-thickness computed list-wide with :func:`ctem._kernels.fastmath.log_pos`. Which pixels
-receive ejecta is unchanged (each pixel still gets the v1.1 test, with ``np.arctan2``
-wherever the estimate is not decisive); the thickness is the same to rounding (a few
-ulp of the log, the ray coverage as a sum of products with inverse spans; measured
-within 6e-15 relative of the previous kernel on the benchmark's craters).
+Speed (issue 4). :func:`ejecta_window` works row by row on contiguous runs of pixels:
+the continuous blanket of a row is one run per side of the centre, and the landing
+pixels of each sector's ray on a row are an interval (the ray is convex in the row's
+half-plane), whose ends are found with the exact ray test from one landing pixel; runs
+are deposited whole, with vectorised loops and :func:`ctem._kernels.fastmath.log_pos`.
+Short or undecided pieces are classified pixel by pixel (branch-free, with the sector's
+span) as before. Which pixels receive ejecta is unchanged (each is the v1.1 test, with
+``np.arctan2`` wherever the estimate is not decisive); the thickness is the same to
+rounding.
 """
 
 import numpy as np
@@ -330,6 +329,164 @@ def _sector_edges(num_rays):
     return cot
 
 
+@jit(inline="always")
+def _radial_holds(l, kind, col_fr, dy2, pixel_size_m, r2_in, r2_max, cont_m, ray_limit_m):
+    """Radial predicate ``kind`` at row offset ``l``, with :func:`_classify_run`'s arithmetic.
+
+    ``kind`` 0: ``r^2 < R^2`` (inside the rim); 1: ``l <= l_c`` and ``r^2 <= r_max^2``;
+    2: ``l <= l_c + max span`` and ``r^2 <= r_max^2``. On one side of the centre each holds
+    on a prefix of the pixels taken outward (``r^2`` and ``l`` grow with ``|dx|``, and the
+    rounded ``dx^2 + dy^2``, ``sqrt`` and product are monotone too).
+    """
+    dx = np.float64(l) - col_fr
+    r2 = dx * dx + dy2
+    if kind == 0:
+        return r2 < r2_in
+    lm = np.sqrt(r2) * pixel_size_m
+    if kind == 1:
+        return (lm <= cont_m) and (r2 <= r2_max)
+    return (lm <= ray_limit_m) and (r2 <= r2_max)
+
+
+@jit
+def _prefix_length(l_near, step, count, kind, col_fr, dy2, pixel_size_m, r2_in, r2_max, cont_m, ray_limit_m):
+    """Number of pixels ``l_near + step t``, ``t = 0, 1, ...`` (at most ``count``) on which
+    :func:`_radial_holds` ``kind`` holds: where the prefix ends, found by bisection."""
+    lo = 0
+    hi = count  # holds for t < lo, fails for t >= hi
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if _radial_holds(l_near + step * mid, kind, col_fr, dy2, pixel_size_m, r2_in, r2_max, cont_m, ray_limit_m):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@jit(inline="always")
+def _lands(l, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+    """Whether the ray-zone pixel at row offset ``l`` receives ejecta: :func:`_in_ray` at its ``dx``, ``l``."""
+    dx = np.float64(l) - col_fr
+    return _in_ray(dy, dx, np.sqrt(dx * dx + dy2) * pixel_size_m, cont_m, ray_reach_m, sector)
+
+
+@jit
+def _first_landing(lo, hi, guess, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+    """First landing offset in ``(lo, hi]``, where ``hi`` lands and the landing offsets of the
+    segment form an interval (``lo`` is the offset before the segment or one that does not land).
+
+    Gallops from ``guess`` (the previous row's end, if within), then bisects.
+    """
+    if lo < guess < hi:
+        if _lands(guess, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+            hi = guess
+            step = 1
+            while hi - step > lo:
+                p = hi - step
+                if _lands(p, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+                    hi = p
+                    step *= 2
+                else:
+                    lo = p
+                    break
+        else:
+            lo = guess
+            step = 1
+            while lo + step < hi:
+                p = lo + step
+                if _lands(p, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+                    hi = p
+                    break
+                lo = p
+                step *= 2
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if _lands(mid, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+@jit
+def _last_landing(lo, hi, guess, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+    """Last landing offset in ``[lo, hi)``, where ``lo`` lands (mirror of :func:`_first_landing`)."""
+    if lo < guess < hi:
+        if _lands(guess, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+            lo = guess
+            step = 1
+            while lo + step < hi:
+                p = lo + step
+                if _lands(p, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+                    lo = p
+                    step *= 2
+                else:
+                    hi = p
+                    break
+        else:
+            hi = guess
+            step = 1
+            while hi - step > lo:
+                p = hi - step
+                if _lands(p, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+                    lo = p
+                    break
+                hi = p
+                step *= 2
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if _lands(mid, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@jit
+def _add_interval(window_row, jc, n, l_first, count, col_fr, dy2, pixel_size_m, scale_m, log_rt, profile, lm_buf,
+                  cover, cont_m, inv_spans, num_spans, num_rays, ray):
+    """Add the thickness [m] of the pixels ``l_first .. l_first + count - 1`` of a row into
+    ``window_row`` from column ``jc`` on (wrapping at ``n``): continuous (coverage 1) or, with
+    ``ray``, ``T(l) / c(l)``; the arithmetic of :func:`_deposit_continuous` and
+    :func:`_deposit_rays`, on contiguous pixels (no lists). ``lm_buf``, ``cover``: scratch.
+    """
+    done = 0
+    while done < count:
+        chunk = min(count - done, n - jc)
+        l0 = l_first + done
+        for t in range(chunk):
+            dx = np.float64(l0 + t) - col_fr
+            lm_buf[t] = np.sqrt(dx * dx + dy2) * pixel_size_m
+        if ray:
+            for t in range(chunk):
+                cover[t] = 0.0
+            for k in range(num_spans):
+                inv = inv_spans[k]
+                for t in range(chunk):
+                    cover[t] += max(0.0, 1.0 - (lm_buf[t] - cont_m) * inv)
+            floor = 1.0 / num_rays
+            for t in range(chunk):
+                cover[t] = max(cover[t] / num_rays, floor)
+                lm_buf[t] = _bin_position(lm_buf[t], log_rt, profile)
+            row = window_row[jc:jc + chunk]
+            for t in range(chunk):
+                row[t] += scale_m * _profile_at(profile, lm_buf[t]) / cover[t]
+        else:
+            for t in range(chunk):
+                lm_buf[t] = _bin_position(lm_buf[t], log_rt, profile)
+            row = window_row[jc:jc + chunk]
+            for t in range(chunk):
+                row[t] += scale_m * _profile_at(profile, lm_buf[t])
+        done += chunk
+        jc = 0
+
+
+#: Ray segments shorter than this are classified pixel by pixel (:func:`ejecta_window`).
+SEARCH_MIN_PIXELS = 32
+#: "No hint" in :func:`ejecta_window`'s per-sector memory of the previous row's ray interval.
+_NO_HINT = -(1 << 62)
+
+
 #: Windows of fewer pixels than this go pixel by pixel (:func:`_ejecta_window_scalar`).
 SECTOR_PARTITION_MIN_PIXELS = 2000
 
@@ -419,22 +576,43 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
 
     Notes
     -----
-    Row by row. (1) The row's columns within ``l_max`` (plus one pixel) are cut into one
-    piece per sector at the sector edges (lines through the centre, crossing the row at
-    ``dx = dy cot a_j``), and each piece is cut to the disk of radius ``max(L_j, l_c)``
-    plus one pixel, outside which none of its pixels can receive ejecta; small windows
-    go pixel by pixel (:func:`_ejecta_window_scalar`), the row through the centre is one
-    piece. (2) Each piece is
-    classified without branches (:func:`_classify_run`), with its sector's span. (3) The
-    landing pixels are collected into a continuous and a ray list
-    (:func:`_collect_run`), the few undecided ones decided by the exact test. (4) The
-    thickness is computed list-wide and added into the window row
-    (:func:`_deposit_continuous`, :func:`_deposit_rays`).
+    Row by row. (1) On each side of the centre (offsets ``l <= 0`` and ``l >= 1``) the
+    radial conditions (``r >= R``, ``l <= l_c``, ``l <= l_c + max span``, ``r <= l_max``)
+    are monotone in ``|dx|`` (so are the rounded ``dx^2 + dy^2``, ``sqrt`` and product), so
+    the continuous blanket and the ray zone are each one run of pixels, whose ends are
+    found by bisection with the exact arithmetic (:func:`_prefix_length`); the continuous
+    run is deposited whole (:func:`_add_interval`). (2) The row is cut into one piece per
+    sector at the sector edges (lines through the centre, crossing the row at
+    ``dx = dy cot a_j``), each cut to the disk of radius ``max(L_j, l_c)`` plus one pixel;
+    a piece meets each side's ray zone in a segment. (3) In a segment the landing pixels
+    form an interval: the ray of sector ``j`` in the open half-plane of the row is
+    ``K = {r <= f(phi)}`` over a wedge of angle ``<= pi`` (the sector, ``2 pi / N``, cut by
+    the half-plane), ``f = l_c + s_j (1 - |phi - phi_j| / h)``; a star-shaped region over a
+    convex wedge is convex iff ``g = 1/f`` has ``g + g'' >= 0`` (the curvature of
+    ``r = 1/g``; a line has ``g + g'' = 0``), and here ``g + g'' = g + 2 s_j^2 / (h^2 f^3) > 0``
+    off the centre line, with a jump ``+2 s_j / (h f^2)`` of ``g'`` on it (a convex tip). The
+    segment is the row's intersection with that convex set, with the piece and with the
+    part of ``{l > l_c}`` on one side of the centre (an interval), so an interval too.
+    From one landing pixel (:data:`SEARCH_MIN_PIXELS` and longer segments; the middle of
+    the previous row's interval, the centre line's crossing, the ends) both ends are found
+    with the exact rule of :func:`_in_ray` (:func:`_first_landing`, :func:`_last_landing`),
+    and the interval deposited whole. Shorter segments, and those without such a pixel
+    (no landing pixel, or one not found), are classified pixel by pixel
+    (:func:`_classify_run`, :func:`_decide_run`) into a list deposited at the row's end, as
+    is the row through the centre. Small windows go pixel by pixel
+    (:func:`_ejecta_window_scalar`).
 
-    The pieces are disjoint and hold every pixel that can receive ejecta, and each pixel
-    is classified by its own azimuth, so which pixels receive ejecta is exactly the rule
-    of :func:`_in_ray`; the thickness is the same to rounding (``log_pos`` for ``np.log``,
-    the coverage a sum of products with the inverse spans).
+    Rounding. The rule is evaluated in floating point, so a pixel within ~1e-12 ``l`` of
+    the ray's edge may be judged either way. A pixel between two landing pixels can be
+    judged outside only if it lies in that band while the segment through it is nearly
+    tangent to the edge (the distance to the boundary is concave along a chord of a convex
+    set); the edge's radius of curvature is at least about ``min(l_c, s_j/h)`` px, so the band
+    meets a row in under 1e-3 px at a tangency and ``< 1e-9 / sin(angle)`` px elsewhere:
+    at most one pixel per crossing, which the search tests itself. Pixels of a neighbouring
+    sector (edge rounding) lie at a piece's end, where both rays have width ``~0``. The
+    tests compare the landing pixels with the plain per-pixel rule for 1-21 rays.
+    The thickness is the same to rounding (``log_pos`` for ``np.log``, the coverage a sum
+    of products with the inverse spans).
     """
     n = spec[WIN_N]
     row0 = spec[WIN_ROW0]
@@ -469,8 +647,10 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     ints = np.empty((3, run_max), np.int64)
     lm_run, lm_c, lm_r, cover = floats[0], floats[1], floats[2], floats[3]
     code_run, cols_c, cols_r = ints[0], ints[1], ints[2]
-    tables = np.empty((3, num_rays))
-    sector_span_m, inv_spans, piece_reach2 = tables[0], tables[1], tables[2]
+    tables = np.empty((4, num_rays))
+    sector_span_m, inv_spans, piece_reach2, centre_cot = tables[0], tables[1], tables[2], tables[3]
+    hints = np.full((2, 2 * num_rays), _NO_HINT, np.int64)
+    hint_first, hint_last = hints[0], hints[1]
     num_spans = 0
     max_span_m = 0.0
     for j in range(num_rays):
@@ -481,10 +661,14 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
         if span_m > 0.0:
             inv_spans[num_spans] = 1.0 / span_m
             num_spans += 1
+        centre = -np.pi + (j + 0.5) * sector  # the sector's centre line, as an atan2 angle
+        s = np.sin(centre)
+        centre_cot[j] = np.cos(centre) / s if abs(s) > 1e-9 else 0.0
     ray_limit_m = cont_m + max_span_m  # beyond: outside every ray
     cot = _sector_edges(num_rays)
     half_rays = num_rays // 2  # sector containing azimuth a = 0+ (the row's first for dy < 0: last)
     num_updates = 0
+    zone = np.empty(4, np.int64)  # ray zone of the row: left side [zone[0], zone[1]], right side [zone[2], zone[3]]
     for k in range(a_lo, a_hi + 1):
         dy = k - row_fr
         dy2 = dy * dy
@@ -497,6 +681,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
         if l_hi < l_lo:
             continue
         jc_row = (col_f + l_lo - col0) % n
+        window_row = window[i]
         num_c = 0
         num_r = 0
         if dy == 0.0:  # the row through the centre: one run, every ray pixel by the exact test
@@ -507,9 +692,39 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
             num_c, num_r = _collect_run(lm_run, code_run, count, jc_row, n, cols_c, lm_c, num_c, cols_r, lm_r,
                                         num_r)
         else:
-            # sectors along the row, left to right: for dy > 0 the azimuth a = atan2(dy, dx)
-            # falls from pi to 0 (sectors N-1 down to N//2), for dy < 0 it rises from -pi to 0
-            # (sectors 0 up to (N+1)//2 - 1); sector j lies between the edges a_j and a_(j+1)
+            # (1) radial zones, side by side (left: offsets l <= 0 taken leftward, right: l >= 1):
+            # inside the rim, continuous blanket, ray zone, beyond, each a run of pixels
+            for side in range(2):
+                if side == 0:
+                    l_near, step, count = min(0, l_hi), -1, min(0, l_hi) - l_lo + 1
+                else:
+                    l_near, step, count = max(1, l_lo), 1, l_hi - max(1, l_lo) + 1
+                zone[2 * side] = 1
+                zone[2 * side + 1] = 0
+                if count <= 0:
+                    continue
+                t_in = _prefix_length(l_near, step, count, 0, col_fr, dy2, pixel_size_m, r2_in, r2_max, cont_m,
+                                      ray_limit_m)
+                t_c = _prefix_length(l_near, step, count, 1, col_fr, dy2, pixel_size_m, r2_in, r2_max, cont_m,
+                                     ray_limit_m)
+                t_r = _prefix_length(l_near, step, count, 2, col_fr, dy2, pixel_size_m, r2_in, r2_max, cont_m,
+                                     ray_limit_m)
+                if t_c > t_in:  # continuous blanket: coverage 1
+                    first = l_near + t_in if step > 0 else l_near - t_c + 1
+                    _add_interval(window_row, (jc_row + first - l_lo) % n, n, first, t_c - t_in, col_fr, dy2,
+                                  pixel_size_m, scale_m, log_rt, profile, lm_c, cover, cont_m, inv_spans, num_spans,
+                                  num_rays, False)
+                    num_updates += t_c - t_in
+                t_r0 = max(t_in, t_c)
+                if t_r > t_r0:
+                    if step > 0:
+                        zone[2], zone[3] = l_near + t_r0, l_near + t_r - 1
+                    else:
+                        zone[0], zone[1] = l_near - t_r + 1, l_near - t_r0
+            # (2) the ray zone, sector by sector: sectors along the row, left to right: for dy > 0
+            # the azimuth a = atan2(dy, dx) falls from pi to 0 (sectors N-1 down to N//2), for dy < 0
+            # it rises from -pi to 0 (sectors 0 up to (N+1)//2 - 1); sector j lies between the edges
+            # a_j and a_(j+1)
             if dy > 0.0:
                 j_first, j_last, step = num_rays - 1, half_rays, -1
             else:
@@ -528,21 +743,59 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
                     half = np.sqrt(reach2 - dy2)
                     c_lo = max(lo, int(np.ceil(col_fr - half)))
                     c_hi = min(hi - 1, int(np.floor(col_fr + half)))
-                    count = c_hi - c_lo + 1
-                    if count > 0:
-                        if _classify_run(lm_run, code_run, count, c_lo, col_fr, dy, pixel_size_m, r2_in,
-                                         r2_max, cont_m, ray_limit_m, j, sector_span_m[j], sector):
-                            _decide_run(lm_run, code_run, count, c_lo, col_fr, dy, cont_m, ray_reach_m, sector)
-                        jc = jc_row + (c_lo - l_lo)
-                        while jc >= n:
-                            jc -= n
-                        num_c, num_r = _collect_run(lm_run, code_run, count, jc, n, cols_c, lm_c, num_c, cols_r,
-                                                    lm_r, num_r)
+                    for side in range(2):
+                        a = max(c_lo, zone[2 * side])
+                        b = min(c_hi, zone[2 * side + 1])
+                        if a > b:
+                            continue
+                        # the landing offsets of the segment form an interval (Notes): find a landing
+                        # pixel m (the middle of the previous row's interval of this sector and side, the
+                        # crossing of the sector's centre line, either end), then both ends from it with
+                        # the exact rule, and deposit the interval whole; short segments, and those where
+                        # no such m is found, pixel by pixel into the ray list
+                        key = 2 * j + side
+                        hf = hint_first[key]
+                        hl = hint_last[key]
+                        m = _NO_HINT
+                        if b - a + 1 >= SEARCH_MIN_PIXELS:
+                            if hf != _NO_HINT:
+                                g = min(max((hf + hl) >> 1, a), b)
+                                if _lands(g, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+                                    m = g
+                            if m == _NO_HINT and centre_cot[j] != 0.0:
+                                g = int(np.floor(col_fr + dy * centre_cot[j] + 0.5))  # either ray of the line
+                                if a <= g <= b and _lands(g, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m,
+                                                          sector):
+                                    m = g
+                            if m == _NO_HINT:
+                                if _lands(a, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+                                    m = a
+                                elif _lands(b, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+                                    m = b
+                        if m != _NO_HINT:
+                            first = _first_landing(a - 1, m, hf, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m,
+                                                   sector)
+                            last = _last_landing(m, b + 1, hl, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m,
+                                                 sector)
+                            hint_first[key] = first
+                            hint_last[key] = last
+                            _add_interval(window_row, (jc_row + first - l_lo) % n, n, first, last - first + 1, col_fr,
+                                          dy2, pixel_size_m, scale_m, log_rt, profile, lm_run, cover, cont_m,
+                                          inv_spans, num_spans, num_rays, True)
+                            num_updates += last - first + 1
+                        else:
+                            hint_first[key] = _NO_HINT
+                            count = b - a + 1
+                            if _classify_run(lm_run, code_run, count, a, col_fr, dy, pixel_size_m, r2_in, r2_max,
+                                             cont_m, ray_limit_m, j, sector_span_m[j], sector):
+                                _decide_run(lm_run, code_run, count, a, col_fr, dy, cont_m, ray_reach_m, sector)
+                            _, num_r = _collect_run(lm_run, code_run, count, (jc_row + a - l_lo) % n, n, cols_c, lm_c,
+                                                    0, cols_r, lm_r, num_r)
                 lo = hi
                 if j == j_last:
                     break
                 j += step
-        window_row = window[i]
+        # pixels decided one by one (the centre row, segments without a landing pixel found)
         _deposit_continuous(window_row, cols_c, lm_c, num_c, scale_m, log_rt, profile)
         _deposit_rays(window_row, cols_r, lm_r, cover, num_r, scale_m, log_rt, profile, cont_m, inv_spans,
                       num_spans, num_rays)

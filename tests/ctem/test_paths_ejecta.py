@@ -172,3 +172,70 @@ def test_ray_test_with_the_azimuth_estimate_is_the_plain_one(rng):
     want = [_in_ray_plain(a, b, c, cont_m, reach, sector) for a, b, c in zip(dy, dx, l_m)]
     assert got == want
     assert 0.1 < np.mean(want) < 0.9
+
+
+def _wide_rays(blanket, num_rays, rng):
+    """Ray reaches with long rays (so that the row segments are searched, not classified),
+    some of zero span and some reaching l_max."""
+    cont_m, max_m = blanket.continuous_radius_m, blanket.max_radius_m
+    rays = cont_m + (max_m - cont_m) * rng.uniform(0.3, 1.0, num_rays)
+    if num_rays >= 3:
+        rays[rng.integers(num_rays)] = cont_m
+        rays[rng.integers(num_rays)] = max_m
+    return rays
+
+
+@pytest.mark.parametrize("num_rays", [1, 2, 3, 7, 20, 21])
+def test_interval_search_equals_the_plain_per_pixel_rule(num_rays, rng):
+    # kites wide enough that the landing interval of a row segment is searched from one
+    # landing pixel (convexity) instead of classifying every pixel: random and integer
+    # centres, centres on the border, a window narrower and one wider than the grid
+    diameter_m = 500.0
+    table = ejecta.ejecta_table(0.55)
+    form = morphology.crater_dimensions(diameter_m, transition_diameter_m=1e5, pixel_size_m=PIX_M)
+    blanket = ejecta.ejecta_blanket(form, diameter_m / 2.5, table)
+    max_px = blanket.max_radius_m / PIX_M
+    assert (blanket.max_radius_m - blanket.continuous_radius_m) / PIX_M > 3 * ejecta_kernel.SEARCH_MIN_PIXELS
+    for n in (384, 256):
+        centres = [tuple(rng.uniform(0, n, 2)) for _ in range(2)] + [(float(n // 2), 37.0), (0.0, n - 0.5)]
+        for row_c, col_c in centres:
+            rays = _wide_rays(blanket, num_rays, rng)
+            spec = np.zeros(stamp.WIN_SIZE, np.int64)
+            stamp.window_spec(spec, n, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.max_radius_m, 1)
+            h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+            assert (h == n) == (2 * max_px + 3 > n)  # n = 256: the blanket wraps onto itself
+            args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
+            got, plain = np.full((h, w), np.nan), np.zeros((h, w))
+            count = ejecta_kernel.ejecta_window(got, *args)
+            assert count == _plain_window(plain, *args)
+            assert np.array_equal(got != 0, plain != 0)
+            np.testing.assert_allclose(got, plain, rtol=1e-12, atol=0.0)
+            if n == 256 and row_c == 0.0:  # and the twin, on the wrapped blanket (it counts cells, not updates)
+                want = np.zeros((h, w))
+                assert 0 < ejecta_reference.ejecta_window(want, *args) <= count
+                np.testing.assert_allclose(got, want, rtol=1e-12, atol=0.0)
+
+
+def test_interval_search_on_many_random_craters(rng):
+    # fractional centres, random sizes and ray counts; equality of the landing pixels with the
+    # plain rule is what the convexity argument of ejecta_window (Notes) promises
+    n = 320
+    table = ejecta.ejecta_table(0.55)
+    total = 0
+    for _ in range(24):
+        diameter_m = rng.uniform(250.0, 700.0)
+        form = morphology.crater_dimensions(diameter_m, transition_diameter_m=1e5, pixel_size_m=PIX_M)
+        blanket = ejecta.ejecta_blanket(form, diameter_m / 2.5, table)
+        rays = _wide_rays(blanket, int(rng.integers(3, 25)), rng)
+        row_c, col_c = rng.uniform(0, n, 2)
+        spec = np.zeros(stamp.WIN_SIZE, np.int64)
+        stamp.window_spec(spec, n, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.max_radius_m, 1)
+        h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+        args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
+        got, plain = np.zeros((h, w)), np.zeros((h, w))
+        count = ejecta_kernel.ejecta_window(got, *args)
+        assert count == _plain_window(plain, *args)
+        assert np.array_equal(got != 0, plain != 0)
+        np.testing.assert_allclose(got, plain, rtol=1e-12, atol=0.0)
+        total += count
+    assert total > 24 * 20000
