@@ -176,12 +176,9 @@ def compiled_loop(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel
 
 @numba.njit(nogil=True)
 def compiled_stamping(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, xy_m, diameter_m, forms,
-                      params, profile, rays_m, window, seconds):
-    """Stamping only (mean plane + form, then the ejecta window added to the grid), one compiled call.
-
-    Returns the updates of the form and of the ejecta; ``seconds[:]`` gets the time of
-    each (clock read around every call, ~20 ns each).
-    """
+                      params, profile, rays_m, window, with_ejecta):
+    """Stamping only, one compiled call: mean plane and form, then (if `with_ejecta`) the ejecta
+    window computed and added to the grid. Returns the updates of the form and of the ejecta."""
     n = elevation_m.shape[0]
     spec = np.zeros(stamp.WIN_SIZE, np.int64)
     num_form = 0
@@ -190,33 +187,37 @@ def compiled_stamping(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, p
         x_m = xy_m[k, 0]
         y_m = xy_m[k, 1]
         form = forms[k]
-        with numba.objmode(t0="float64"):
-            t0 = time.perf_counter()
         z0_m, dzdx, dzdy = stamp.mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * diameter_m[k])
         form[stamp.FORM_PLANE] = z0_m
         form[stamp.FORM_PLANE + 1] = dzdx
         form[stamp.FORM_PLANE + 2] = dzdy
         num_form += stamp.form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, x_m,
                                       y_m, form)
-        with numba.objmode(t1="float64"):
-            t1 = time.perf_counter()
-        stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[k, ejecta_kernel.EJ_MAX_RADIUS_M], 1)
-        num_ejecta += ejecta_kernel.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[k], profile, rays_m[k])
-        ejecta_kernel.add_window(elevation_m, ejecta_thickness_m, spec, window)
-        with numba.objmode(t2="float64"):
-            t2 = time.perf_counter()
-        seconds[0] += t1 - t0
-        seconds[1] += t2 - t1
+        if with_ejecta:
+            stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[k, ejecta_kernel.EJ_MAX_RADIUS_M], 1)
+            num_ejecta += ejecta_kernel.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[k], profile,
+                                                      rays_m[k])
+            ejecta_kernel.add_window(elevation_m, ejecta_thickness_m, spec, window)
     return num_form, num_ejecta
 
 
-def run_stamping(surface, craters, pixel_size_m):
-    seconds = np.zeros(2)
-    num_form, num_ejecta = compiled_stamping(surface.elevation, surface.ejecta, surface.tag_id, surface.tag_baseline,
-                                             pixel_size_m, craters.xy_m, craters.diameter_m, craters.forms,
-                                             craters.params, craters.profile, craters.rays_m, craters.scratch[0],
-                                             seconds)
-    return {"form_s": seconds[0], "ejecta_s": seconds[1], "form_updates": int(num_form),
+def run_stamping(grid, craters, pixel_size_m):
+    """Seconds and updates of the form (a run with the form only) and of the ejecta (a run with
+    both, minus the first), each on a fresh surface, best of 2 (no clock inside the loop)."""
+    seconds = []
+    for with_ejecta in (False, True):
+        best = np.inf
+        for _ in range(2):
+            surface = Surface(grid)
+            t0 = time.perf_counter()
+            num_form, num_ejecta = compiled_stamping(surface.elevation, surface.ejecta, surface.tag_id,
+                                                     surface.tag_baseline, pixel_size_m, craters.xy_m,
+                                                     craters.diameter_m, craters.forms, craters.params,
+                                                     craters.profile, craters.rays_m, craters.scratch[0],
+                                                     with_ejecta)
+            best = min(best, time.perf_counter() - t0)
+        seconds.append(best)
+    return {"form_s": seconds[0], "ejecta_s": seconds[1] - seconds[0], "form_updates": int(num_form),
             "ejecta_updates": int(num_ejecta)}
 
 
@@ -293,14 +294,14 @@ def measure(num_craters, grid, seed, num_tiny):
     t0 = time.perf_counter()
     python_loop(Surface(64), warm, pix)
     run_compiled(Surface(64), warm, pix)
-    run_stamping(Surface(64), warm, pix)
+    run_stamping(64, warm, pix)
     t_compile = time.perf_counter() - t0
     t0 = time.perf_counter()
     seconds, updates = python_loop(Surface(grid), craters, pix)
     t_python = time.perf_counter() - t0
     craters.forms[:, stamp.FORM_PLANE:] = 0.0
     t_compiled = run_compiled(Surface(grid), craters, pix)
-    stamping = run_stamping(Surface(grid), craters, pix)
+    stamping = run_stamping(grid, craters, pix)
     tiny = {}
     for d_px in TINY_DIAMETERS_PX:  # each size on a fresh surface, compiled loop
         num = max(num_tiny // int(d_px) ** 2, 100)
@@ -367,7 +368,8 @@ def section(before, after) -> str:
              f"slope collapse (half-width D), one tag layer.", "",
              "Stamping (the issue's aim of 100 M affected-pixel updates per second per core): the mean plane and "
              "crater form, then the ejecta blanket computed and added, through one compiled loop (no Python "
-             "between craters), each stage timed:", "",
+             "between craters); the form's time from a run with the form only, the ejecta's as the difference "
+             "from a run with both (best of 2 each):", "",
              "| stamping, compiled loop | before [M updates/s] | after [M updates/s] | speed-up |", "|---|---|---|---|"]
     for key, label in (("form", "plane + form"), ("ejecta", "ejecta (landed pixels)"), ("both", "together")):
         rb, ra = _stamping_rate(before, key), _stamping_rate(after, key)
