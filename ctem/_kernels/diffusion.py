@@ -154,17 +154,10 @@ def _substeps_runs(z, z_next, kappa, height, width, num_substeps):
     window, so the cells outside the runs hold their heights in either.
     """
     c = 1.0 / num_substeps
-    if height * width * num_substeps >= ACTIVE_RUNS_MIN_WORK:
-        runs = _active_runs(kappa, height, width)
-        for i in range(height):
-            for j in range(width):
-                z_next[i, j] = z[i, j]
-    else:  # little work: finding the runs costs more than it saves; every row is one run
-        runs = np.empty((height, 3), np.int64)
-        for i in range(height):
-            runs[i, 0] = i
-            runs[i, 1] = 0
-            runs[i, 2] = width - 1
+    runs = _active_runs(kappa, height, width)
+    for i in range(height):
+        for j in range(width):
+            z_next[i, j] = z[i, j]
     for _ in range(num_substeps):
         for r in range(runs.shape[0]):
             i = runs[r, 0]
@@ -184,6 +177,37 @@ def _substeps_runs(z, z_next, kappa, height, width, num_substeps):
                     z_next[i, j] = z[i, j] + _cell_change(z, kappa, i, j, height, width, False, False, c)
         z, z_next = z_next, z
     return z
+
+
+@jit
+def _closed_row(z, kappa, z_next, i, height, width, c):
+    """``z_next[i, :width]`` = the new heights of row ``i`` of a closed window (no face leaves it).
+
+    Missing faces (above the first row, below the last, left of column 0, right of the
+    last column) carry no flux; the inner columns take a vectorised loop.
+    """
+    up = i > 0
+    down = i + 1 < height
+    iu = i - 1 if up else i
+    i_d = i + 1 if down else i
+    for j in range(1, width - 1):
+        zij = z[i, j]
+        kij = kappa[i, j]
+        q_up = _face_flux(c, kappa[iu, j], kij, z[iu, j], zij) if up else 0.0
+        q_left = _face_flux(c, kappa[i, j - 1], kij, z[i, j - 1], zij)
+        q_east = _face_flux(c, kij, kappa[i, j + 1], zij, z[i, j + 1])
+        q_south = _face_flux(c, kij, kappa[i_d, j], zij, z[i_d, j]) if down else 0.0
+        z_next[i, j] = zij + ((((0.0 - q_up) - q_left) + q_east) + q_south)
+    for j in (0, width - 1):
+        zij = z[i, j]
+        kij = kappa[i, j]
+        q_up = _face_flux(c, kappa[iu, j], kij, z[iu, j], zij) if up else 0.0
+        q_left = _face_flux(c, kappa[i, j - 1], kij, z[i, j - 1], zij) if j > 0 else 0.0
+        q_east = _face_flux(c, kij, kappa[i, j + 1], zij, z[i, j + 1]) if j + 1 < width else 0.0
+        q_south = _face_flux(c, kij, kappa[i_d, j], zij, z[i_d, j]) if down else 0.0
+        z_next[i, j] = zij + ((((0.0 - q_up) - q_left) + q_east) + q_south)
+        if width == 1:
+            break
 
 
 @jit
@@ -229,15 +253,20 @@ def _substeps_scatter(z, dz, kappa_window_px2, height, width, periodic_rows, per
 def _substeps_gather(z, z_next, kappa, height, width, periodic_rows, periodic_cols, num_substeps):
     """The sub-steps gathering per cell into the other buffer; returns the buffer holding the result.
 
-    A closed window goes by its active runs (:func:`_substeps_runs`); a periodic one row by
-    row, the border cells (where the wrap changes the order) by :func:`_cell_change`.
+    A closed window with at least :data:`ACTIVE_RUNS_MIN_WORK` cell sub-steps goes by its
+    active runs (:func:`_substeps_runs`), a smaller one row by row (:func:`_closed_row`); a
+    periodic one row by row, the border cells (where the wrap changes the order) by
+    :func:`_cell_change`.
     """
-    if not (periodic_rows or periodic_cols):
+    closed = not (periodic_rows or periodic_cols)
+    if closed and height * width * num_substeps >= ACTIVE_RUNS_MIN_WORK:
         return _substeps_runs(z, z_next, kappa, height, width, num_substeps)
     c = 1.0 / num_substeps
     for _ in range(num_substeps):
         for i in range(height):
-            if 0 < i < height - 1 and width > 2:
+            if closed:  # little work: finding the active runs would cost more than it saves
+                _closed_row(z, kappa, z_next, i, height, width, c)
+            elif 0 < i < height - 1 and width > 2:
                 _inner_span(z, kappa, z_next, i, 1, width - 2, c)
                 z_next[i, 0] = z[i, 0] + _cell_change(z, kappa, i, 0, height, width, periodic_rows,
                                                       periodic_cols, c)
