@@ -371,75 +371,42 @@ def _lands(l, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
 
 
 @jit
-def _first_landing(lo, hi, guess, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-    """First landing offset in ``(lo, hi]``, where ``hi`` lands and the landing offsets of the
-    segment form an interval (``lo`` is the offset before the segment or one that does not land).
+def _landing_end(off_end, on_end, guess, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
+    """The landing offset next to the edge between ``off_end`` (does not land, or lies just outside
+    the segment) and ``on_end`` (lands), in a segment whose landing offsets form an interval.
 
-    Gallops from ``guess`` (the previous row's end, if within), then bisects.
+    ``off_end < on_end`` finds the interval's first offset, ``off_end > on_end`` its last.
+    Gallops from ``guess`` (the previous row's end, if strictly between), then bisects.
     """
-    if lo < guess < hi:
+    d = 1 if on_end > off_end else -1
+    if min(off_end, on_end) < guess < max(off_end, on_end):
+        step = 1
         if _lands(guess, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-            hi = guess
-            step = 1
-            while hi - step > lo:
-                p = hi - step
+            on_end = guess  # gallop toward the off end
+            while (on_end - d * step - off_end) * d > 0:
+                p = on_end - d * step
                 if _lands(p, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-                    hi = p
+                    on_end = p
                     step *= 2
                 else:
-                    lo = p
+                    off_end = p
                     break
         else:
-            lo = guess
-            step = 1
-            while lo + step < hi:
-                p = lo + step
+            off_end = guess  # gallop toward the on end
+            while (on_end - off_end - d * step) * d > 0:
+                p = off_end + d * step
                 if _lands(p, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-                    hi = p
+                    on_end = p
                     break
-                lo = p
+                off_end = p
                 step *= 2
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
+    while abs(on_end - off_end) > 1:
+        mid = (off_end + on_end) >> 1
         if _lands(mid, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-            hi = mid
+            on_end = mid
         else:
-            lo = mid
-    return hi
-
-
-@jit
-def _last_landing(lo, hi, guess, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-    """Last landing offset in ``[lo, hi)``, where ``lo`` lands (mirror of :func:`_first_landing`)."""
-    if lo < guess < hi:
-        if _lands(guess, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-            lo = guess
-            step = 1
-            while lo + step < hi:
-                p = lo + step
-                if _lands(p, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-                    lo = p
-                    step *= 2
-                else:
-                    hi = p
-                    break
-        else:
-            hi = guess
-            step = 1
-            while hi - step > lo:
-                p = hi - step
-                if _lands(p, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-                    lo = p
-                    break
-                hi = p
-                step *= 2
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if _lands(mid, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-            lo = mid
-        else:
-            hi = mid
-    return lo
+            off_end = mid
+    return on_end
 
 
 @jit
@@ -595,7 +562,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     part of ``{l > l_c}`` on one side of the centre (an interval), so an interval too.
     From one landing pixel (:data:`SEARCH_MIN_PIXELS` and longer segments; the middle of
     the previous row's interval, the centre line's crossing, the ends) both ends are found
-    with the exact rule of :func:`_in_ray` (:func:`_first_landing`, :func:`_last_landing`),
+    with the exact rule of :func:`_in_ray` (:func:`_landing_end`),
     and the interval deposited whole. Shorter segments, and those without such a pixel
     (no landing pixel, or one not found), are classified pixel by pixel
     (:func:`_classify_run`, :func:`_decide_run`) into a list deposited at the row's end, as
@@ -773,9 +740,9 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
                                 elif _lands(b, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
                                     m = b
                         if m != _NO_HINT:
-                            first = _first_landing(a - 1, m, hf, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m,
+                            first = _landing_end(a - 1, m, hf, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m,
                                                    sector)
-                            last = _last_landing(m, b + 1, hl, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m,
+                            last = _landing_end(b + 1, m, hl, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m,
                                                  sector)
                             hint_first[key] = first
                             hint_last[key] = last
