@@ -39,7 +39,7 @@ rounding.
 
 import numpy as np
 
-from ctem._kernels.fastmath import log_pos
+from ctem._kernels.fastmath import horner, log_pos
 from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH, offset_range
 from ctem._numba import jit
 
@@ -83,6 +83,8 @@ def ray_coverage(ray_reach_m, continuous_m, l_m):
 #: on 2e6 points; ``tests/ctem/test_paths_ejecta.py`` checks the bound).
 ATAN_COEFFS = (0.9999961121546526, -0.3331736893331785, 0.1980781938407707, -0.13233348447941326,
                0.07962370126088845, -0.03360419850805701, 0.006811775824313563)
+#: :data:`ATAN_COEFFS` highest power first, for :func:`ctem._kernels.fastmath.horner`.
+_ATAN_HIGH_FIRST = ATAN_COEFFS[::-1]
 #: Bound on ``|_azimuth_estimate - (arctan2 + pi)|`` that the ray test relies on [rad] (4x the error).
 AZIMUTH_TOLERANCE = 1e-6
 
@@ -101,13 +103,7 @@ def _azimuth_estimate(dy, dx):
         return -1.0
     t = min(ax, ay) / big
     t2 = t * t
-    p = ATAN_COEFFS[6]
-    p = p * t2 + ATAN_COEFFS[5]
-    p = p * t2 + ATAN_COEFFS[4]
-    p = p * t2 + ATAN_COEFFS[3]
-    p = p * t2 + ATAN_COEFFS[2]
-    p = p * t2 + ATAN_COEFFS[1]
-    p = p * t2 + ATAN_COEFFS[0]
+    p = horner(t2, _ATAN_HIGH_FIRST)
     angle = t * p
     if ay > ax:
         angle = 0.5 * np.pi - angle
@@ -192,13 +188,7 @@ def _classify_run(lm_run, code_run, count, col_first, col_fr, dy, pixel_size_m, 
         big = max(ax, ay)
         tt = min(ax, ay) / (big if big > 0.0 else 1.0)
         t2 = tt * tt
-        p = ATAN_COEFFS[6]
-        p = p * t2 + ATAN_COEFFS[5]
-        p = p * t2 + ATAN_COEFFS[4]
-        p = p * t2 + ATAN_COEFFS[3]
-        p = p * t2 + ATAN_COEFFS[2]
-        p = p * t2 + ATAN_COEFFS[1]
-        p = p * t2 + ATAN_COEFFS[0]
+        p = horner(t2, _ATAN_HIGH_FIRST)
         angle = tt * p
         angle = 0.5 * np.pi - angle if ay > ax else angle
         angle = np.pi - angle if dx < 0.0 else angle

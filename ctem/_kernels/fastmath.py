@@ -30,6 +30,8 @@ Algorithms (the textbook ones, e.g. Muller 2016, *Elementary Functions*, 3rd ed.
   ``2^k`` is built in the exponent bits.
 """
 
+import math
+
 import numpy as np
 from llvmlite import ir
 from numba import types
@@ -72,6 +74,21 @@ _LN2_LO = 1.9082149292705877e-10
 _EXP_MIN = -708.0
 
 
+#: ``1/17, 1/15, ..., 1/3, 1``: the series ``atanh(s)/s = sum s^(2k) / (2k + 1)``, highest power first.
+_ATANH_SERIES = tuple(1.0 / (2 * k + 1) for k in range(8, -1, -1))
+#: ``1/13!, 1/12!, ..., 1/1!, 1/0!``: the Taylor series of ``e^f``, highest power first.
+_EXP_SERIES = tuple(1.0 / math.factorial(k) for k in range(13, -1, -1))
+
+
+@jit(inline="always")
+def horner(x, coeffs):
+    """``sum coeffs[i] x^(len - 1 - i)``: the polynomial with coefficients highest power first (Horner)."""
+    p = coeffs[0]
+    for c in coeffs[1:]:
+        p = p * x + c
+    return p
+
+
 @jit(inline="always")
 def log_pos(x):
     """``ln x`` [dimensionless] of a positive, normal, finite float64, as plain arithmetic."""
@@ -82,17 +99,7 @@ def log_pos(x):
     m = 0.5 * m if big else m
     e = e + 1 if big else e
     s = (m - 1.0) / (m + 1.0)
-    s2 = s * s
-    p = 1.0 / 17.0
-    p = p * s2 + 1.0 / 15.0
-    p = p * s2 + 1.0 / 13.0
-    p = p * s2 + 1.0 / 11.0
-    p = p * s2 + 1.0 / 9.0
-    p = p * s2 + 1.0 / 7.0
-    p = p * s2 + 1.0 / 5.0
-    p = p * s2 + 1.0 / 3.0
-    p = p * s2 + 1.0
-    return e * _LN2 + 2.0 * s * p
+    return e * _LN2 + 2.0 * s * horner(s * s, _ATANH_SERIES)
 
 
 @jit(inline="always")
@@ -102,20 +109,7 @@ def exp_std(y):
     y = _EXP_MIN if low else y
     k = np.floor(y * _LOG2E + 0.5)
     f = (y - k * _LN2_HI) - k * _LN2_LO
-    p = 1.0 / 6227020800.0
-    p = p * f + 1.0 / 479001600.0
-    p = p * f + 1.0 / 39916800.0
-    p = p * f + 1.0 / 3628800.0
-    p = p * f + 1.0 / 362880.0
-    p = p * f + 1.0 / 40320.0
-    p = p * f + 1.0 / 5040.0
-    p = p * f + 1.0 / 720.0
-    p = p * f + 1.0 / 120.0
-    p = p * f + 1.0 / 24.0
-    p = p * f + 1.0 / 6.0
-    p = p * f + 0.5
-    p = p * f + 1.0
-    p = p * f + 1.0
+    p = horner(f, _EXP_SERIES)
     return 0.0 if low else p * _bits_float((np.int64(k) + 1023) << 52)
 
 
@@ -125,4 +119,4 @@ def pow_pos(x, p):
     return exp_std(p * log_pos(x))
 
 
-__all__ = ["log_pos", "exp_std", "pow_pos"]
+__all__ = ["horner", "log_pos", "exp_std", "pow_pos"]
