@@ -9,24 +9,18 @@ from ctem._kernels import diffusion as diffusion_kernel
 from ctem._kernels import stamp
 from ctem.errors import UserError
 from ctem.surface import Surface
+from tests.ctem._paths import PIX_M, window
 from tests.reference import collapse as collapse_reference
 from tests.reference import diffusion as diffusion_reference
 
-PIX_M = 10.0
 CENTRES = [(20.0, 20.0), (0.0, 13.3), (39.9, 7.2), (12.6, 0.07), (20.4, 39.7)]
-
-
-def _spec(n, row_c, col_c, reach_px):
-    spec = np.zeros(stamp.WIN_SIZE, np.int64)
-    stamp.window_spec(spec, n, PIX_M, col_c * PIX_M, row_c * PIX_M, reach_px * PIX_M, 1)
-    return spec
 
 
 @pytest.mark.parametrize("row_c, col_c", CENTRES)
 @pytest.mark.parametrize("reach_px", [6.0, 30.0])
 def test_diffusion_matches_reference_and_conserves_volume(row_c, col_c, reach_px, rng):
     n = 40
-    spec = _spec(n, row_c, col_c, reach_px)
+    spec = window(n, row_c, col_c, reach_px)
     h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
     kappa = np.zeros((h, w))
     kappa[1:-1, 1:-1] = rng.uniform(0, 2.5, size=(h - 2, w - 2))  # K = 0 on the border (the margin)
@@ -64,7 +58,7 @@ def test_whole_grid_diffusion_conserves_volume_and_decays_a_mode_at_the_analytic
 @pytest.mark.parametrize("row_c, col_c", CENTRES)
 def test_collapse_matches_reference(row_c, col_c, rng):
     n = 40
-    spec = _spec(n, row_c, col_c, 8.0)
+    spec = window(n, row_c, col_c, 8.0)
     h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
     z1 = rng.normal(scale=15.0, size=(n, n))
     e1 = np.abs(rng.normal(scale=3.0, size=(n, n)))
