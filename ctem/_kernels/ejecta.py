@@ -281,14 +281,13 @@ def _deposit_continuous(window_row, cols, lm, count, scale_m, log_rt, profile):
         window_row[np.uint64(cols[t])] += scale_m * _profile_at(profile, lm[t])
 
 
-@jit
-def _deposit_rays(window_row, cols, lm, cover, count, scale_m, log_rt, profile, cont_m, inv_spans, num_spans,
-                  num_rays):
-    """Add the ray thickness ``T(l) / c(l)`` [m] at distances ``lm`` [m] into ``window_row[cols]``.
+@jit(inline="always")
+def _ray_cover_bins(lm, cover, count, cont_m, inv_spans, num_spans, num_rays, log_rt, profile):
+    """``cover[t]`` = :func:`ray_coverage` at the distance ``lm[t]`` [m], then ``lm[t]`` = its bin
+    position (:func:`_bin_position`), ``0 <= t < count``.
 
-    ``c(l)`` is :func:`ray_coverage`, summed ray by ray over all the pixels
-    (``inv_spans``: ``1 / (L_j - l_c)`` of the rays of positive span) so that the loops
-    vectorise; the same value to rounding.
+    The coverage is summed ray by ray over all the pixels (``inv_spans``: ``1 / (L_j - l_c)``
+    of the rays of positive span), so that the loops vectorise; the same value to rounding.
     """
     for t in range(count):
         cover[t] = 0.0
@@ -300,6 +299,18 @@ def _deposit_rays(window_row, cols, lm, cover, count, scale_m, log_rt, profile, 
     for t in range(count):
         cover[t] = max(cover[t] / num_rays, floor)
         lm[t] = _bin_position(lm[t], log_rt, profile)
+
+
+@jit
+def _deposit_rays(window_row, cols, lm, cover, count, scale_m, log_rt, profile, cont_m, inv_spans, num_spans,
+                  num_rays):
+    """Add the ray thickness ``T(l) / c(l)`` [m] at distances ``lm`` [m] into ``window_row[cols]``.
+
+    ``c(l)`` is :func:`ray_coverage`, summed ray by ray over all the pixels
+    (``inv_spans``: ``1 / (L_j - l_c)`` of the rays of positive span) so that the loops
+    vectorise; the same value to rounding.
+    """
+    _ray_cover_bins(lm, cover, count, cont_m, inv_spans, num_spans, num_rays, log_rt, profile)
     for t in range(count):
         window_row[np.uint64(cols[t])] += scale_m * _profile_at(profile, lm[t]) / cover[t]
 
@@ -415,16 +426,7 @@ def _add_interval(window_row, jc, n, l_first, count, col_fr, dy2, pixel_size_m, 
             dx = np.float64(l0 + t) - col_fr
             lm_buf[t] = np.sqrt(dx * dx + dy2) * pixel_size_m
         if ray:
-            for t in range(chunk):
-                cover[t] = 0.0
-            for k in range(num_spans):
-                inv = inv_spans[k]
-                for t in range(chunk):
-                    cover[t] += max(0.0, 1.0 - (lm_buf[t] - cont_m) * inv)
-            floor = 1.0 / num_rays
-            for t in range(chunk):
-                cover[t] = max(cover[t] / num_rays, floor)
-                lm_buf[t] = _bin_position(lm_buf[t], log_rt, profile)
+            _ray_cover_bins(lm_buf, cover, chunk, cont_m, inv_spans, num_spans, num_rays, log_rt, profile)
             row = window_row[jc:jc + chunk]
             for t in range(chunk):
                 row[t] += scale_m * _profile_at(profile, lm_buf[t]) / cover[t]
