@@ -63,7 +63,7 @@ pixel-scale walls are below the critical slope).
 
 import numpy as np
 
-from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH, copy_window_in
+from ctem._kernels.stamp import copy_window_in, window_fields
 from ctem._numba import jit
 
 #: Fraction of a too-steep link's excess height moved from its higher to its lower end (full relaxation).
@@ -325,11 +325,7 @@ def collapse_window(elevation_m, ejecta_thickness_m, spec, pixel_size_m, critica
         Passes that found a too-steep link (0: nothing was too steep; ``max_num_iter``:
         stopped by the bound, slopes may still exceed the critical one).
     """
-    n = spec[WIN_N]
-    row0 = spec[WIN_ROW0]
-    col0 = spec[WIN_COL0]
-    height = spec[WIN_HEIGHT]
-    width = spec[WIN_WIDTH]
+    n, row0, col0, height, width = window_fields(spec)
     periodic_rows = height == n
     periodic_cols = width == n
     limit_face = critical_tangent * pixel_size_m

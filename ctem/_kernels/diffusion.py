@@ -27,7 +27,7 @@ the scatter loop (:func:`_substeps_scatter`), cheaper there.
 
 import numpy as np
 
-from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH, copy_window_in
+from ctem._kernels.stamp import copy_window_in, window_fields
 from ctem._numba import jit
 
 
@@ -210,6 +210,24 @@ def _closed_row(z, kappa, z_next, i, height, width, c):
             break
 
 
+@jit(inline="always")
+def _next_index(k, size, periodic):
+    """Index after ``k`` along a window axis of `size` cells: 0 past the end when periodic, else -1."""
+    if k + 1 < size:
+        return k + 1
+    return 0 if periodic else -1
+
+
+@jit(inline="always")
+def _scatter_face(z, dz, kappa, i, j, a, b, c):
+    """Scatter the flux through the face between cells ``(i, j)`` and ``(a, b)`` into `dz` (none when ``K_face = 0``)."""
+    k_face = 0.5 * (kappa[i, j] + kappa[a, b])
+    if k_face != 0.0:
+        q = c * k_face * (z[a, b] - z[i, j])
+        dz[i, j] += q
+        dz[a, b] -= q
+
+
 @jit
 def _substeps_scatter(z, dz, kappa_window_px2, height, width, periodic_rows, periodic_cols, num_substeps):
     """The sub-steps as a row-major scatter of face fluxes (cheaper on narrow windows; same result)."""
@@ -218,32 +236,12 @@ def _substeps_scatter(z, dz, kappa_window_px2, height, width, periodic_rows, per
         dz[:height, :width] = 0.0
         for i in range(height):
             for j in range(width):
-                # east face (i, j) - (i, j + 1)
-                jn = j + 1
-                if jn == width:
-                    if not periodic_cols:
-                        jn = -1
-                    else:
-                        jn = 0
-                if jn >= 0:
-                    k_face = 0.5 * (kappa_window_px2[i, j] + kappa_window_px2[i, jn])
-                    if k_face != 0.0:
-                        q = c * k_face * (z[i, jn] - z[i, j])
-                        dz[i, j] += q
-                        dz[i, jn] -= q
-                # south face (i, j) - (i + 1, j)
-                i_n = i + 1
-                if i_n == height:
-                    if not periodic_rows:
-                        i_n = -1
-                    else:
-                        i_n = 0
-                if i_n >= 0:
-                    k_face = 0.5 * (kappa_window_px2[i, j] + kappa_window_px2[i_n, j])
-                    if k_face != 0.0:
-                        q = c * k_face * (z[i_n, j] - z[i, j])
-                        dz[i, j] += q
-                        dz[i_n, j] -= q
+                jn = _next_index(j, width, periodic_cols)
+                if jn >= 0:  # east face (i, j) - (i, j + 1)
+                    _scatter_face(z, dz, kappa_window_px2, i, j, i, jn, c)
+                i_n = _next_index(i, height, periodic_rows)
+                if i_n >= 0:  # south face (i, j) - (i + 1, j)
+                    _scatter_face(z, dz, kappa_window_px2, i, j, i_n, j, c)
         for i in range(height):
             for j in range(width):
                 z[i, j] += dz[i, j]
@@ -305,11 +303,7 @@ def diffuse_window(elevation_m, spec, kappa_window_px2, work):
     num_substeps : int
         Explicit sub-steps taken (0 when K is zero everywhere).
     """
-    n = spec[WIN_N]
-    row0 = spec[WIN_ROW0]
-    col0 = spec[WIN_COL0]
-    height = spec[WIN_HEIGHT]
-    width = spec[WIN_WIDTH]
+    n, row0, col0, height, width = window_fields(spec)
     periodic_rows = height == n
     periodic_cols = width == n
     kappa = kappa_window_px2

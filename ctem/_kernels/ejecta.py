@@ -40,7 +40,7 @@ rounding.
 import numpy as np
 
 from ctem._kernels.fastmath import horner, log_pos
-from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH, offset_range
+from ctem._kernels.stamp import disk_columns, offset_range, window_fields
 from ctem._numba import jit
 
 # Layout of the ``params`` vector of :func:`ejecta_window`.
@@ -483,9 +483,7 @@ def _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, row_c, col_c, par
         if dy2 > r2_max:
             continue
         i = (row_f + k - row0) % n
-        half_px = np.sqrt(r2_max - dy2)
-        l_lo = max(b_lo, int(np.floor(col_fr - half_px)) - 1)
-        l_hi = min(b_hi, int(np.ceil(col_fr + half_px)) + 1)
+        l_lo, l_hi = disk_columns(np.sqrt(r2_max - dy2), col_fr, b_lo, b_hi)
         jc = (col_f + l_lo - col0) % n
         for l in range(l_lo, l_hi + 1):
             dx = l - col_fr
@@ -573,11 +571,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     The thickness is the same to rounding (``log_pos`` for ``np.log``, the coverage a sum
     of products with the inverse spans).
     """
-    n = spec[WIN_N]
-    row0 = spec[WIN_ROW0]
-    col0 = spec[WIN_COL0]
-    height = spec[WIN_HEIGHT]
-    width = spec[WIN_WIDTH]
+    n, row0, col0, height, width = window_fields(spec)
     window[:height, :width] = 0.0
     if height * width < SECTOR_PARTITION_MIN_PIXELS:
         return _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, y_m / pixel_size_m, x_m / pixel_size_m,
@@ -634,9 +628,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
         if dy2 > r2_max:
             continue
         i = (row_f + k - row0) % n
-        half_px = np.sqrt(r2_max - dy2)
-        l_lo = max(b_lo, int(np.floor(col_fr - half_px)) - 1)
-        l_hi = min(b_hi, int(np.ceil(col_fr + half_px)) + 1)
+        l_lo, l_hi = disk_columns(np.sqrt(r2_max - dy2), col_fr, b_lo, b_hi)
         if l_hi < l_lo:
             continue
         jc_row = (col_f + l_lo - col0) % n
@@ -765,12 +757,9 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
 @jit
 def add_window(elevation_m, ejecta_thickness_m, spec, window):
     """Add ``window`` [m] to ``elevation_m`` and ``ejecta_thickness_m`` in place."""
-    n = spec[WIN_N]
-    row0 = spec[WIN_ROW0]
-    col0 = spec[WIN_COL0]
-    width = spec[WIN_WIDTH]
+    n, row0, col0, height, width = window_fields(spec)
     split = min(width, n - col0)  # window columns [0, split) then [split, width) wrap to column 0
-    for i in range(spec[WIN_HEIGHT]):
+    for i in range(height):
         row = (row0 + i) % n
         for j in range(width):
             v = window[i, j]

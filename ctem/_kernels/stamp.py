@@ -403,8 +403,7 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
         half_px = np.sqrt(r2_reach - dy2)
         if 2.0 * half_px + 3.0 < ROW_RUNS_MIN_WIDTH:
             # short row: the columns of the reach disk plus one each side, each pixel tested
-            a = max(c_lo, int(np.floor(col_fr - half_px)) - 1)
-            b = min(c_hi, int(np.ceil(col_fr + half_px)) + 1)
+            a, b = disk_columns(half_px, col_fr, c_lo, c_hi)
             col = (col_base + a) % n
             while a <= b:  # at most two pieces: up to the last grid column, then from column 0
                 m = min(b - a + 1, n - col)
@@ -487,6 +486,13 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     return num_updates
 
 
+@jit(inline="always")
+def disk_columns(half_px, frac, lo, hi):
+    """Offsets ``l`` in ``[lo, hi]`` of a row whose chord through a disk is ``|l - frac| <= half_px``,
+    one pixel more each side (the rounding of ``half_px``): the callers test every pixel."""
+    return max(lo, int(np.floor(frac - half_px)) - 1), min(hi, int(np.ceil(frac + half_px)) + 1)
+
+
 # Layout of a window specification (int64 vector): the wrapped rectangle of pixels a
 # crater's ejecta, diffusion or collapse may touch.
 WIN_ROW0 = 0  #: grid row of window row 0 (window row i is grid row (row0 + i) mod n)
@@ -495,6 +501,12 @@ WIN_N = 2  #: grid size n
 WIN_HEIGHT = 3  #: window rows (== n: periodic along rows)
 WIN_WIDTH = 4  #: window columns (== n: periodic along columns)
 WIN_SIZE = 5
+
+
+@jit(inline="always")
+def window_fields(spec):
+    """``(n, row0, col0, height, width)`` of a window specification (the ``WIN_*`` entries)."""
+    return spec[WIN_N], spec[WIN_ROW0], spec[WIN_COL0], spec[WIN_HEIGHT], spec[WIN_WIDTH]
 
 
 @jit
