@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ctem.countability import PAPER, p_depth, p_score, p_shape
+from ctem.io import save_figure
 
 
 def _pyplot():
@@ -66,10 +67,7 @@ def _marginal_figure(x, counted, p, bins, grid, curve, band, label, path):
     _cumulative(a, x, counted, label)
     _curve_panel(b, bins, grid, curve(grid, band[2]), curve(grid, PAPER), band[:2], label,
                  _predicted_marginal(bins, x, p))
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, dpi=100)
 
 
 def plot_depth_ratio(fit, r_d, counted, r_sigma, path):
@@ -103,10 +101,7 @@ def plot_reliability(rel, path, *, title="fraction counted in bins of p-score"):
     b.bar(rel.edges[:-1], rel.num_total, width=width, align="edge", color="0.85", edgecolor="k")
     b.set_xlabel("p-score")
     b.set_ylabel("craters")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, dpi=100)
 
 
 def write_figures(fit, r_d, r_sigma, counted, out_dir, *, prefix="calibration_"):

@@ -55,6 +55,22 @@ def atomic_write_text(path, text: str) -> None:
 
 
 # ----------------------------------------------------------------------------- DEM
+def save_figure(fig, path, *, dpi: int) -> Path:
+    """Lay out a matplotlib figure, write it as PNG at `path` (folders made) and close it.
+
+    No "Software" stamp in the PNG, so that the same figure gives the same bytes whatever
+    the matplotlib version. Returns the path.
+    """
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi, metadata={"Software": None})
+    plt.close(fig)
+    return path
+
+
 def write_dem(path, elevation_m) -> None:
     """Write an elevation grid [m] as a 32-bit float single-band TIFF, atomically.
 

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ctem.errors import UserError
+from ctem.io import save_figure
 
 #: The bins are pinned to this diameter [m] (interfaces.md: edges 1 km * 2^(k/2)).
 BIN_ANCHOR_M = 1000.0
@@ -227,10 +228,7 @@ def plot_rplot(series, path, *, title: str = "", reference=None, bin_centre: boo
     ax_c.set_title("cumulative SFD")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 __all__ = ["BIN_ANCHOR_M", "RPLOT_COLUMNS", "bin_index", "bin_edge_m", "rplot_table",

@@ -104,11 +104,9 @@ def make_figure(v11, out, path=FIGURE):
         ax.set_xlabel("x [km]")
         ax.set_ylabel("y [km]")
     fig.suptitle(f"Cookie cutting (paper Fig. 1; offset {OFFSET_M / 1e3:.1f} km, see text)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from ctem.io import save_figure
+
+    return save_figure(fig, path, dpi=110)
 
 
 def main():

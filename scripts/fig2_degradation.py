@@ -121,11 +121,9 @@ def make_figure(out, path=FIGURE):
     z = out["elevation_m"]
     axes[1].imshow(z, cmap="gray")
     axes[1].set_title(f"final DEM ({out['num_craters']} craters >= {MIN_CRATER_PX:g} px)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from ctem.io import save_figure
+
+    return save_figure(fig, path, dpi=110)
 
 
 def main(argv=None):

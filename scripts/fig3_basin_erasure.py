@@ -298,12 +298,9 @@ def make_figure(out, path=FIGURE):
     fig.suptitle(f"D = {2 * r_km:.0f} km basin on {out['grid']}$^2$ px at {out['pixel_m'] / 1e3:g} km/px, "
                  f"{out['num_craters']} tagged pre-craters of {out['d_min_m'] / 1e3:g}-{out['d_max_m'] / 1e3:g} km"
                  " (circles: 1, 2, 3 R)", fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    from ctem.io import save_figure
+
+    return save_figure(fig, path, dpi=90)
 
 
 def main(argv=None):

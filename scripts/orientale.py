@@ -24,6 +24,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from ctem import degradation, ejecta, morphology, scaling  # noqa: E402
+from ctem.io import save_figure  # noqa: E402
 from ctem.surface import Surface  # noqa: E402
 
 PIXEL_M = 2000.0
@@ -129,9 +130,7 @@ def _figures(pre, surfaces, form):
         ax.set_title(title)
         ax.set_xlabel("x [km]")
     axes[0].set_ylabel("y [km]")
-    fig.tight_layout()
-    fig.savefig(os.path.join(FIG_DIR, "orientale_shaded.png"), dpi=90)
-    plt.close(fig)
+    save_figure(fig, os.path.join(FIG_DIR, "orientale_shaded.png"), dpi=90)
     n = pre.grid_size
     x_km = np.arange(n) * pre.pixel_size_m / 1e3 - side_km / 2
     fig, axes = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
@@ -144,9 +143,7 @@ def _figures(pre, surfaces, form):
         ax.set_title(f"centre line, ejecta-blanketing diffusion {label}")
         ax.legend(loc="lower right")
     axes[1].set_xlabel("distance from the basin centre [km]")
-    fig.tight_layout()
-    fig.savefig(os.path.join(FIG_DIR, "orientale_profile.png"), dpi=90)
-    plt.close(fig)
+    save_figure(fig, os.path.join(FIG_DIR, "orientale_profile.png"), dpi=90)
 
 
 def main(argv=None):

@@ -99,6 +99,8 @@ def _sinus_medii(grid=256, num_impacts=400_000):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ctem.io import save_figure
+
     s = np.array(series, dtype=float)
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(s[:, 0], s[:, 2] / area * 1e6, color="tab:red", label="produced, 10-40 m")
@@ -108,9 +110,7 @@ def _sinus_medii(grid=256, num_impacts=400_000):
     ax.set_yscale("log")
     ax.legend()
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(FIGURES / "sinus_medii_equilibrium.png", dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    save_figure(fig, FIGURES / "sinus_medii_equilibrium.png", dpi=110)
     return cfg, res, s, wall, gault
 
 
