@@ -116,6 +116,13 @@ def scaling():
     return rows
 
 
+def _run_row(label, r, *, wall_digits):
+    """One table row: label, pixel [mm], craters, wall [s], us/crater, tally [s], peak memory [MB]."""
+    return (f"| {label} | {r['pixel_size_m'] * 1e3:.2f} | {r['num_craters']} | {r['wall_s']:.{wall_digits}f} | "
+            f"{1e6 * r['wall_s'] / max(r['num_craters'], 1):.0f} | {r['timings_s']['tally']:.1f} | "
+            f"{r['peak_rss_mb']:.0f} |")
+
+
 def report(full_rows, stage_rows, scaling_rows) -> str:
     """Markdown of docs/performance.md."""
     lines = ["# Performance", "", f"Machine: {machine()}.", "",
@@ -138,9 +145,7 @@ def report(full_rows, stage_rows, scaling_rows) -> str:
                   "|---|---|---|---|---|---|---|"]
         for r in full_rows:
             s = r["spec"]
-            lines.append(f"| {s['terrain']} {s['grid']}^2 | {r['pixel_size_m'] * 1e3:.2f} | {r['num_craters']} | "
-                         f"{r['wall_s']:.0f} | {1e6 * r['wall_s'] / max(r['num_craters'], 1):.0f} | "
-                         f"{r['timings_s']['tally']:.1f} | {r['peak_rss_mb']:.0f} |")
+            lines.append(_run_row(f"{s['terrain']} {s['grid']}^2", r, wall_digits=0))
         lines.append("")
     if stage_rows:
         base = {k: v["timings_s"]["form_tag"] for k, v in stage_rows.items()}
@@ -165,9 +170,7 @@ def report(full_rows, stage_rows, scaling_rows) -> str:
                   "|---|---|---|---|---|---|---|"]
         for r in scaling_rows:
             s = r["spec"]
-            lines.append(f"| {s['grid']}^2 | {r['pixel_size_m'] * 1e3:.2f} | {r['num_craters']} | {r['wall_s']:.1f} | "
-                         f"{1e6 * r['wall_s'] / max(r['num_craters'], 1):.0f} | {r['timings_s']['tally']:.1f} | "
-                         f"{r['peak_rss_mb']:.0f} |")
+            lines.append(_run_row(f"{s['grid']}^2", r, wall_digits=1))
         fixed = [r for r in scaling_rows if abs(r["pixel_size_m"] - 3.9e-3) < 1e-9 and r["num_craters"] == 100_000]
         fixed = sorted(fixed, key=lambda r: r["spec"]["grid"])
         us = ", ".join(f"{r['spec']['grid']}^2: {1e6 * r['wall_s'] / r['num_craters']:.0f}" for r in fixed)
