@@ -47,6 +47,10 @@ from ctem.degradation import COLLAPSE_TOLERANCE_PX, CRITICAL_TANGENT  # noqa: E4
 KERNELS = ("plane+form", "ejecta", "diffusion", "collapse")
 #: Diameters [px] of the tiny-crater runs (the bulk of a run's craters).
 TINY_DIAMETERS_PX = (1.0, 2.0, 4.0, 8.0)
+#: Diameters [px] of the stamping runs by crater size.
+SIZE_DIAMETERS_PX = (4, 8, 16, 32, 64, 128, 200)
+#: Crater-form pixels (about) per size of the stamping runs by size: ``max(SIZE_PIXELS / D^2, 8)`` craters.
+SIZE_PIXELS = 400_000
 #: Bound on collapse passes (as ctem.degradation).
 MAX_COLLAPSE_ITER = 100000
 
@@ -222,6 +226,52 @@ def run_stamping(grid, craters, pixel_size_m):
             "ejecta_updates": int(num_ejecta)}
 
 
+def stamping_by_size(grid, rng, pixel_size_m=1.0):
+    """:func:`run_stamping` for craters of one diameter at a time (:data:`SIZE_DIAMETERS_PX`), at
+    random places, each size on fresh surfaces; with the cells of the ejecta windows (the
+    square of half-width ``l_max`` that the ejecta kernel zeroes, searches and adds)."""
+    out = {}
+    spec = np.zeros(stamp.WIN_SIZE, np.int64)
+    for d_px in SIZE_DIAMETERS_PX:
+        num = max(SIZE_PIXELS // d_px**2, 8)
+        xy_m = rng.uniform(0, grid * pixel_size_m, size=(num, 2))
+        craters = Craters(grid, pixel_size_m, xy_m, np.full(num, d_px * pixel_size_m),
+                          rng.random((num, ejecta.NUM_RAYS)))
+        cells = 0
+        for k in range(num):
+            stamp.window_spec(spec, grid, pixel_size_m, xy_m[k, 0], xy_m[k, 1],
+                              craters.params[k, ejecta_kernel.EJ_MAX_RADIUS_M], 1)
+            cells += int(spec[stamp.WIN_HEIGHT] * spec[stamp.WIN_WIDTH])
+        out[str(d_px)] = {"num": num, "ejecta_window_cells": cells, **run_stamping(grid, craters, pixel_size_m)}
+    return out
+
+
+def deposit_ns_per_pixel(count=2000, reps=500):
+    """Nanoseconds per pixel of the ejecta kernel's run deposit (``_add_interval``) on one long
+    run of a row (pixels 50-2049 from the centre), continuous blanket and ray (20 rays of
+    random span, crossed along the run), best of 5."""
+    table = ejecta.ejecta_table(0.55)
+    rng = np.random.default_rng(0)
+    cont_m = 40.0
+    ray_table = np.empty((2, ejecta.NUM_RAYS + 1))
+    num_spans = ejecta_kernel._ray_table(cont_m + rng.uniform(50.0, 2500.0, ejecta.NUM_RAYS), cont_m, ray_table)
+    row, lm, cover = np.zeros(count), np.empty(count), np.empty(count)
+    out = {}
+    for name, ray in (("continuous", False), ("ray", True)):
+        def call():
+            ejecta_kernel._add_interval(row, 0, count, 50, count, 0.3, 37.0**2, 1.0, 1.0, 0.0, table.profile, lm,
+                                        cover, cont_m, ray_table, num_spans, ejecta.NUM_RAYS, ray)
+        call()
+        best = np.inf
+        for _ in range(5):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                call()
+            best = min(best, (time.perf_counter() - t0) / reps)
+        out[name] = best / count * 1e9
+    return out
+
+
 def run_compiled(surface, craters, pixel_size_m):
     window, kappa, work = craters.scratch
     t0 = time.perf_counter()
@@ -310,13 +360,16 @@ def measure(num_craters, grid, seed, num_tiny):
                             rng.random((num, ejecta.NUM_RAYS)))
         best = min(run_compiled(Surface(grid), craters_d, pix) for _ in range(3))  # shared machine: best of 3
         tiny[f"{d_px:g}"] = {"num": num, "seconds": best}
+    by_size = stamping_by_size(grid, rng, pix)
+    # the kernels of the --before runs (commit 804010d) have no run deposit with a ray table
+    deposit = deposit_ns_per_pixel() if hasattr(ejecta_kernel, "_ray_table") else None
     twins = twin_speed(rng)
     return {
         "machine": machine(), "num_craters": num_craters, "grid": grid, "seed": seed,
         "median_diameter_px": float(np.median(d_m / pix)), "num_over_100_px": int(np.sum(d_m / pix > 100)),
         "setup_s": t_setup, "compile_s": t_compile, "python_loop_s": t_python, "compiled_loop_s": t_compiled,
         "seconds": seconds, "updates": {k: int(v) for k, v in updates.items()},
-        "tiny": tiny, "stamping": stamping,
+        "tiny": tiny, "stamping": stamping, "stamping_by_size": by_size, "deposit_ns": deposit,
         "twins": {k: {"kernel_s": a, "twin_s": b} for k, (a, b) in twins.items()},
         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
@@ -334,9 +387,14 @@ def report(r):
               f"{n / max(s, 1e-12):10,.0f} craters/s")
     print(f"compiled loop: {r['compiled_loop_s']:.2f} s = {n / r['compiled_loop_s']:,.0f} craters/s")
     st = r["stamping"]
-    print(f"stamping only, compiled loop: form {st['form_updates'] / st['form_s'] / 1e6:.1f} M updates/s, "
-          f"ejecta {st['ejecta_updates'] / st['ejecta_s'] / 1e6:.1f} M updates/s, together "
-          f"{(st['form_updates'] + st['ejecta_updates']) / (st['form_s'] + st['ejecta_s']) / 1e6:.1f} M updates/s")
+    print(f"stamping only, compiled loop: form {_rate(st, 'form'):.1f} M updates/s, "
+          f"ejecta {_rate(st, 'ejecta'):.1f} M updates/s, together {_rate(st, 'both'):.1f} M updates/s")
+    for d, v in r["stamping_by_size"].items():
+        print(f"  stamping D = {d:>3s} px ({v['num']} craters): form {_rate(v, 'form'):6.1f} M updates/s, "
+              f"ejecta {_rate(v, 'ejecta'):6.1f} M updates/s "
+              f"({v['ejecta_window_cells'] / v['ejecta_updates']:.1f} window cells per landed pixel)")
+    if r.get("deposit_ns"):
+        print("ejecta deposit on a long run: " + ", ".join(f"{k} {v:.1f} ns/pixel" for k, v in r["deposit_ns"].items()))
     print("tiny craters, compiled loop: " + ", ".join(f"D = {d} px: {v['seconds'] / v['num'] * 1e6:.1f} us/crater"
                                                        for d, v in r["tiny"].items()))
     print(f"peak RSS {r['peak_rss_mib']:.0f} MiB")
@@ -363,18 +421,57 @@ def best_of(results):
         st["form_s"] = min(r["stamping"]["form_s"] for r in results)
         st["ejecta_s"] = min(r["stamping"]["ejecta_s"] for r in results)
         out["stamping"] = st
+    if all(r.get("deposit_ns") for r in results):
+        out["deposit_ns"] = {k: min(r["deposit_ns"][k] for r in results) for k in results[0]["deposit_ns"]}
+    if all("stamping_by_size" in r for r in results):
+        out["stamping_by_size"] = {
+            d: {**v, "form_s": min(r["stamping_by_size"][d]["form_s"] for r in results),
+                "ejecta_s": min(r["stamping_by_size"][d]["ejecta_s"] for r in results)}
+            for d, v in results[0]["stamping_by_size"].items()}
     out["peak_rss_mib"] = max(r["peak_rss_mib"] for r in results)
     return out
 
 
-def _stamping_rate(r, key):
-    """M updates/s of the compiled stamping loop: ``form``, ``ejecta`` or both (``None`` if not measured)."""
-    st = r.get("stamping")
-    if st is None:
-        return None
+def _rate(st, key):
+    """M updates/s of a :func:`run_stamping` result: ``form``, ``ejecta`` or ``both``."""
     if key == "both":
         return (st["form_updates"] + st["ejecta_updates"]) / (st["form_s"] + st["ejecta_s"]) / 1e6
     return st[f"{key}_updates"] / st[f"{key}_s"] / 1e6
+
+
+def _by_size_lines(before, after, deposit_ns):
+    """Table and reading of :func:`stamping_by_size` (``before``, ``deposit_ns`` may be ``None``)."""
+    lines = ["", f"The same stamping loop by crater size: craters of one diameter at random places on the grid, "
+             f"about {SIZE_PIXELS:,} form pixels per size (best of 2 each):", "",
+             "| D [px] | craters | form px/crater | form before [M/s] | form after [M/s] | ejecta landed px/crater "
+             "| ejecta window cells per landed px | ejecta before [M/s] | ejecta after [M/s] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for d, va in after.items():
+        vb = before.get(d) if before else None
+        fb = f"{_rate(vb, 'form'):.1f}" if vb else "-"
+        eb = f"{_rate(vb, 'ejecta'):.1f}" if vb else "-"
+        lines.append(f"| {d} | {va['num']:,} | {va['form_updates'] / va['num']:,.0f} | {fb} | "
+                     f"{_rate(va, 'form'):.1f} | {va['ejecta_updates'] / va['num']:,.0f} | "
+                     f"{va['ejecta_window_cells'] / va['ejecta_updates']:.1f} | {eb} | {_rate(va, 'ejecta'):.1f} |")
+    met = [d for d, v in after.items() if _rate(v, "form") >= 100.0]
+    best = max(after, key=lambda d: _rate(after[d], "ejecta"))
+    cells = [v["ejecta_window_cells"] / v["ejecta_updates"] for v in after.values()]
+    ejecta_met = [d for d, v in after.items() if _rate(v, "ejecta") >= 100.0]
+    deposit = (f" (measured here on one long run: {deposit_ns['continuous']:.1f} ns per continuous-blanket pixel, "
+               f"{deposit_ns['ray']:.1f} ns per ray pixel)" if deposit_ns else "")
+    lines += ["", (f"The crater form reaches the aim of 100 M updates/s from D = {met[0]} px on" if met else
+                   "The crater form does not reach the aim of 100 M updates/s at any of these sizes") +
+              f"; the ejecta blanket reaches {_rate(after[best], 'ejecta'):.0f} M/s at its best (D = {best} px) and "
+              f"{_rate(after[min(after, key=int)], 'ejecta'):.0f} M/s on the smallest craters. Per pixel that "
+              f"receives ejecta the kernel has {min(cells):.1f}-{max(cells):.1f} window cells to zero, add back "
+              "and, in the ray zone, to classify or search (the v1.1 rays cover a fraction of the azimuth that falls "
+              "to 0 at their tips), and each row costs a fixed amount of work: the radial runs on both sides and one "
+              f"piece per sector crossed (about half the {ejecta.NUM_RAYS} rays). On small craters that fixed work "
+              "outweighs the pixels, and on large ones the deposit itself (square root, logarithm, bin look-up and, "
+              f"on a ray, the {ejecta.NUM_RAYS}-ray coverage per pixel){deposit} takes much of the aim's 10 ns per "
+              "update. " + ("The ejecta blanket reaches the aim at D = " + ", ".join(ejecta_met) + " px."
+                            if ejecta_met else "The ejecta blanket reaches the aim at none of these sizes.")]
+    return lines
 
 
 def section(before, after) -> str:
@@ -395,8 +492,10 @@ def section(before, after) -> str:
              "from a run with both (best of 2 each):", "",
              "| stamping, compiled loop | before [M updates/s] | after [M updates/s] | speed-up |", "|---|---|---|---|"]
     for key, label in (("form", "plane + form"), ("ejecta", "ejecta (landed pixels)"), ("both", "together")):
-        rb, ra = _stamping_rate(before, key), _stamping_rate(after, key)
+        rb, ra = _rate(before["stamping"], key), _rate(after["stamping"], key)
         lines.append(f"| {label} | {rb:.1f} | {ra:.1f} | {ra / rb:.1f}x |")
+    if "stamping_by_size" in after:
+        lines += _by_size_lines(before.get("stamping_by_size"), after["stamping_by_size"], after.get("deposit_ns"))
     lines += ["", "Every kernel called from Python one crater at a time (each call timed, about a microsecond of "
               "call overhead each), and the whole list through one compiled loop:", "",
               "| kernel | before [s] | after [s] | before [M updates/s] | after [M updates/s] | "
@@ -436,7 +535,9 @@ def section(before, after) -> str:
               "cuts each row at the sector edges into one piece per ray; the continuous blanket is one run per "
               "side of the centre, found by bisection, and a ray's landing pixels on a piece are one interval "
               "(the ray is convex within the row's half-plane) whose ends are found with the exact v1.1 test, "
-              "both deposited whole; short pieces are classified pixel by pixel without branches, and windows "
+              "both deposited whole (the ray coverage of such a run from the rays sorted by span: one "
+              "vectorised loop per stretch between two span crossings); short pieces are classified pixel by "
+              "pixel without branches, and windows "
               "under 2000 pixels keep the plain loop. The same pixels receive ejecta as before and the thickness "
               "agrees to a few 1e-15. The blanketing diffusion steps only the window cells whose own or a "
               "neighbour's diffusivity is not 0 (bit for bit). Slope collapse relaxes steep links in place, in 8 "

@@ -30,7 +30,8 @@ Speed (issue 4). :func:`ejecta_window` works row by row on contiguous runs of pi
 the continuous blanket of a row is one run per side of the centre, and the landing
 pixels of each sector's ray on a row are an interval (the ray is convex in the row's
 half-plane), whose ends are found with the exact ray test from one landing pixel; runs
-are deposited whole, with vectorised loops and :func:`ctem._kernels.fastmath.log_pos`.
+are deposited whole, with vectorised loops and :func:`ctem._kernels.fastmath.log_pos`
+(the ray coverage of a run from the spans sorted once per crater, :func:`_run_coverage`).
 Short or undecided pieces are classified pixel by pixel (branch-free, with the sector's
 span) as before. Which pixels receive ejecta is unchanged (each is the v1.1 test, with
 ``np.arctan2`` wherever the estimate is not decisive); the thickness is the same to
@@ -316,6 +317,69 @@ def _deposit_rays(window_row, cols, lm, cover, count, scale_m, log_rt, profile, 
 
 
 @jit
+def _ray_table(ray_reach_m, cont_m, table):
+    """Sorted spans and suffix sums for :func:`_run_coverage`; returns the number of rays of positive span.
+
+    ``table[0, :k]``: the positive spans ``s = L_j - l_c`` [m] in ascending order,
+    ``table[0, k] = inf``; ``table[1, i] = sum_{m >= i} 1 / s_m`` [1/m], ``table[1, k] = 0``.
+    ``table`` has at least ``N + 1`` columns.
+    """
+    k = 0
+    for j in range(ray_reach_m.shape[0]):
+        span_m = ray_reach_m[j] - cont_m
+        if span_m > 0.0:
+            i = k  # insertion into the sorted prefix
+            while i > 0 and table[0, i - 1] > span_m:
+                table[0, i] = table[0, i - 1]
+                i -= 1
+            table[0, i] = span_m
+            k += 1
+    table[0, k] = np.inf
+    table[1, k] = 0.0
+    for i in range(k - 1, -1, -1):
+        table[1, i] = table[1, i + 1] + 1.0 / table[0, i]
+    return k
+
+
+@jit(inline="always")
+def _run_coverage(lm, cover, count, cont_m, table, num_spans, num_rays):
+    """``cover[t]`` = :func:`ray_coverage` at ``lm[t]`` [m] for distances that are monotone in ``t``
+    (a run of pixels on one side of the centre).
+
+    With ``d = l - l_c`` the rays of span ``s > d`` give ``sum (1 - d/s) = K - d S`` (``K`` of
+    them, ``S`` the sum of their ``1/s``, from :func:`_ray_table`); along a monotone run
+    ``K`` and ``S`` change only where ``d`` crosses a span, found by bisection, so each
+    sub-run is one vectorised loop of ``(K - d S) / N`` (the same value to rounding; a ray
+    with ``d`` equal to its span, whose term is 0, may be counted either way). Half the
+    cost of :func:`_ray_cover_bins`'s sum over every ray, which the pixel lists keep (their
+    distances are not monotone).
+    """
+    floor = 1.0 / num_rays
+    t = 0
+    while t < count:
+        d = lm[t] - cont_m
+        k = 0
+        while table[0, k] <= d:  # spans <= d give 0 (table[0, num_spans] is inf)
+            k += 1
+        lo = table[0, k - 1] if k > 0 else -np.inf  # the sub-run keeps lo <= d < hi
+        hi = table[0, k]
+        a = t + 1  # holds below a; find the first index >= a where it fails, in [a, count]
+        b = count
+        while a < b:
+            mid = (a + b) >> 1
+            dm = lm[mid] - cont_m
+            if lo <= dm and dm < hi:
+                a = mid + 1
+            else:
+                b = mid
+        num_active = np.float64(num_spans - k)
+        inv_sum = table[1, k]
+        for u in range(t, a):
+            cover[u] = max((num_active - (lm[u] - cont_m) * inv_sum) * floor, floor)
+        t = a
+
+
+@jit
 def _sector_edges(num_rays):
     """``cot`` of the sector edges ``a_j = -pi + j 2 pi / N``, ``j = 0..N`` (``np.inf`` where ``sin a_j = 0``).
 
@@ -412,11 +476,13 @@ def _landing_end(off_end, on_end, guess, dy, col_fr, dy2, pixel_size_m, cont_m, 
 
 @jit
 def _add_interval(window_row, jc, n, l_first, count, col_fr, dy2, pixel_size_m, scale_m, log_rt, profile, lm_buf,
-                  cover, cont_m, inv_spans, num_spans, num_rays, ray):
+                  cover, cont_m, ray_table, num_spans, num_rays, ray):
     """Add the thickness [m] of the pixels ``l_first .. l_first + count - 1`` of a row into
     ``window_row`` from column ``jc`` on (wrapping at ``n``): continuous (coverage 1) or, with
     ``ray``, ``T(l) / c(l)``; the arithmetic of :func:`_deposit_continuous` and
-    :func:`_deposit_rays`, on contiguous pixels (no lists). ``lm_buf``, ``cover``: scratch.
+    :func:`_deposit_rays`, on contiguous pixels (no lists), the coverage by
+    :func:`_run_coverage` (the pixels lie on one side of the centre). ``lm_buf``,
+    ``cover``: scratch; ``ray_table``: :func:`_ray_table`.
     """
     done = 0
     while done < count:
@@ -426,7 +492,9 @@ def _add_interval(window_row, jc, n, l_first, count, col_fr, dy2, pixel_size_m, 
             dx = np.float64(l0 + t) - col_fr
             lm_buf[t] = np.sqrt(dx * dx + dy2) * pixel_size_m
         if ray:
-            _ray_cover_bins(lm_buf, cover, chunk, cont_m, inv_spans, num_spans, num_rays, log_rt, profile)
+            _run_coverage(lm_buf, cover, chunk, cont_m, ray_table, num_spans, num_rays)
+            for t in range(chunk):
+                lm_buf[t] = _bin_position(lm_buf[t], log_rt, profile)
             row = window_row[jc:jc + chunk]
             for t in range(chunk):
                 row[t] += scale_m * _profile_at(profile, lm_buf[t]) / cover[t]
@@ -600,6 +668,8 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     ints = np.empty((3, run_max), np.int64)
     lm_run, lm_c, lm_r, cover = floats[0], floats[1], floats[2], floats[3]
     code_run, cols_c, cols_r = ints[0], ints[1], ints[2]
+    ray_table = np.empty((2, num_rays + 1))
+    _ray_table(ray_reach_m, cont_m, ray_table)
     tables = np.empty((4, num_rays))
     sector_span_m, inv_spans, piece_reach2, centre_cot = tables[0], tables[1], tables[2], tables[3]
     hints = np.full((2, 2 * num_rays), _NO_HINT, np.int64)
@@ -663,7 +733,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
                 if t_c > t_in:  # continuous blanket: coverage 1
                     first = l_near + t_in if step > 0 else l_near - t_c + 1
                     _add_interval(window_row, (jc_row + first - l_lo) % n, n, first, t_c - t_in, col_fr, dy2,
-                                  pixel_size_m, scale_m, log_rt, profile, lm_c, cover, cont_m, inv_spans, num_spans,
+                                  pixel_size_m, scale_m, log_rt, profile, lm_c, cover, cont_m, ray_table, num_spans,
                                   num_rays, False)
                     num_updates += t_c - t_in
                 t_r0 = max(t_in, t_c)
@@ -732,7 +802,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
                             hint_last[key] = last
                             _add_interval(window_row, (jc_row + first - l_lo) % n, n, first, last - first + 1, col_fr,
                                           dy2, pixel_size_m, scale_m, log_rt, profile, lm_run, cover, cont_m,
-                                          inv_spans, num_spans, num_rays, True)
+                                          ray_table, num_spans, num_rays, True)
                             num_updates += last - first + 1
                         else:
                             hint_first[key] = _NO_HINT

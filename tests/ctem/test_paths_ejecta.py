@@ -239,3 +239,23 @@ def test_interval_search_on_many_random_craters(rng):
         np.testing.assert_allclose(got, plain, rtol=1e-12, atol=0.0)
         total += count
     assert total > 24 * 20000
+
+
+@pytest.mark.parametrize("num_rays", [1, 2, 20])
+def test_run_coverage_from_sorted_spans_equals_ray_coverage(num_rays, rng):
+    # monotone runs (both directions) crossing several spans, spans <= 0 among the rays, and
+    # distances on a span exactly: the sorted-span sum gives ray_coverage to rounding
+    cont_m = 40.0
+    for _ in range(20):
+        reach_m = cont_m + rng.uniform(-20.0, 300.0, num_rays)
+        reach_m[0] = max(reach_m[0], cont_m + 1.0)
+        table = np.empty((2, num_rays + 1))
+        num_spans = ejecta_kernel._ray_table(reach_m, cont_m, table)
+        assert num_spans == np.count_nonzero(reach_m > cont_m)
+        assert np.all(np.diff(table[0, :num_spans]) >= 0.0) and table[0, num_spans] == np.inf
+        lm = np.sort(np.concatenate([rng.uniform(cont_m, cont_m + 350.0, 300), reach_m[reach_m > cont_m]]))
+        for run in (lm, lm[::-1].copy()):
+            cover = np.empty(run.size)
+            ejecta_kernel._run_coverage(run, cover, run.size, cont_m, table, num_spans, num_rays)
+            want = np.array([ejecta_kernel.ray_coverage(reach_m, cont_m, v) for v in run])
+            np.testing.assert_allclose(cover, want, rtol=1e-13, atol=1e-15)
