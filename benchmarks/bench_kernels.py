@@ -457,8 +457,8 @@ def _by_size_lines(before, after, deposit_ns):
     best = max(after, key=lambda d: _rate(after[d], "ejecta"))
     cells = [v["ejecta_window_cells"] / v["ejecta_updates"] for v in after.values()]
     ejecta_met = [d for d, v in after.items() if _rate(v, "ejecta") >= 100.0]
-    deposit = (f" (measured here on one long run: {deposit_ns['continuous']:.1f} ns per continuous-blanket pixel, "
-               f"{deposit_ns['ray']:.1f} ns per ray pixel)" if deposit_ns else "")
+    deposit = (f" ({deposit_ns['continuous']:.1f} ns per continuous-blanket pixel and {deposit_ns['ray']:.1f} ns "
+               f"per ray pixel, measured on one long run)" if deposit_ns else "")
     lines += ["", (f"The crater form reaches the aim of 100 M updates/s from D = {met[0]} px on" if met else
                    "The crater form does not reach the aim of 100 M updates/s at any of these sizes") +
               f"; the ejecta blanket reaches {_rate(after[best], 'ejecta'):.0f} M/s at its best (D = {best} px) and "
@@ -467,9 +467,9 @@ def _by_size_lines(before, after, deposit_ns):
               "and, in the ray zone, to classify or search (the v1.1 rays cover a fraction of the azimuth that falls "
               "to 0 at their tips), and each row costs a fixed amount of work: the radial runs on both sides and one "
               f"piece per sector crossed (about half the {ejecta.NUM_RAYS} rays). On small craters that fixed work "
-              "outweighs the pixels, and on large ones the deposit itself (square root, logarithm, bin look-up and, "
-              f"on a ray, the {ejecta.NUM_RAYS}-ray coverage per pixel){deposit} takes much of the aim's 10 ns per "
-              "update. " + ("The ejecta blanket reaches the aim at D = " + ", ".join(ejecta_met) + " px."
+              "outweighs the pixels, and on large ones the deposit itself, a square root, a logarithm, a bin "
+              f"look-up and, on a ray, the coverage of the {ejecta.NUM_RAYS} rays per pixel, takes much of the "
+              f"aim's 10 ns per update{deposit}. " + ("The ejecta blanket reaches the aim at D = " + ", ".join(ejecta_met) + " px."
                             if ejecta_met else "The ejecta blanket reaches the aim at none of these sizes.")]
     return lines
 
