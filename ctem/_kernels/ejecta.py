@@ -493,15 +493,13 @@ def _add_interval(window_row, jc, n, l_first, count, col_fr, dy2, pixel_size_m, 
             lm_buf[t] = np.sqrt(dx * dx + dy2) * pixel_size_m
         if ray:
             _run_coverage(lm_buf, cover, chunk, cont_m, ray_table, num_spans, num_rays)
-            for t in range(chunk):
-                lm_buf[t] = _bin_position(lm_buf[t], log_rt, profile)
-            row = window_row[jc:jc + chunk]
+        for t in range(chunk):
+            lm_buf[t] = _bin_position(lm_buf[t], log_rt, profile)
+        row = window_row[jc:jc + chunk]
+        if ray:
             for t in range(chunk):
                 row[t] += scale_m * _profile_at(profile, lm_buf[t]) / cover[t]
         else:
-            for t in range(chunk):
-                lm_buf[t] = _bin_position(lm_buf[t], log_rt, profile)
-            row = window_row[jc:jc + chunk]
             for t in range(chunk):
                 row[t] += scale_m * _profile_at(profile, lm_buf[t])
         done += chunk

@@ -5,13 +5,11 @@ import pytest
 
 from ctem import degradation
 from ctem._kernels import collapse as collapse_kernel
-from ctem._kernels import diffusion as diffusion_kernel
 from ctem._kernels import stamp
 from ctem.errors import UserError
 from ctem.surface import Surface
-from tests.ctem._paths import PIX_M, window
+from tests.ctem._paths import PIX_M, assert_diffusion_matches_twin, window
 from tests.reference import collapse as collapse_reference
-from tests.reference import diffusion as diffusion_reference
 
 CENTRES = [(20.0, 20.0), (0.0, 13.3), (39.9, 7.2), (12.6, 0.07), (20.4, 39.7)]
 
@@ -26,13 +24,7 @@ def test_diffusion_matches_reference_and_conserves_volume(row_c, col_c, reach_px
     kappa[1:-1, 1:-1] = rng.uniform(0, 2.5, size=(h - 2, w - 2))  # K = 0 on the border (the margin)
     if h == n:
         kappa[:] = rng.uniform(0, 2.5, size=(h, w))
-    z1 = rng.normal(size=(n, n))
-    z2 = z1.copy()
-    v0 = z1.sum()
-    steps = diffusion_kernel.diffuse_window(z1, spec, kappa, np.empty((2, h, w)))
-    assert steps == diffusion_reference.diffuse_window(z2, spec, kappa, None) == int(np.ceil(4 * kappa.max()))
-    np.testing.assert_allclose(z1, z2, atol=1e-12)
-    assert z1.sum() == pytest.approx(v0, abs=1e-11)  # flux form: volume kept to rounding
+    assert_diffusion_matches_twin(n, spec, kappa, rng, volume_atol=1e-11)  # flux form: volume kept to rounding
 
 
 def test_whole_grid_diffusion_conserves_volume_and_decays_a_mode_at_the_analytic_rate(rng):

@@ -9,7 +9,7 @@ import pytest
 
 from ctem._kernels import diffusion as diffusion_kernel
 from ctem._kernels import stamp
-from tests.ctem._paths import CENTRES, window
+from tests.ctem._paths import CENTRES, assert_diffusion_matches_twin, window
 from tests.reference import diffusion as diffusion_reference
 
 
@@ -24,13 +24,7 @@ def test_diffusion_gather_matches_reference_and_the_scatter_bit_for_bit(row_c, c
     if h < n:
         kappa[[0, -1], :] = 0.0
         kappa[:, [0, -1]] = 0.0
-    z1 = rng.normal(size=(n, n))
-    z2 = z1.copy()
-    v0 = z1.sum()
-    steps = diffusion_kernel.diffuse_window(z1, spec, kappa, np.empty((2, h, w)))
-    assert steps == diffusion_reference.diffuse_window(z2, spec, kappa, None) == int(np.ceil(4 * kappa.max()))
-    np.testing.assert_allclose(z1, z2, atol=1e-12)
-    assert z1.sum() == pytest.approx(v0, abs=1e-10)
+    steps = assert_diffusion_matches_twin(n, spec, kappa, rng, volume_atol=1e-10)
     win = rng.normal(size=(h, w))
     a, b = win.copy(), win.copy()
     periodic = (h == n, w == n)

@@ -88,6 +88,19 @@ def _plain_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     return count
 
 
+def _assert_plain_rule(spec, row_c, col_c, blanket, table, rays):
+    """The kernel's window equals :func:`_plain_window`'s: the same pixels, the same count, the
+    thickness to rounding. Returns the kernel's window, its count and the call's arguments."""
+    h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+    args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
+    got, plain = np.full((h, w), np.nan), np.zeros((h, w))
+    count = ejecta_kernel.ejecta_window(got, *args)
+    assert count == _plain_window(plain, *args)
+    assert np.array_equal(got != 0, plain != 0)
+    np.testing.assert_allclose(got, plain, rtol=1e-12, atol=0.0)
+    return got, count, args
+
+
 @pytest.mark.parametrize("diameter_m", [8.0, 30.0, 80.0])
 def test_row_passes_equal_the_plain_per_pixel_rule(diameter_m, rng):
     # random fractional centres, integer centres (the row and column through the centre) and
@@ -97,12 +110,7 @@ def test_row_passes_equal_the_plain_per_pixel_rule(diameter_m, rng):
     for row_c, col_c in centres:
         table, blanket, rays, spec = _blanket_and_spec(n, diameter_m, row_c, col_c, rng)
         h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
-        args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
-        got, plain = np.full((h, w), np.nan), np.zeros((h, w))
-        count = ejecta_kernel.ejecta_window(got, *args)
-        assert count == _plain_window(plain, *args)
-        assert np.array_equal(got != 0, plain != 0)
-        np.testing.assert_allclose(got, plain, rtol=1e-12, atol=0.0)
+        _assert_plain_rule(spec, row_c, col_c, blanket, table, rays)
     assert (h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS) == (diameter_m == 80.0)
     assert blanket.max_radius_m > 0.5 * n * PIX_M or diameter_m < 80.0  # the 80 m blanket wraps
 
@@ -204,12 +212,7 @@ def test_interval_search_equals_the_plain_per_pixel_rule(num_rays, rng):
             stamp.window_spec(spec, n, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.max_radius_m, 1)
             h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
             assert (h == n) == (2 * max_px + 3 > n)  # n = 256: the blanket wraps onto itself
-            args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
-            got, plain = np.full((h, w), np.nan), np.zeros((h, w))
-            count = ejecta_kernel.ejecta_window(got, *args)
-            assert count == _plain_window(plain, *args)
-            assert np.array_equal(got != 0, plain != 0)
-            np.testing.assert_allclose(got, plain, rtol=1e-12, atol=0.0)
+            got, count, args = _assert_plain_rule(spec, row_c, col_c, blanket, table, rays)
             if n == 256 and row_c == 0.0:  # and the twin, on the wrapped blanket (it counts cells, not updates)
                 want = np.zeros((h, w))
                 assert 0 < ejecta_reference.ejecta_window(want, *args) <= count
@@ -230,13 +233,7 @@ def test_interval_search_on_many_random_craters(rng):
         row_c, col_c = rng.uniform(0, n, 2)
         spec = np.zeros(stamp.WIN_SIZE, np.int64)
         stamp.window_spec(spec, n, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.max_radius_m, 1)
-        h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
-        args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
-        got, plain = np.zeros((h, w)), np.zeros((h, w))
-        count = ejecta_kernel.ejecta_window(got, *args)
-        assert count == _plain_window(plain, *args)
-        assert np.array_equal(got != 0, plain != 0)
-        np.testing.assert_allclose(got, plain, rtol=1e-12, atol=0.0)
+        _, count, _ = _assert_plain_rule(spec, row_c, col_c, blanket, table, rays)
         total += count
     assert total > 24 * 20000
 
