@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ctem.errors import UserError
+from ctem.portable import decimal_round
 
 #: Reference impactor diameter of ``N_pf`` [m] (MRF15 Section 3: ``N_pf(D_i > 10 km)``).
 NPF_REFERENCE_DIAMETER_M = 10e3
@@ -170,7 +171,10 @@ def gault_step_population(name_or_k, *, n_classes=None, d_min_m=5e-3, d_max_m=0.
     _positive("d_min_m", d_min_m)
     if n_classes > 1 and not d_max_m > d_min_m:
         raise UserError(f"d_max_m: must be > d_min_m = {d_min_m:g} (got {d_max_m!r})")
-    diameters = np.geomspace(d_min_m, d_max_m, n_classes) if n_classes > 1 else np.array([d_min_m])
+    # rounded to 12 significant digits: np.geomspace's last bit depends on the CPU's SIMD
+    # path, and the shipped presets hold these values as literals (ctem.portable)
+    diameters = decimal_round(np.geomspace(d_min_m, d_max_m, n_classes)) if n_classes > 1 \
+        else np.array([float(d_min_m)])
     if extra_class_m is not None:
         if not extra_class_m > diameters[-1]:
             raise UserError(f"extra_class_m: must be > {diameters[-1]:g} m (got {extra_class_m!r})")

@@ -39,6 +39,7 @@ import numpy as np
 from ctem.config import (CountabilityConfig, ImpactorsConfig, RunSection, SimulationConfig,
                          SurfaceConfig, TallyConfig, TargetConfig)
 from ctem.errors import UserError
+from ctem.portable import decimal_round
 
 #: Sandbox terrain names (Gault 1970; MRF15 Sec. 2.4).
 TERRAINS = ("terra-alta", "mare-exemplum", "mare-nostrum")
@@ -123,7 +124,8 @@ def sandbox_pixel_size_m(terrain: str, grid: int) -> float:
     grids = np.log([100.0, 500.0, 2000.0])
     px = np.log([PAPER_PIXEL_SIZE_M[("mare-nostrum", 100)], PAPER_PIXEL_SIZE_M[("mare-nostrum", 500)],
                  big])
-    return float(np.exp(np.interp(math.log(grid), grids, px)))
+    # rounded to 12 digits so that every CPU gives the same literal (ctem.portable)
+    return decimal_round(float(np.exp(np.interp(math.log(grid), grids, px))))
 
 
 def sandbox_config(terrain: str, grid: int, *, seed: int = 1, crater_density_per_m2=None,
