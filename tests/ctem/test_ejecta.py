@@ -46,13 +46,43 @@ def test_thickness_falls_as_the_point_source_power_law():
     far = (centres > 20) & (centres < 60)
     slope = np.polyfit(np.log(centres[far]), np.log(TABLE.thickness[far]), 1)[0]
     assert slope == pytest.approx(-(2 + 1.5 * 0.55), abs=0.03)
-    # near the rim the gravity term steepens it (Fassett et al. 2011 measured -2.8 for Orientale,
-    # McGetchin et al. 1973 about -3)
+    _, blanket = _blanket(1000.0)
+    assert blanket.thickness_m(0.9 * blanket.radius_m) == 0.0
+
+
+def _hand_thickness(landing, mu=0.55):
+    """Blanket thickness [in V_L / R_t^2] at landing distances `landing` [R_t], gravity regime.
+
+    Written from MRF15 Eqs. 1-3 alone: material launched at x = r/R_t (volume 3 x^2 dx) lands at
+    l(x) = x + C^2 (x^(-2/mu) - x) sin(2 theta), theta = 55 - 20 x deg, and spreads over the
+    ring 2 pi l |dl/dx| dx, so T(l) = 3 x^2 / (2 pi l |dl/dx|); l(x) is decreasing on (0, 1].
+    """
+    c2 = scaling.c_vpg(mu) ** 2
+    x = np.geomspace(0.02, 1.0, 200001)
+    two_theta = np.deg2rad(2.0 * (55.0 - 20.0 * x))
+    l = x + c2 * (x ** (-2 / mu) - x) * np.sin(two_theta)
+    dl_dx = (1.0 - c2 * ((2 / mu) * x ** (-2 / mu - 1) + 1.0) * np.sin(two_theta)
+             - c2 * (x ** (-2 / mu) - x) * np.cos(two_theta) * 2.0 * np.deg2rad(20.0))
+    t = 3 * x**2 / (2 * np.pi * l * np.abs(dl_dx))
+    assert np.all(np.diff(l) < 0)
+    return np.interp(np.log(landing), np.log(l[::-1]), t[::-1])
+
+
+def test_proximal_blanket_is_the_ballistic_profile_of_eqs_1_to_3():
+    # Near the rim the gravity term of Eq. 1 steepens the blanket beyond the point-source -2.825
+    # (Fassett et al. 2011 measured -2.8 for Orientale, McGetchin et al. 1973 about -3). The
+    # table bins volume in log l with width dlog; averaging and interpolating a power law of
+    # slope s there errs by about (s dlog)^2 relative, which bounds both comparisons below.
     form, blanket = _blanket(1000.0)
     r = np.linspace(blanket.radius_m, blanket.continuous_radius_m, 40)
-    slope = np.polyfit(np.log(r / blanket.radius_m), np.log(blanket.thickness_m(r)), 1)[0]
-    assert -4.0 < slope < -2.825
-    assert blanket.thickness_m(0.9 * blanket.radius_m) == 0.0
+    want = blanket.thickness_scale_m * _hand_thickness(r / blanket.transient_radius_m)
+    got = blanket.thickness_m(r)
+    slope_want = np.polyfit(np.log(r / blanket.radius_m), np.log(want), 1)[0]
+    tol = (slope_want * np.diff(TABLE.log_edges)[0]) ** 2  # 1.1e-3
+    np.testing.assert_allclose(got, want, rtol=tol)
+    slope = np.polyfit(np.log(r / blanket.radius_m), np.log(got), 1)[0]
+    assert slope == pytest.approx(slope_want, abs=tol / np.log(r[-1] / r[0]))
+    assert slope_want < -(2 + 1.5 * 0.55) - 0.5  # -3.77 for a 1 km simple crater (R_t = 0.8 R)
 
 
 def test_excavated_normalisation_puts_the_cavity_volume_in_the_blanket():
@@ -105,10 +135,15 @@ def test_rays_carry_the_annulus_volume(rng):
     s = Surface.flat(n, pix)
     rays = np.full(20, blanket.max_radius_m)
     report = ejecta.emplace_ejecta(s, 256 * pix, 256 * pix, blanket, rng=rng, soften_factor=0.0, ray_reach_m=rays)
-    assert s.volume_m3() == pytest.approx(report.deposited_volume_m3)
+    # The grid holds the excavated cavity volume (morphology's number, the normalisation), up to
+    # sampling the blanket at pixel centres. Its largest error is the jump from 0 to the thickest
+    # blanket at the rim R: a ring of half a pixel there holds T(R) 2 pi R pix / 2 (2 % here).
     r = np.linspace(blanket.radius_m, blanket.max_radius_m, 100001)
     expected = np.trapezoid(blanket.thickness_m(r) * 2 * np.pi * r, r)
-    assert report.deposited_volume_m3 == pytest.approx(expected, rel=0.03)
+    assert expected == pytest.approx(form.cavity_volume_m3(), rel=1e-3)
+    rim_band_m3 = float(blanket.thickness_m(blanket.radius_m)) * 2 * np.pi * blanket.radius_m * pix / 2
+    assert s.volume_m3() == pytest.approx(form.cavity_volume_m3(), abs=rim_band_m3)
+    assert report.deposited_volume_m3 == pytest.approx(s.volume_m3(), rel=1e-12)
     np.testing.assert_allclose(s.ejecta_thickness_m, s.elevation_m)
 
 
