@@ -19,7 +19,7 @@ from ctem.errors import UserError
 
 #: Subcommands in the order ``ctem --help`` lists them (interfaces.md).
 COMMANDS = ("demo", "scale", "targets", "run", "sandbox", "ensemble", "package", "count",
-            "match", "fit", "rplot")
+            "detect", "match", "fit", "rplot")
 
 
 class _Parser(argparse.ArgumentParser):
