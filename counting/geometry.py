@@ -1,10 +1,12 @@
 """Plane geometry of crater marking: a circle from three rim points, or from centre and rim.
 
-Owns the two gestures a counter uses to outline a crater. It owns no display code and
-no file formats. Coordinates are physical positions in metres, given as ``(y_m, x_m)``
-pairs: the same ``(row, col)`` order as napari's world coordinates when the image layer
-has ``scale=(pixel_size_m, pixel_size_m)``. The result is a centre and a rim-to-rim
-diameter, in metres; wrapping the centre onto the periodic grid is the session's job.
+Owns the two gestures a counter uses to outline a crater, and the plane geometry of the
+counting area (a polygon's area, whether a point lies inside it). It owns no display code
+and no file formats. Coordinates are physical positions in metres, always given as
+``(x_m, y_m)`` pairs, x first, as everywhere in ``counting/`` (napari's world
+coordinates are ``(y, x)``; the widget swaps them at the boundary). The result of a
+gesture is a centre and a rim-to-rim diameter, in metres; wrapping the centre onto the
+periodic grid is the session's job.
 """
 
 from __future__ import annotations
@@ -40,11 +42,11 @@ def circle_through_three_points(p1, p2, p3):
     Parameters
     ----------
     p1, p2, p3 : sequence of 2 floats
-        Points on the rim, each ``(y_m, x_m)`` [m].
+        Points on the rim, each ``(x_m, y_m)`` [m].
 
     Returns
     -------
-    centre_y_m, centre_x_m, diameter_m : float
+    centre_x_m, centre_y_m, diameter_m : float
         Circle centre [m] and diameter ``2 R`` [m].
 
     Raises
@@ -55,12 +57,12 @@ def circle_through_three_points(p1, p2, p3):
 
     Examples
     --------
-    >>> circle_through_three_points((0.0, 10.0), (10.0, 0.0), (0.0, -10.0))
+    >>> circle_through_three_points((10.0, 0.0), (0.0, 10.0), (-10.0, 0.0))
     (0.0, 0.0, 20.0)
     """
-    ay, ax = float(p1[0]), float(p1[1])
-    by, bx = float(p2[0]) - ay, float(p2[1]) - ax
-    cy, cx = float(p3[0]) - ay, float(p3[1]) - ax
+    ax, ay = float(p1[0]), float(p1[1])
+    bx, by = float(p2[0]) - ax, float(p2[1]) - ay
+    cx, cy = float(p3[0]) - ax, float(p3[1]) - ay
     # With a at the origin the general formula reduces to these terms.
     d = 2.0 * (bx * cy - by * cx)
     longest_sq = max(bx * bx + by * by, cx * cx + cy * cy, (bx - cx) ** 2 + (by - cy) ** 2)
@@ -73,7 +75,7 @@ def circle_through_three_points(p1, p2, p3):
     c2 = cx * cx + cy * cy
     ux = (cy * b2 - by * c2) / d
     uy = (bx * c2 - cx * b2) / d
-    return uy + ay, ux + ax, 2.0 * math.hypot(ux, uy)
+    return ux + ax, uy + ay, 2.0 * math.hypot(ux, uy)
 
 
 def circle_from_centre_and_rim(centre, rim):
@@ -84,24 +86,75 @@ def circle_from_centre_and_rim(centre, rim):
     Parameters
     ----------
     centre, rim : sequence of 2 floats
-        ``(y_m, x_m)`` of the centre and of a rim point [m].
+        ``(x_m, y_m)`` of the centre and of a rim point [m].
 
     Returns
     -------
-    centre_y_m, centre_x_m, diameter_m : float
+    centre_x_m, centre_y_m, diameter_m : float
         Circle centre [m] and diameter [m]; the diameter is 0 when the two points
         coincide (the session refuses such a mark).
 
     Examples
     --------
-    >>> circle_from_centre_and_rim((5.0, 5.0), (8.0, 9.0))
+    >>> circle_from_centre_and_rim((5.0, 5.0), (9.0, 8.0))
     (5.0, 5.0, 10.0)
     """
-    cy, cx = float(centre[0]), float(centre[1])
-    return cy, cx, 2.0 * math.hypot(float(rim[0]) - cy, float(rim[1]) - cx)
+    cx, cy = float(centre[0]), float(centre[1])
+    return cx, cy, 2.0 * math.hypot(float(rim[0]) - cx, float(rim[1]) - cy)
+
+
+def polygon_area_m2(vertices_m) -> float:
+    """Area [m^2] of a simple polygon, by the shoelace formula (Gauss's area formula):
+    ``A = |sum_i (x_i y_{i+1} - x_{i+1} y_i)| / 2``, vertices in either order, the ring
+    closed implicitly (e.g. Weisstein, "Polygon Area", MathWorld).
+
+    Parameters
+    ----------
+    vertices_m : sequence of (x_m, y_m)
+        The polygon's vertices [m], 3 or more, not repeating the first at the end.
+
+    Examples
+    --------
+    >>> polygon_area_m2([(0.0, 0.0), (4.0, 0.0), (4.0, 3.0)])
+    6.0
+    """
+    pts = [(float(x), float(y)) for x, y in vertices_m]
+    if len(pts) < 3:
+        return 0.0
+    x0, y0 = pts[0]           # relative to a vertex: no loss of precision far from 0
+    twice = 0.0
+    for (xa, ya), (xb, yb) in zip(pts, pts[1:] + pts[:1]):
+        twice += (xa - x0) * (yb - y0) - (xb - x0) * (ya - y0)
+    return abs(twice) / 2.0
+
+
+def points_in_polygon(x_m, y_m, vertices_m):
+    """Whether each point ``(x_m[i], y_m[i])`` lies inside the polygon (even-odd rule).
+
+    The crossing-number test (Shimrat 1962, Algorithm 112, Comm. ACM 5, 434): a point is
+    inside when a ray from it towards +x crosses the polygon's edges an odd number of
+    times. Points exactly on an edge may fall either way.
+
+    Examples
+    --------
+    >>> points_in_polygon([1.0, 5.0], [1.0, 1.0], [(0, 0), (4, 0), (4, 4), (0, 4)]).tolist()
+    [True, False]
+    """
+    import numpy as np
+
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    inside = np.zeros(np.broadcast(x, y).shape, dtype=bool)
+    pts = [(float(a), float(b)) for a, b in vertices_m]
+    for (xa, ya), (xb, yb) in zip(pts, pts[1:] + pts[:1]):
+        crosses = (ya > y) != (yb > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_cross = xa + (y - ya) * (xb - xa) / (yb - ya)
+        inside ^= crosses & (x < x_cross)
+    return inside
 
 
 __all__ = [
     "COLLINEAR_TOLERANCE", "CollinearPointsError", "circle_through_three_points",
-    "circle_from_centre_and_rim",
+    "circle_from_centre_and_rim", "polygon_area_m2", "points_in_polygon",
 ]

@@ -1,46 +1,76 @@
 """State of one counting session: one counter's marks on one surface, never lost.
 
 Pure Python: importable without Qt or napari. Owns the marks, the gestures' effect on
-them (add, move, resize, set confidence, delete), the undo/redo stack, the autosave
-after every change, resuming an earlier session, and the time spent. It owns no
-display code; the file formats belong to :mod:`ctem.io` (counts CSV, atomic writes)
-and :mod:`counting.io` (packages, craterstats export).
+them (add, move, resize, set confidence or class, delete), the undo/redo stack (kept
+across sittings), the counting area, the autosave after every change, resuming an
+earlier session with the counter's settings, the one-window lock
+(:mod:`counting.lock`) and the time spent. It owns no display code; the file formats
+belong to :mod:`ctem.io` (counts CSV, atomic writes) and :mod:`counting.io`
+(packages, craterstats export).
 
 Conventions
 -----------
 Positions are physical, in metres: pixel ``(row, col)`` has its centre at
-``x_m = col * pixel_size_m``, ``y_m = row * pixel_size_m`` (interfaces.md). On a
-periodic surface every centre is wrapped into ``[0, side)`` and distances are
-minimum-image distances. ``diameter_m`` is the rim-to-rim diameter of the mark.
+``x_m = col * pixel_size_m``, ``y_m = row * pixel_size_m`` (interfaces.md). Every
+method takes x before y. On a periodic surface every centre is wrapped into
+``[0, side)`` and distances are minimum-image distances. ``diameter_m`` is the
+rim-to-rim diameter of the mark.
 
 Files (beside the package, written atomically after every change)
 ------------------------------------------------------------------
 ``counts-<counter>.csv``
     The counts table of interfaces.md: ``mark_id, surface_id, x_m, y_m, diameter_m,
-    counter, created_utc`` plus the optional ``confidence`` (empty when not given)
-    and ``modified_utc``.
+    counter, created_utc`` plus the optional ``confidence`` (empty when not given),
+    ``modified_utc`` and the extra column ``crater_class`` (one of
+    :data:`CRATER_CLASSES`, empty when not given).
 ``counts-<counter>.session.json``
     ``counter``, ``surface_id``, ``time_spent_s`` (active time, see
     :class:`CountingSession`), ``num_marks``, ``started_utc``, ``last_saved_utc``,
-    ``num_openings`` and ``format``.
+    ``num_openings``, ``format``; ``area_polygon_m`` (the counting area's vertices
+    ``[x_m, y_m]``, or ``null`` for the whole surface); ``ui`` (the counter's view and
+    settings, kept for the widget, see :meth:`CountingSession.set_ui_state`); and
+    ``history`` (the last :data:`SAVED_HISTORY_STEPS` undo and redo steps with a digest
+    of the marks they apply to).
+``counts-<counter>.lock``
+    Present while a session is open (:mod:`counting.lock`).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import json
 import math
 import re
 import time
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+import numpy as np
+
 from ctem import io as ctem_io
+from counting.geometry import points_in_polygon, polygon_area_m2
+from counting.lock import SessionLock
 from ctem.catalog import COUNTS_COLUMNS, COUNTS_OPTIONAL
 from ctem.errors import UserError
 
-#: Version tag written into the session sidecar.
-SESSION_FORMAT = "ctem-counting-session/1"
+#: Version tag written into the session sidecar (2: area, ui settings, undo history).
+SESSION_FORMAT = "ctem-counting-session/2"
+
+#: Classes a counter may give a mark (an extra ``crater_class`` column of the counts):
+#: a fresh crater with a sharp rim; a degraded one, rim subdued; a ghost, only a ring
+#: or a shadow left; a secondary (from another crater's ejecta). The classes of lunar
+#: crater catalogues and of CraterTools and Moon Mappers counts (e.g. Robbins 2019,
+#: JGR Planets 124, 871: degradation states; Robbins et al. 2014, Icarus 234, 109).
+CRATER_CLASSES = ("fresh", "degraded", "ghost", "secondary")
+
+#: Column of the counts CSV that holds the class (an extra column: interfaces.md allows them).
+CLASS_COLUMN = "crater_class"
+
+#: How many undo (and redo) steps the sidecar keeps for the next sitting. Each step is
+#: two marks of JSON (~300 bytes), so 500 steps keep the sidecar near 150 kB and its
+#: write under a few milliseconds.
+SAVED_HISTORY_STEPS = 500
 
 #: Smallest countable crater when ``surface.json`` does not give one, in pixels across.
 #: 10 px follows the original CTEM's ``SMALLESTCOUNTABLE = 10`` (pixels a crater must
@@ -168,6 +198,8 @@ class Mark:
     """Marked rim-to-rim diameter [m]."""
     confidence: float | None
     """Counter's confidence in [0, 1] [dimensionless], or ``None`` if not given."""
+    crater_class: str | None = None
+    """One of :data:`CRATER_CLASSES`, or ``None`` if not given."""
     created_utc: str
     """ISO 8601 UTC time the mark was made."""
     modified_utc: str
@@ -177,11 +209,12 @@ class Mark:
 class CountingSession:
     """The marks one counter made on one surface, with undo/redo and autosave.
 
-    Every change (add, move, resize, confidence, delete, undo, redo) is written at once
-    to ``counts-<counter>.csv`` and its session sidecar, each atomically (temporary
-    file, flush, fsync, rename; :func:`ctem.io.atomic_write_text`), so a process killed
-    at any moment leaves the last completed change on disk. Use :meth:`open` to start
-    or resume a session.
+    Every change (add, move, resize, confidence, class, delete, undo, redo, counting
+    area) is written at once to ``counts-<counter>.csv`` and its session sidecar, each
+    atomically (temporary file, flush, fsync, rename; :func:`ctem.io.atomic_write_text`),
+    so a process killed at any moment leaves the last completed change on disk. Use
+    :meth:`open` to start or resume a session; it takes the counter's lock
+    (:class:`counting.lock.SessionLock`), which :meth:`close` gives back.
 
     Time spent is the sum of the gaps between consecutive actions since the session
     was opened, each gap capped at `idle_limit_s`, added to the time recorded by
@@ -221,28 +254,46 @@ class CountingSession:
         self._last_action = clock()
         self._started_utc = utc_now_iso()
         self._num_openings = 1
+        self._area_polygon_m: tuple[tuple[float, float], ...] | None = None
+        self._ui: dict = {}
+        self._lock: SessionLock | None = None
+        self.history_note = ""
+        """Why the undo history of an earlier sitting was not restored ("" if it was, or none)."""
 
     # ------------------------------------------------------------------ opening
     @classmethod
     def open(cls, surface, counter, directory, *, clock=time.monotonic,
-             idle_limit_s=DEFAULT_IDLE_LIMIT_S):
+             idle_limit_s=DEFAULT_IDLE_LIMIT_S, lock=True):
         """Start a new session, or resume the one saved in `directory` for `counter`.
 
         A new session writes an empty counts file at once, so the file exists from
-        the first moment. A resumed session reloads every mark, continues the mark ids
-        and adds to the recorded time spent; the undo history of earlier sessions is
-        not kept.
+        the first moment. A resumed session reloads every mark, the counting area, the
+        counter's settings (:attr:`ui_state`) and the undo history, continues the mark
+        ids and adds to the recorded time spent.
+
+        Parameters
+        ----------
+        lock : bool, keyword-only
+            Take the counter's lock (``counts-<counter>.lock``), so that no second
+            window or process writes the same counts file; :meth:`close` releases it.
 
         Raises
         ------
         UserError
-            Bad counter name; an existing counts file that does not parse, belongs to
+            Bad counter name; the counter's lock held by a live process (or another
+            window of this one); an existing counts file that does not parse, belongs to
             another surface or counter; an unreadable session sidecar.
         """
         session = cls(surface, counter, directory, clock=clock, idle_limit_s=idle_limit_s)
-        if session.counts_path.exists():
-            session._load()
-        session._save()
+        if lock:
+            session._lock = SessionLock(session.directory, session.counter)
+        try:
+            if session.counts_path.exists():
+                session._load()
+            session._save()
+        except BaseException:
+            session.release_lock()
+            raise
         return session
 
     def _load(self):
@@ -265,10 +316,15 @@ class CountingSession:
             if conf is not None and not 0.0 <= conf <= 1.0:
                 raise UserError(f"counts: {path} column confidence must be in [0, 1] "
                                 f"(mark_id {row.mark_id}: {conf})")
+            cls_ = getattr(row, CLASS_COLUMN, None)
+            cls_ = None if cls_ is None or _isnan(cls_) or str(cls_) == "" else str(cls_)
+            if cls_ is not None and cls_ not in CRATER_CLASSES:
+                raise UserError(f"counts: {path} column {CLASS_COLUMN} must be one of "
+                                f"{', '.join(CRATER_CLASSES)} or empty (mark_id {row.mark_id}: {cls_!r})")
             modified = getattr(row, "modified_utc", None)
             mark = Mark(
                 mark_id=int(row.mark_id), x_m=float(row.x_m), y_m=float(row.y_m),
-                diameter_m=float(row.diameter_m), confidence=conf,
+                diameter_m=float(row.diameter_m), confidence=conf, crater_class=cls_,
                 created_utc=str(row.created_utc),
                 modified_utc=str(row.created_utc) if modified is None or _isnan(modified)
                 else str(modified),
@@ -281,10 +337,36 @@ class CountingSession:
                 self._time_before_s = float(info["time_spent_s"])
                 self._started_utc = str(info["started_utc"])
                 self._num_openings = int(info.get("num_openings", 1)) + 1
+                polygon = info.get("area_polygon_m")
+                ui = info.get("ui", {})
+                history = info.get("history")
             except (ValueError, KeyError, TypeError) as exc:
                 raise UserError(f"session: {self.session_path} is not a valid session file "
                                 f"({exc.__class__.__name__}); move it away to start the clock afresh"
                                 ) from None
+            if polygon is not None:
+                self._area_polygon_m = self._checked_polygon(polygon)
+            self._ui = dict(ui) if isinstance(ui, dict) else {}
+            self._restore_history(history)
+            self._next_id = max([self._next_id, int(info.get("next_mark_id", 0))])
+
+    def _restore_history(self, history):
+        """Take the undo/redo steps saved by the last sitting, if they fit the marks on disk."""
+        if not history:
+            return
+        try:
+            undo = [_step_from_json(step) for step in history["undo"]]
+            redo = [_step_from_json(step) for step in history["redo"]]
+            digest = str(history["marks_digest"])
+        except (KeyError, TypeError, ValueError):
+            self.history_note = "the saved undo history was unreadable and is dropped"
+            return
+        if digest != _marks_digest(self._marks.values()):
+            # The counts file changed after the history was written (a kill between the
+            # two writes, or an edit by hand): undoing would apply to other marks.
+            self.history_note = "the saved undo history did not match the marks and is dropped"
+            return
+        self._undo, self._redo = undo, redo
 
     # ------------------------------------------------------------------ queries
     @property
@@ -302,6 +384,9 @@ class CountingSession:
     def __len__(self):
         return len(self._marks)
 
+    def __contains__(self, mark_id):
+        return mark_id in self._marks
+
     @property
     def can_undo(self) -> bool:
         """Whether there is a change to undo."""
@@ -317,21 +402,51 @@ class CountingSession:
         """Active counting time over all sessions so far [s]."""
         return self._time_before_s + self._time_now_s
 
+    @property
+    def ui_state(self) -> dict:
+        """The counter's view and settings as last saved (a copy; see :meth:`set_ui_state`)."""
+        return json.loads(json.dumps(self._ui))
+
+    @property
+    def area_polygon_m(self):
+        """The counting area's vertices ``((x_m, y_m), ...)``, or ``None`` for the whole surface."""
+        return self._area_polygon_m
+
+    @property
+    def area_m2(self) -> float:
+        """The counting area [m^2]: the polygon's, else the whole surface's."""
+        if self._area_polygon_m is None:
+            return self.surface.area_m2
+        return polygon_area_m2(self._area_polygon_m)
+
+    def in_area(self, marks=None):
+        """The marks (default: all) whose centre lies in the counting area, in mark_id order.
+
+        Craters are counted by their centre, as in craterstats and CraterTools: a crater
+        whose centre is inside the area counts fully, one whose centre is outside not at all.
+        """
+        marks = self.marks if marks is None else list(marks)
+        if self._area_polygon_m is None or not marks:
+            return marks
+        inside = points_in_polygon([m.x_m for m in marks], [m.y_m for m in marks],
+                                   self._area_polygon_m)
+        return [m for m, keep in zip(marks, inside) if keep]
+
     def is_below_smallest(self, diameter_m) -> bool:
         """Whether a diameter [m] is below the smallest countable size of the surface."""
         return float(diameter_m) < self.surface.min_countable_diameter_m
 
-    def distance_m(self, y1_m, x1_m, y2_m, x2_m) -> float:
+    def distance_m(self, x1_m, y1_m, x2_m, y2_m) -> float:
         """Distance between two positions [m]; minimum-image on a periodic surface."""
-        dy = float(y2_m) - float(y1_m)
         dx = float(x2_m) - float(x1_m)
+        dy = float(y2_m) - float(y1_m)
         if self.surface.periodic:
-            h, w = self.surface.height_m, self.surface.width_m
-            dy = (dy + h / 2.0) % h - h / 2.0
+            w, h = self.surface.width_m, self.surface.height_m
             dx = (dx + w / 2.0) % w - w / 2.0
-        return math.hypot(dy, dx)
+            dy = (dy + h / 2.0) % h - h / 2.0
+        return math.hypot(dx, dy)
 
-    def find_mark(self, y_m, x_m, *, tolerance_m=0.0):
+    def find_mark(self, x_m, y_m, *, tolerance_m=0.0):
         """The mark under a position, or ``None``.
 
         A mark is under the position when the position lies within its circle widened by
@@ -341,49 +456,63 @@ class CountingSession:
         best, best_score = None, (math.inf, math.inf)
         for mark in self._marks.values():
             radius_m = mark.diameter_m / 2.0
-            dist_m = self.distance_m(y_m, x_m, mark.y_m, mark.x_m)
+            dist_m = self.distance_m(x_m, y_m, mark.x_m, mark.y_m)
             if dist_m <= radius_m + tolerance_m:
                 score = (mark.diameter_m, dist_m)
                 if best is None or score < best_score:
                     best, best_score = mark.mark_id, score
         return best
 
+    def neighbour(self, mark_id, step):
+        """The mark `step` places after `mark_id` in mark_id order, wrapping; ``None`` if no marks.
+
+        With `mark_id` ``None`` (nothing selected) step +1 gives the first mark and -1 the last.
+        """
+        ids = sorted(self._marks)
+        if not ids:
+            return None
+        if mark_id not in self._marks:
+            return ids[0] if step > 0 else ids[-1]
+        return ids[(ids.index(mark_id) + int(step)) % len(ids)]
+
     def to_table(self):
-        """The marks as a counts table (pandas DataFrame, interfaces.md columns)."""
+        """The marks as a counts table (pandas DataFrame, interfaces.md columns + ``crater_class``)."""
         import pandas as pd
 
-        rows = [
-            {
-                "mark_id": m.mark_id, "surface_id": self.surface.surface_id,
-                "x_m": m.x_m, "y_m": m.y_m, "diameter_m": m.diameter_m,
-                "counter": self.counter, "created_utc": m.created_utc,
-                "confidence": m.confidence, "modified_utc": m.modified_utc,
-            }
-            for m in self.marks
-        ]
-        columns = list(COUNTS_COLUMNS) + list(_OPTIONAL_COLUMNS)
-        table = pd.DataFrame(rows, columns=columns)
-        table["mark_id"] = table["mark_id"].astype("int64")
-        for col in ("x_m", "y_m", "diameter_m", "confidence"):
-            table[col] = table[col].astype("float64")
+        marks = self.marks
+        columns = list(COUNTS_COLUMNS) + list(_OPTIONAL_COLUMNS) + [CLASS_COLUMN]
+        table = pd.DataFrame({
+            "mark_id": np.array([m.mark_id for m in marks], dtype=np.int64),
+            "surface_id": [self.surface.surface_id] * len(marks),
+            "x_m": np.array([m.x_m for m in marks], dtype=np.float64),
+            "y_m": np.array([m.y_m for m in marks], dtype=np.float64),
+            "diameter_m": np.array([m.diameter_m for m in marks], dtype=np.float64),
+            "counter": [self.counter] * len(marks),
+            "created_utc": [m.created_utc for m in marks],
+            "confidence": np.array([np.nan if m.confidence is None else m.confidence
+                                    for m in marks], dtype=np.float64),
+            "modified_utc": [m.modified_utc for m in marks],
+            CLASS_COLUMN: [m.crater_class or "" for m in marks],
+        }, columns=columns)
         return table
 
     # ------------------------------------------------------------------ changes
-    def add(self, x_m, y_m, diameter_m, *, confidence=None) -> Mark:
+    def add(self, x_m, y_m, diameter_m, *, confidence=None, crater_class=None) -> Mark:
         """Record a new mark, save, and return it.
 
         Raises
         ------
         UserError
             Non-finite position, a diameter that is not > 0 or not smaller than the
-            surface, a confidence outside [0, 1], or (non-periodic surface) a centre
-            outside the image.
+            surface, a confidence outside [0, 1], a class not in :data:`CRATER_CLASSES`,
+            or (non-periodic surface) a centre outside the image.
         """
         x_m, y_m = self._checked_position(x_m, y_m)
         now = utc_now_iso()
         mark = Mark(mark_id=self._next_id, x_m=x_m, y_m=y_m,
                     diameter_m=self._checked_diameter(diameter_m),
                     confidence=_checked_confidence(confidence),
+                    crater_class=_checked_class(crater_class),
                     created_utc=now, modified_utc=now)
         self._next_id += 1
         self._apply(None, mark)
@@ -401,6 +530,10 @@ class CountingSession:
     def set_confidence(self, mark_id, confidence) -> Mark:
         """Set (or, with ``None``, clear) a mark's confidence, save, and return the new mark."""
         return self._change(mark_id, confidence=_checked_confidence(confidence))
+
+    def set_class(self, mark_id, crater_class) -> Mark:
+        """Set (or, with ``None``, clear) a mark's class, save, and return the new mark."""
+        return self._change(mark_id, crater_class=_checked_class(crater_class))
 
     def delete(self, mark_id) -> Mark:
         """Delete a mark, save, and return the deleted mark."""
@@ -428,13 +561,48 @@ class CountingSession:
         self._save()
         return (before or after).mark_id
 
+    def set_area_polygon(self, vertices_m) -> float:
+        """Set the counting area to the polygon `vertices_m` ``[(x_m, y_m), ...]`` (or, with
+        ``None``, the whole surface), save, and return the area [m^2].
+
+        Raises
+        ------
+        UserError
+            Fewer than 3 vertices, a non-finite vertex, a vertex off the surface, or a
+            polygon of no area.
+        """
+        self._area_polygon_m = None if vertices_m is None else self._checked_polygon(vertices_m)
+        self._save()
+        return self.area_m2
+
+    def set_ui_state(self, state, *, save=True) -> None:
+        """Keep the counter's view and settings (a JSON-able dict) for the next sitting.
+
+        The session stores `state` as given, without reading it (the widget owns its
+        keys). It goes to disk with every save; ``save=True`` writes the sidecar now.
+        """
+        try:
+            self._ui = json.loads(json.dumps(state))
+        except (TypeError, ValueError):
+            raise UserError("ui state: must be a JSON-able dict") from None
+        if save:
+            self._save_sidecar()
+
     def touch(self) -> None:
         """Note activity that changes no mark (e.g. panning) for the time spent; saves nothing."""
         self._tick()
 
     def close(self) -> None:
-        """Add the time since the last action and save the sidecar (idempotent)."""
-        self._save()
+        """Add the time since the last action, save the sidecar and release the lock (idempotent)."""
+        self._tick()
+        if self._lock is None or self._lock.held:
+            self._save_sidecar()
+        self.release_lock()
+
+    def release_lock(self) -> None:
+        """Give the counter's lock back (idempotent); the session should not be changed after."""
+        if self._lock is not None:
+            self._lock.release()
 
     # ------------------------------------------------------------------ internals
     def _change(self, mark_id, **fields) -> Mark:
@@ -465,17 +633,30 @@ class CountingSession:
         self._tick()
         # Counts first: they are what matters; the sidecar only carries bookkeeping.
         ctem_io.write_counts(self.counts_path, self.to_table())
+        self._save_sidecar()
+
+    def _save_sidecar(self):
+        keep = SAVED_HISTORY_STEPS
         info = {
             "format": SESSION_FORMAT,
             "counter": self.counter,
             "surface_id": self.surface.surface_id,
             "time_spent_s": round(self.time_spent_s, 3),
             "num_marks": len(self._marks),
+            "next_mark_id": self._next_id,
             "started_utc": self._started_utc,
             "last_saved_utc": utc_now_iso(),
             "num_openings": self._num_openings,
+            "area_polygon_m": None if self._area_polygon_m is None
+            else [list(v) for v in self._area_polygon_m],
+            "ui": self._ui,
+            "history": {
+                "marks_digest": _marks_digest(self._marks.values()),
+                "undo": [_step_to_json(step) for step in self._undo[-keep:]],
+                "redo": [_step_to_json(step) for step in self._redo[-keep:]],
+            },
         }
-        ctem_io.atomic_write_text(self.session_path, json.dumps(info, indent=2) + "\n")
+        ctem_io.atomic_write_text(self.session_path, json.dumps(info, separators=(",", ":")) + "\n")
 
     def _checked_position(self, x_m, y_m):
         x_m, y_m = float(x_m), float(y_m)
@@ -490,7 +671,7 @@ class CountingSession:
             if not (-half_m <= x_m < s.width_m - half_m and -half_m <= y_m < s.height_m - half_m):
                 raise UserError(
                     f"mark position: must lie on the image, x_m in [{-half_m}, {s.width_m - half_m}),"
-                    f" y_m in [{-half_m}, {s.height_m - half_m}) (got {x_m:.3f}, {y_m:.3f})")
+                    f" y_m in [{-half_m}, {s.height_m - half_m}) (got {x_m:.6g}, {y_m:.6g})")
         return x_m, y_m
 
     def _checked_diameter(self, diameter_m):
@@ -500,6 +681,25 @@ class CountingSession:
             raise UserError(f"diameter_m: must be > 0 and <= {largest_m:g} m, the surface's "
                             f"side (got {diameter_m!r})")
         return diameter_m
+
+    def _checked_polygon(self, vertices_m):
+        try:
+            pts = tuple((float(x), float(y)) for x, y in vertices_m)
+        except (TypeError, ValueError):
+            raise UserError("area_polygon_m: must be a list of (x_m, y_m) vertices") from None
+        if len(pts) < 3:
+            raise UserError(f"area_polygon_m: needs at least 3 vertices (got {len(pts)})")
+        s = self.surface
+        half_m = s.pixel_size_m / 2.0
+        for x, y in pts:
+            if not (math.isfinite(x) and math.isfinite(y)
+                    and -half_m <= x <= s.width_m - half_m and -half_m <= y <= s.height_m - half_m):
+                raise UserError(f"area_polygon_m: every vertex must lie on the surface, x_m in "
+                                f"[{-half_m:g}, {s.width_m - half_m:g}], y_m in "
+                                f"[{-half_m:g}, {s.height_m - half_m:g}] (got {x:.6g}, {y:.6g})")
+        if not polygon_area_m2(pts) > 0.0:
+            raise UserError("area_polygon_m: the polygon encloses no area")
+        return pts
 
 
 def _checked_confidence(confidence):
@@ -511,6 +711,35 @@ def _checked_confidence(confidence):
     return confidence
 
 
+def _checked_class(crater_class):
+    if crater_class is None or crater_class == "":
+        return None
+    if crater_class not in CRATER_CLASSES:
+        raise UserError(f"crater_class: must be one of {', '.join(CRATER_CLASSES)} or empty "
+                        f"(got {crater_class!r})")
+    return str(crater_class)
+
+
+def _marks_digest(marks) -> str:
+    """SHA-256 of the marks as the counts file stores them (floats to 6 decimals), by id."""
+    text = "\n".join(
+        f"{m.mark_id},{m.x_m:.6f},{m.y_m:.6f},{m.diameter_m:.6f},"
+        f"{'' if m.confidence is None else f'{m.confidence:.6f}'},{m.crater_class or ''}"
+        for m in sorted(marks, key=lambda m: m.mark_id))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _step_to_json(step):
+    return [None if m is None else asdict(m) for m in step]
+
+
+def _step_from_json(step):
+    before, after = (None if m is None else Mark(**m) for m in step)
+    if before is None and after is None:
+        raise ValueError("empty step")
+    return before, after
+
+
 def _isnan(value) -> bool:
     try:
         return math.isnan(float(value))
@@ -519,6 +748,6 @@ def _isnan(value) -> bool:
 
 
 __all__ = [
-    "SESSION_FORMAT", "DEFAULT_SMALLEST_COUNTED_PX", "DEFAULT_IDLE_LIMIT_S", "SurfaceInfo", "Mark",
+    "SESSION_FORMAT", "CRATER_CLASSES", "CLASS_COLUMN", "SAVED_HISTORY_STEPS", "DEFAULT_SMALLEST_COUNTED_PX", "DEFAULT_IDLE_LIMIT_S", "SurfaceInfo", "Mark",
     "CountingSession", "validate_counter_name", "counts_path", "session_path", "utc_now_iso",
 ]

@@ -126,8 +126,12 @@ def test_positions_wrap_on_a_periodic_surface(tmp_path):
     m = s.add(-5.0, SIDE_M + 15.0, 100.0)
     assert (m.x_m, m.y_m) == pytest.approx((SIDE_M - 5.0, 15.0))
     # Minimum-image distance across the edge.
+    assert s.distance_m(1.0, 1.0, SIDE_M - 1.0, 1.0) == pytest.approx(2.0)     # x first
     assert s.distance_m(1.0, 1.0, 1.0, SIDE_M - 1.0) == pytest.approx(2.0)
-    assert s.find_mark(20.0, 10.0) == m.mark_id              # across the x edge
+    assert s.distance_m(0.0, 0.0, 30.0, 40.0) == pytest.approx(50.0)
+    assert s.find_mark(10.0, 20.0) == m.mark_id              # across the x edge
+    assert s.find_mark(10.0, 60.0) == m.mark_id
+    assert s.find_mark(60.0, 10.0) is None                   # (x, y) order: not (y, x)
     assert s.find_mark(320.0, 320.0) is None
 
 
@@ -135,9 +139,9 @@ def test_find_mark_prefers_the_small_crater_inside_a_big_one(tmp_path):
     s = CountingSession.open(SURFACE, "carol", tmp_path)
     big = s.add(300.0, 300.0, 400.0)
     small = s.add(360.0, 300.0, 40.0)
-    assert s.find_mark(300.0, 362.0) == small.mark_id
-    assert s.find_mark(300.0, 250.0) == big.mark_id
-    assert s.find_mark(300.0, 385.0, tolerance_m=10.0) == small.mark_id
+    assert s.find_mark(362.0, 300.0) == small.mark_id
+    assert s.find_mark(250.0, 300.0) == big.mark_id
+    assert s.find_mark(385.0, 300.0, tolerance_m=10.0) == small.mark_id
 
 
 def test_smallest_countable_size_from_surface_or_ten_pixels():
@@ -205,7 +209,7 @@ def test_resume_continues_marks_ids_and_time(tmp_path):
     for k, v in marks_before.items():
         assert in_memory(r)[k] == pytest.approx(v)
     assert r.marks[0].confidence == pytest.approx(0.25) and r.marks[1].confidence is None
-    assert not r.can_undo                                  # history of earlier sessions is not kept
+    assert r.can_undo                                      # the history of the earlier sitting is kept
     clock2.t += 5.0
     m = r.add(300.0, 300.0, 140.0)
     assert m.mark_id == 3
@@ -231,6 +235,7 @@ def test_idle_gaps_are_capped_in_the_time_spent(tmp_path):
 def test_resume_refuses_another_surface_or_counter(tmp_path):
     s = CountingSession.open(SURFACE, "hank", tmp_path)
     s.add(1.0, 1.0, 100.0)
+    s.close()
     other = SurfaceInfo(surface_id="pkg-9999", pixel_size_m=10.0, shape=(64, 64))
     with pytest.raises(UserError, match="belongs to surface_id pkg-0007, not pkg-9999"):
         CountingSession.open(other, "hank", tmp_path)
@@ -247,7 +252,7 @@ def test_resume_refuses_another_surface_or_counter(tmp_path):
     ("mark_id,surface_id,x_m,y_m,diameter_m,counter,created_utc\n"
      "1,pkg-0007,1,1,-4,jo,2024\n", "column diameter_m must be > 0"),
     ("mark_id,surface_id,x_m,y_m,diameter_m,counter,created_utc,confidence\n"
-     "1,pkg-0007,1,1,4,jo,2024,3\n", r"confidence must be in \[0, 1\]"),
+     "1,pkg-0007,1,1,4,jo,2024,3\n", r"confidence must be (a number )?in \[0, 1\]"),
     ("", "is empty"),
 ])
 def test_a_damaged_counts_file_is_refused_and_left_untouched(tmp_path, text, match):
@@ -260,6 +265,7 @@ def test_a_damaged_counts_file_is_refused_and_left_untouched(tmp_path, text, mat
 
 def test_a_damaged_session_sidecar_is_refused(tmp_path):
     s = CountingSession.open(SURFACE, "kim", tmp_path)
+    s.close()
     s.session_path.write_text("{not json")
     with pytest.raises(UserError, match="not a valid session file"):
         CountingSession.open(SURFACE, "kim", tmp_path)
@@ -278,3 +284,128 @@ def test_same_gestures_same_file_contents_apart_from_times(tmp_path):
         tables.append(ctem_io.read_counts(s.counts_path)[["mark_id", "x_m", "y_m", "diameter_m",
                                                            "confidence"]])
     assert tables[0].equals(tables[1])
+
+
+# ---------------------------------------------------------------- classes, area, resume, lock
+def test_classes_are_saved_in_an_extra_column_and_validated(tmp_path):
+    s = CountingSession.open(SURFACE, "olga", tmp_path)
+    a = s.add(100.0, 100.0, 120.0, crater_class="ghost")
+    b = s.add(200.0, 200.0, 120.0)
+    s.set_class(b.mark_id, "secondary")
+    table = ctem_io.read_counts(s.counts_path)
+    assert table["crater_class"].tolist() == ["ghost", "secondary"]
+    s.set_class(a.mark_id, None)
+    assert ctem_io.read_counts(s.counts_path)["crater_class"].fillna("").tolist() == ["", "secondary"]
+    with pytest.raises(UserError, match="crater_class: must be one of fresh, degraded, ghost, secondary"):
+        s.add(1.0, 1.0, 100.0, crater_class="big")
+    s.undo()                                               # the class change is one undo step
+    assert s.mark(a.mark_id).crater_class == "ghost"
+    s.close()
+    r = CountingSession.open(SURFACE, "olga", tmp_path)
+    assert [m.crater_class for m in r.marks] == ["ghost", "secondary"]
+    r.close()
+
+
+def test_counting_area_polygon_gives_the_area_and_the_marks_inside(tmp_path):
+    s = CountingSession.open(SURFACE, "pia", tmp_path)
+    assert s.area_m2 == pytest.approx(SIDE_M**2)
+    inside = s.add(150.0, 100.0, 120.0)
+    s.add(500.0, 500.0, 120.0)
+    # A right triangle with legs 400 m and 300 m: 60,000 m^2.
+    assert s.set_area_polygon([(0.0, 0.0), (400.0, 0.0), (0.0, 300.0)]) == pytest.approx(6.0e4)
+    assert [m.mark_id for m in s.in_area()] == [inside.mark_id]
+    with pytest.raises(UserError, match="area_polygon_m: needs at least 3 vertices"):
+        s.set_area_polygon([(0.0, 0.0), (1.0, 1.0)])
+    with pytest.raises(UserError, match="every vertex must lie on the surface"):
+        s.set_area_polygon([(0.0, 0.0), (900.0, 0.0), (0.0, 10.0)])
+    with pytest.raises(UserError, match="encloses no area"):
+        s.set_area_polygon([(0.0, 0.0), (10.0, 10.0), (20.0, 20.0)])
+    s.close()
+    r = CountingSession.open(SURFACE, "pia", tmp_path)
+    assert r.area_polygon_m == ((0.0, 0.0), (400.0, 0.0), (0.0, 300.0))
+    assert r.area_m2 == pytest.approx(6.0e4)
+    r.set_area_polygon(None)
+    assert r.area_m2 == pytest.approx(SIDE_M**2)
+    r.close()
+
+
+def test_undo_history_and_settings_survive_a_resume(tmp_path):
+    s = CountingSession.open(SURFACE, "quin", tmp_path)
+    s.add(100.0, 100.0, 120.0)
+    s.add(200.0, 200.0, 130.0)
+    s.move(1, 110.0, 120.0)
+    s.undo()                                               # one step on the redo stack
+    s.set_ui_state({"tool": "drag", "view": {"centre_m": [1.0, 2.0], "zoom": 3.5}})
+    s.close()
+    r = CountingSession.open(SURFACE, "quin", tmp_path)
+    assert r.ui_state == {"tool": "drag", "view": {"centre_m": [1.0, 2.0], "zoom": 3.5}}
+    assert r.can_redo and r.history_note == ""
+    r.redo()
+    assert r.mark(1).x_m == pytest.approx(110.0)
+    r.undo()
+    r.undo()                                               # undoes the add of mark 2
+    r.undo()                                               # undoes the add of mark 1
+    assert len(r) == 0 and not r.can_undo
+    assert r.add(5.0, 5.0, 100.0).mark_id == 3             # ids are never reused, even after undo
+    r.close()
+
+
+def test_a_history_that_does_not_fit_the_marks_is_dropped(tmp_path):
+    s = CountingSession.open(SURFACE, "rita", tmp_path)
+    s.add(100.0, 100.0, 120.0)
+    s.close()
+    # The counts file changed behind the sidecar's back (an edit by hand).
+    table = ctem_io.read_counts(s.counts_path)
+    table.loc[0, "x_m"] = 300.0
+    ctem_io.write_counts(s.counts_path, table)
+    r = CountingSession.open(SURFACE, "rita", tmp_path)
+    assert not r.can_undo and "did not match the marks" in r.history_note
+    assert r.mark(1).x_m == pytest.approx(300.0)
+    r.close()
+
+
+def test_one_session_per_counter_and_folder(tmp_path):
+    from counting.lock import lock_path, read_lock
+
+    s = CountingSession.open(SURFACE, "sam", tmp_path)
+    assert read_lock(lock_path(tmp_path, "sam"))["pid"] == __import__("os").getpid()
+    with pytest.raises(UserError, match="counter: sam already has this package open in another window"):
+        CountingSession.open(SURFACE, "sam", tmp_path)
+    other = CountingSession.open(SURFACE, "tom", tmp_path)   # another counter: fine
+    s.close()
+    assert not lock_path(tmp_path, "sam").exists()
+    again = CountingSession.open(SURFACE, "sam", tmp_path)   # closed: may open again
+    again.close()
+    other.close()
+
+
+def test_a_stale_lock_is_cleared(tmp_path):
+    import subprocess
+    import sys
+
+    from counting.lock import holder, lock_path
+
+    # A lock left by a process that has exited.
+    proc = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    dead_pid = int(proc.stdout)
+    path = lock_path(tmp_path, "ursula")
+    path.write_text(json.dumps({"pid": dead_pid, "host": __import__("socket").gethostname()}))
+    assert holder(path) is None
+    s = CountingSession.open(SURFACE, "ursula", tmp_path)
+    assert s._lock.cleared_stale
+    s.close()
+    # A half-written lock (not JSON) is stale too.
+    path.write_text('{"pid": ')
+    CountingSession.open(SURFACE, "ursula", tmp_path).close()
+
+
+def test_next_and_previous_mark_wrap_in_id_order(tmp_path):
+    s = CountingSession.open(SURFACE, "vera", tmp_path)
+    assert s.neighbour(None, +1) is None
+    for x in (10.0, 20.0, 30.0):
+        s.add(x, x, 100.0)
+    s.delete(2)
+    assert [s.neighbour(None, +1), s.neighbour(None, -1)] == [1, 3]
+    assert [s.neighbour(1, +1), s.neighbour(3, +1), s.neighbour(1, -1)] == [3, 1, 3]
+    s.close()
