@@ -39,7 +39,7 @@ system-deps:
 	fi
 
 demo: $(VENV)/.core-installed
-	$(BIN)/ctem demo --out $(DEMO_OUT)
+	$(BIN)/ctem demo --out $(DEMO_OUT) --overwrite
 
 test: $(VENV)/.test-installed system-deps
 	$(BIN)/python -m pytest

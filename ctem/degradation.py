@@ -8,6 +8,9 @@
 * :func:`collapse_slopes`: slopes steeper than the angle of repose (critical tangent 0.7,
   v1.1 ``CRITSLP``) relax, conserving volume, until none exceeds it
   (:mod:`ctem._kernels.collapse`).
+* :func:`diffuse_periodic`: exact spectral diffusion of the whole periodic grid by a
+  given ``K t`` (the aggregated degradation of sub-resolution craters and the background
+  diffusivity, applied at each tally by the run loop).
 """
 
 import numpy as np
@@ -94,5 +97,32 @@ def max_slope(surface: Surface) -> float:
     return best
 
 
+def diffuse_periodic(elevation_m: np.ndarray, pixel_size_m: float, kt_m2: float) -> None:
+    """Diffuse a periodic grid exactly by ``K t = kt_m2`` [m^2]; modifies it in place.
+
+    Solves ``dz/dt = K laplacian(z)`` spectrally: each Fourier mode of wavenumber
+    ``k`` is multiplied by ``exp(-K t |k|^2)``, the exact solution on the torus for the
+    discrete-Fourier representation. The mean elevation is conserved exactly.
+
+    Examples
+    --------
+    >>> z = np.zeros((8, 8)); z[0, 0] = 1.0
+    >>> diffuse_periodic(z, 1.0, 0.5); round(float(z.sum()), 12)
+    1.0
+    """
+    if not kt_m2 > 0:
+        return
+    n = elevation_m.shape[0]
+    spec = np.fft.rfft2(elevation_m)
+    elevation_m[...] = np.fft.irfft2(spec * _diffusion_filter(n, kt_m2 / pixel_size_m**2), s=elevation_m.shape)
+
+
+def _diffusion_filter(n, kt_px2):
+    """``exp(-K t |k|^2)`` on the rfft2 grid of an n x n periodic grid, K t in px^2."""
+    ky = 2.0 * np.pi * np.fft.fftfreq(n)
+    kx = 2.0 * np.pi * np.fft.rfftfreq(n)
+    return np.exp(-kt_px2 * (ky[:, None] ** 2 + kx[None, :] ** 2))
+
+
 __all__ = ["CRITICAL_TANGENT", "COLLAPSE_TOLERANCE_PX", "MAX_NUM_COLLAPSE_ITER", "diffuse_surface",
-           "collapse_slopes", "max_slope"]
+           "collapse_slopes", "max_slope", "diffuse_periodic"]

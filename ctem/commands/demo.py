@@ -16,6 +16,7 @@ its functions (architecture: the CLI is the one place that may).
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -49,8 +50,37 @@ def register(subparsers):
     p.add_argument("--grid", type=int, default=None,
                    help="grid of every calibration surface (default 700; 128-2000)")
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples (default 200)")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier demo in DIR")
     p.set_defaults(func=run)
     return p
+
+
+#: What a demo writes into its folder (an overwrite removes these and nothing else).
+DEMO_ENTRIES = ("runs", "packages", "counts", "calibration", "loop", "report.md")
+
+
+def prepare_demo_dir(out: Path, *, overwrite: bool) -> Path:
+    """A new or empty demo folder, or an earlier demo's folder emptied when `overwrite`.
+
+    Refuses (one line) a file, a non-empty folder without `overwrite`, and a folder that
+    holds anything a demo does not write.
+    """
+    import shutil
+
+    from ctem.errors import UserError
+
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out: {out} is a file, not a folder")
+    entries = sorted(os.listdir(out)) if out.is_dir() else []
+    if entries and not overwrite:
+        raise UserError(f"--out: {out} is not empty; give --overwrite to replace the demo it holds")
+    foreign = [e for e in entries if e not in DEMO_ENTRIES]
+    if foreign:
+        raise UserError(f"--overwrite: {out} holds {foreign[0]!r}, which a demo does not write; refusing")
+    for e in entries:
+        shutil.rmtree(out / e) if (out / e).is_dir() else (out / e).unlink()
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 def _say(msg):
@@ -75,8 +105,7 @@ def run(args) -> int:
         raise UserError(f"--grid: must be in [128, 2000] (got {args.grid})")
     if not 0 <= args.bootstrap <= 10000:
         raise UserError(f"--bootstrap: must be in [0, 10000] (got {args.bootstrap})")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_demo_dir(Path(args.out), overwrite=args.overwrite)
     t_start = time.perf_counter()
     timings = {}
 
@@ -94,7 +123,7 @@ def run(args) -> int:
         pkg = make_package(out / "runs" / name, out / "packages" / name)
         packages.append(out / "packages" / name)
         surfaces.append({"name": name, "terrain": terrain, "grid": grid,
-                         "pixel_size_m": cfg.surface.pixel_size_m, "num_craters": int(res.state.num_craters),
+                         "pixel_size_m": cfg.surface.pixel_size_m, "num_craters": int(res.info["num_craters"]),
                          "surface_id": pkg["surface_id"]})
     timings["engine"] = time.perf_counter() - t0
 

@@ -3,6 +3,9 @@
 Many seeds of one config on Dask: a local cluster unless a scheduler address is given.
 Run ``k`` (0-based) uses seed ``[run] seed + k`` and writes ``DIR/run_KKKK``; a summary
 of all runs is aggregated at the end into ``DIR/summary.csv`` and ``DIR/summary.json``.
+DIR must be new or empty; ``--resume`` finishes an interrupted ensemble (complete runs are
+read, not run again; a run with a checkpoint continues it; any other run starts over),
+``--overwrite`` replaces an earlier ensemble.
 """
 
 from __future__ import annotations
@@ -18,32 +21,84 @@ def register(subparsers):
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="dask.distributed scheduler address (default: a LocalCluster)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--resume", action="store_true", help="finish an interrupted ensemble in DIR")
+    g.add_argument("--overwrite", action="store_true", help="replace the ensemble that DIR holds")
     p.add_argument("--threads", action="store_true",
                    help="LocalCluster with threads in one process (processes=False)")
     p.set_defaults(func=run)
     return p
 
 
-def one_run(config_text: str, seed: int, out_dir: str) -> dict:
-    """Run one member of the ensemble (in a Dask worker) and return its summary row."""
+#: What an ensemble writes into its folder besides the ``run_KKKK`` run directories.
+ENSEMBLE_FILES = ("summary.csv", "summary.json")
+
+
+def prepare_ensemble_dir(out, *, resume: bool, overwrite: bool):
+    """A new or empty ensemble folder; with `overwrite` an earlier ensemble's is emptied
+    (refusing anything an ensemble does not write); with `resume` it is kept as it is."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    from ctem.errors import UserError
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out: {out} is a file, not a folder")
+    entries = sorted(os.listdir(out)) if out.is_dir() else []
+    if entries and not (resume or overwrite):
+        raise UserError(f"--out: {out} is not empty; give --resume to finish the ensemble it holds "
+                        "or --overwrite to replace it")
+    if overwrite:
+        foreign = [e for e in entries if e not in ENSEMBLE_FILES and not e.startswith("run_")]
+        if foreign:
+            raise UserError(f"--overwrite: {out} holds {foreign[0]!r}, which an ensemble does not write; "
+                            "refusing")
+        for e in entries:
+            shutil.rmtree(out / e) if (out / e).is_dir() else (out / e).unlink()
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def one_run(config_text: str, seed: int, out_dir: str, resume: bool = False) -> dict:
+    """Run one member of the ensemble (in a Dask worker) and return its summary row.
+
+    With `resume`, a complete run directory is read instead of run again, one with a
+    checkpoint is continued, and any other is started over.
+    """
     import json
     import tomllib
     from pathlib import Path
 
     from ctem.config import RunSection, parse_config
-    from ctem.run import run_config
+    from ctem.errors import UserError
+    from ctem.io import require_complete_run
+    from ctem.run import CHECKPOINT_NAME, run_config
 
     cfg = parse_config(tomllib.loads(config_text))
     cfg = cfg.replace(run=RunSection.from_dict({**cfg.run.to_dict(), "seed": int(seed), "progress": False}))
-    run_config(cfg, out_dir, progress=False, command="ctem ensemble")
-    summary = json.loads((Path(out_dir) / "run.json").read_text())
+    run_dir = Path(out_dir)
+    summary = None
+    if resume and run_dir.is_dir():
+        try:
+            summary = require_complete_run(run_dir)
+        except UserError:
+            summary = None
+    if summary is None:
+        again = resume and run_dir.is_dir() and any(run_dir.iterdir())
+        with_ckpt = again and (run_dir / CHECKPOINT_NAME).is_file()
+        run_config(cfg, out_dir, progress=False, command="ctem ensemble", resume=with_ckpt,
+                   overwrite=again and not with_ckpt)
+        summary = json.loads((run_dir / "run.json").read_text())
     return {"seed": int(seed), "run_dir": str(out_dir), "num_craters": summary["num_craters"],
             "num_tracked": summary["num_tracked"], "num_countable": summary["num_countable"],
             "num_skipped": summary["num_skipped"], "wall_s": summary["timings_s"]["total"],
             "surface_id": summary["surface_id"]}
 
 
-def run_ensemble(cfg, runs: int, out_dir, *, scheduler=None, workers=None, processes=True):
+def run_ensemble(cfg, runs: int, out_dir, *, scheduler=None, workers=None, processes=True,
+                 resume: bool = False, overwrite: bool = False):
     """Submit `runs` seeds of `cfg` to Dask and aggregate; returns the summary DataFrame."""
     import json
     from pathlib import Path
@@ -60,8 +115,7 @@ def run_ensemble(cfg, runs: int, out_dir, *, scheduler=None, workers=None, proce
         from dask.distributed import Client, LocalCluster
     except ImportError:  # pragma: no cover
         raise UserError("ensemble: needs dask.distributed (pip install 'dask[distributed]')") from None
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_ensemble_dir(out_dir, resume=resume, overwrite=overwrite)
     text = to_toml(cfg.to_dict())
     seeds = [cfg.run.seed + k for k in range(runs)]
     cluster = None
@@ -75,7 +129,7 @@ def run_ensemble(cfg, runs: int, out_dir, *, scheduler=None, workers=None, proce
                                dashboard_address=None)
         client = Client(cluster)
     try:
-        futures = [client.submit(one_run, text, s, str(out / f"run_{k:04d}"), pure=False)
+        futures = [client.submit(one_run, text, s, str(out / f"run_{k:04d}"), resume, pure=False)
                    for k, s in enumerate(seeds)]
         rows = client.gather(futures)
     finally:
@@ -98,7 +152,7 @@ def run(args) -> int:
 
     cfg = load_config(args.config)
     table = run_ensemble(cfg, args.runs, args.out, scheduler=args.scheduler, workers=args.workers,
-                         processes=not args.threads)
+                         processes=not args.threads, resume=args.resume, overwrite=args.overwrite)
     print(f"{args.out}: {len(table)} runs, countable {table['num_countable'].mean():.1f} "
           f"+- {table['num_countable'].std(ddof=1) if len(table) > 1 else 0:.1f}")
     return 0

@@ -1,6 +1,7 @@
-"""``ctem run CONFIG.toml --out DIR [--seed N] [--countability FILE] [--resume]``.
+"""``ctem run CONFIG.toml --out DIR [--seed N] [--countability FILE] [--resume | --overwrite]``.
 
-One simulation from a config file; writes the run directory of interfaces.md.
+One simulation from a config file; writes the run directory of interfaces.md. DIR must be new
+or empty, unless --resume continues its checkpoint or --overwrite replaces the run it holds.
 """
 
 from __future__ import annotations
@@ -15,10 +16,24 @@ def register(subparsers):
     p.add_argument("--seed", type=int, default=None, help="override [run] seed")
     p.add_argument("--countability", metavar="FILE", default=None,
                    help="countability TOML (overrides [countability] file)")
-    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz")
+    add_out_dir_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p
+
+
+def add_out_dir_options(p) -> None:
+    """``--resume`` and ``--overwrite``, the two ways into a non-empty run directory."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--resume", action="store_true", help="continue the run in DIR from its checkpoint")
+    g.add_argument("--overwrite", action="store_true", help="replace the run that DIR holds")
+
+
+def describe_run(out, res) -> str:
+    """The one line a run command prints when it is done."""
+    info = res.info
+    return (f"{out}: {info['num_impacts']} impacts, {info['num_craters']} craters formed, "
+            f"{info['num_countable']} countable, {info['timings_s']['total']:.1f} s")
 
 
 def apply_overrides(cfg, *, seed=None, countability=None):
@@ -46,8 +61,7 @@ def run(args) -> int:
     from ctem.run import run_config
 
     cfg = apply_overrides(load_config(args.config), seed=args.seed, countability=args.countability)
-    res = run_config(cfg, args.out, resume=args.resume, progress=False if args.no_progress else None)
-    t = res.truth
-    print(f"{args.out}: {res.num_impacts} impacts, {res.state.num_craters} craters formed, "
-          f"{int(t['countable'].sum())} countable, {res.timings_s['total']:.1f} s")
+    res = run_config(cfg, args.out, resume=args.resume, overwrite=args.overwrite,
+                     progress=False if args.no_progress else None)
+    print(describe_run(args.out, res))
     return 0

@@ -5,6 +5,8 @@ A Gault (1970)-style sandbox surface (MRF15 Sec. 2.4, Table 1); geometry in ctem
 
 from __future__ import annotations
 
+from ctem.commands.run import add_out_dir_options
+
 TERRAINS = ("terra-alta", "mare-exemplum", "mare-nostrum")
 
 
@@ -23,6 +25,7 @@ def register(subparsers):
     p.add_argument("--mode", choices=("measure", "remove"), default="measure",
                    help="countability mode (default measure: surfaces for human calibration)")
     p.add_argument("--no-progress", action="store_true")
+    add_out_dir_options(p)
     p.set_defaults(func=run)
     return p
 
@@ -42,8 +45,9 @@ def run(args) -> int:
                          crater_density_per_m2=args.crater_density, pixel_size_m=args.pixel_size_m)
     if args.mode != "measure":
         cfg = cfg.replace(countability=CountabilityConfig(mode=args.mode))
-    res = run_config(cfg, args.out, progress=False if args.no_progress else None,
+    res = run_config(cfg, args.out, resume=args.resume, overwrite=args.overwrite,
+                     progress=False if args.no_progress else None,
                      command=f"ctem sandbox {args.terrain} --grid {args.grid}")
     print(f"{args.out}: {args.terrain} {args.grid}^2 at {cfg.surface.pixel_size_m * 1e3:.3g} mm/px, "
-          f"{res.state.num_craters} craters")
+          f"{res.info['num_craters']} craters")
     return 0

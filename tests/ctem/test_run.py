@@ -65,7 +65,7 @@ def test_resolved_config_reruns_to_the_same_surface(tmp_path):
 
 @pytest.mark.parametrize("centre", [(0.0, 0.0), (47.7, 23.2), (23.5, 47.9), (17.25, 0.4)])
 def test_compiled_batch_equals_one_impact_at_a_time_twin(rng, centre):
-    from ctem.run import _EjectaModel, resolve_target
+    from ctem.run import EjectaModel, resolve_target
 
     n, px, m = 48, 1.0, 30
     cfg = cfg_with(surface={"grid_size": n})
@@ -83,7 +83,7 @@ def test_compiled_batch_equals_one_impact_at_a_time_twin(rng, centre):
     impacts[:, 0], impacts[:, 1], impacts[:, 2] = chunk["x_m"], chunk["y_m"], chunk["diameter_m"]
     impacts[:, 3] = np.arange(1, m + 1)
     forms = form_vectors(impacts[:, 2], transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
-    model = _EjectaModel(cfg, resolve_target(cfg))
+    model = EjectaModel(cfg, resolve_target(cfg))
     params, index, rays = model.arrays(chunk, sel, forms)
     options = np.array([1.0, 2.5, 1.0, 1.0, 0.7, 1e-6, 1000.0])
     states = []

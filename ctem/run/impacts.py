@@ -1,0 +1,368 @@
+"""Impacts of a run: drawn and scaled in bulk, as the compiled loop takes them.
+
+Owns: the number of random impacts, the chunked sampler (sizes, speeds, angles, scaling),
+the explicit ``[[craters]]``, the resolvability rule, and the per-crater form and ejecta
+vectors of :mod:`ctem._kernels.loop`. Owns no physics: scaling, crater form and ejecta are
+:mod:`ctem.scaling`, :mod:`ctem.morphology` and :mod:`ctem.ejecta`.
+
+Randomness. The seed is the only entropy. Impacts are drawn in *chunks* of
+``run.batch_size`` impacts; chunk ``j`` uses its own generator
+``default_rng(SeedSequence([seed, 1, j]))``, the explicit craters' rays
+``default_rng(SeedSequence([seed, 2]))``, and the number of impacts comes from
+``default_rng(SeedSequence([seed, 0]))``. Every chunk can therefore be redrawn
+exactly, which makes checkpoint/resume bit-identical: a checkpoint stores the
+state and the position in the impact sequence, and a resumed run redraws its chunk.
+
+Sub-resolution craters (ctem-as-coded 1.3 step 4): an impact whose crater is smaller
+than ``impactors.min_crater_px`` *and* whose ejecta reach (``ejecta.truncation_radii``
+crater radii) is below ``impactors.min_ejecta_px`` leaves no resolvable mark
+(:func:`resolvable`). Craters too large for the grid (rim-blending zone wider than the
+side) are skipped too, as v1.1 ``maxcrat``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ctem import ejecta, morphology, production, scaling
+from ctem._kernels import ejecta as ek
+from ctem._kernels import stamp
+from ctem.config import SimulationConfig
+from ctem.errors import UserError
+
+
+def resolve_target(cfg: SimulationConfig):
+    """The :class:`ctem.scaling.Target` of a config (preset, then explicit overrides)."""
+
+    t = cfg.target
+    values = {}
+    if t.preset is not None:
+        base = scaling.get_target(t.preset)
+        values = {k: getattr(base, k) for k in ("gravity_m_s2", "density_kg_m3", "k1", "mu", "strength_pa")}
+    for k in ("gravity_m_s2", "density_kg_m3", "k1", "mu", "strength_pa"):
+        if getattr(t, k) is not None:
+            values[k] = getattr(t, k)
+    name = t.preset if t.preset and all(getattr(t, k) is None for k in values) else "custom"
+    return scaling.Target(name=name, **values)
+
+
+def num_random_impacts(cfg: SimulationConfig) -> int:
+    """How many random impacts the run forms (drawn once from the setup stream)."""
+    imp = cfg.impactors
+    if imp is None:
+        return 0
+    if imp.num_impacts is not None:
+        return int(imp.num_impacts)
+    area = cfg.surface.side_m**2
+    if imp.density_per_m2 is not None:
+        mean = imp.density_per_m2 * area
+    elif imp.npf_per_m2 is not None:
+
+        sampler = Sampler(cfg, resolve_target(cfg))
+        d_min = imp.min_diameter_m or float(sampler.sfd.diameters_m[0])
+        mean = production.expected_impactor_count(imp.npf_per_m2 * 1e6, area, sampler.sfd, d_min_m=d_min)
+    elif imp.population == "tabulated":
+        table = _production_table(imp)
+        d_min = imp.min_diameter_m or float(table.diameters_m[0])
+        mean = float(table.number_larger(d_min)) * imp.exposure * area
+    else:
+        raise UserError("impactors: give num_impacts or density_per_m2")
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.run.seed, 0]))
+    return int(rng.poisson(mean))
+
+
+def _production_table(imp):
+
+    if imp.file is None:
+        return production.lunar_production_sfd()
+    arr = np.loadtxt(imp.file, ndmin=2)
+    if arr.shape[1] < 2:
+        raise UserError(f"impactors.file: {imp.file} needs two columns (diameter m, N(>D) per m^2)")
+    return production.TabulatedSFD(diameters_m=arr[:, 0], cumulative_number=arr[:, 1])
+
+
+class Sampler:
+    """Draws and scales chunks of random impacts of one config (see the module docstring)."""
+
+    def __init__(self, cfg: SimulationConfig, target):
+
+        self.cfg, self.target, self.imp = cfg, target, cfg.impactors
+        imp = self.imp
+        if imp.population == "power-law":
+            self.sfd = production.PowerLawSFD(exponent=imp.slope, d_min_m=imp.min_diameter_m,
+                                              d_max_m=imp.max_diameter_m)
+        elif imp.population == "tabulated":
+            self.sfd = _production_table(imp)
+        else:
+
+            d = np.asarray(imp.class_diameters_m[::-1])
+            rel = float(imp.class_ratio) ** np.arange(d.size - 1, -1, -1, dtype=float)
+            self.sfd = production.GaultStepPopulation(name="config", k=imp.class_ratio, diameters_m=d,
+                                           relative_numbers=rel)
+        self.velocities = None
+        if imp.velocity == "lunar-mba":
+            self.velocities = production.VelocityDistribution.from_table()
+        elif imp.velocity == "file":
+
+            arr = np.loadtxt(imp.velocity_file, ndmin=2)
+            self.velocities = production.VelocityDistribution.from_table(
+                pd.DataFrame({"velocity_m_s": arr[:, 0], "weight": arr[:, 1]}))
+        self._inverse = None
+
+    def _sizes(self, n, rng):
+        if self.imp.population == "tabulated":
+            return self.sfd.sample(n, rng=rng, d_min_m=self.imp.min_diameter_m,
+                                   d_max_m=self.imp.max_diameter_m)
+        return self.sfd.sample(n, rng=rng)
+
+    def impactor_for_crater(self, diameter_m):
+        """Impactor diameters [m] for final diameters, at the stated speed, vertical."""
+        d = np.asarray(diameter_m, dtype=float)
+        if self._inverse is None:
+
+            if self.imp.population == "gault-steps":
+                lo, hi = self.sfd.diameters_m[0], self.sfd.diameters_m[-1]
+            else:
+                lo, hi = self.imp.min_diameter_m, self.imp.max_diameter_m
+            grid = np.unique(np.concatenate([np.geomspace(lo, hi, 48), [lo, hi]]))
+            di = scaling.impactor_diameter_for_crater_m(grid, self.imp.velocity_m_s, 90.0, self.target,
+                                                        impactor_density_kg_m3=self.cfg.target.impactor_density_kg_m3)
+            self._inverse = (np.log(grid), np.log(di))
+        return np.exp(np.interp(np.log(d), *self._inverse))
+
+    def chunk(self, j: int, n: int) -> dict:
+        """Draw and scale chunk `j` of `n` impacts (module docstring)."""
+
+        rng = np.random.default_rng(np.random.SeedSequence([self.cfg.run.seed, 1, int(j)]))
+        side = self.cfg.surface.side_m
+        imp = self.imp
+        x = rng.random(n) * side
+        y = rng.random(n) * side
+        sizes = self._sizes(n, rng)
+        if imp.crater_sizes:
+            vel = np.full(n, imp.velocity_m_s)
+            ang = np.full(n, 90.0)
+            di = self.impactor_for_crater(sizes)
+        else:
+            di = sizes
+            vel = np.full(n, imp.velocity_m_s) if self.velocities is None else self.velocities.sample(n, rng=rng)
+            if imp.angle == "isotropic":
+                ang = production.sample_impact_angles_deg(n, rng=rng)
+            else:
+                ang = np.full(n, 90.0 if imp.angle == "vertical" else imp.angle_deg)
+        sc = scaling.scale_impactors(di, vel, ang, self.target,
+                                     impactor_density_kg_m3=self.cfg.target.impactor_density_kg_m3, rng=rng)
+        final = sizes if imp.crater_sizes else sc["final_diameter_m"]
+
+        rays_u = rng.random((n, ejecta.NUM_RAYS))
+        return {"x_m": x, "y_m": y, "diameter_m": np.asarray(final, float),
+                "transient_diameter_m": sc["transient_diameter_m"], "impactor_diameter_m": di,
+                "impact_velocity_m_s": vel, "impact_angle_deg": ang,
+                "gravity_transient_radius_m": sc["gravity_transient_radius_m"], "rays_u": rays_u}
+
+
+def explicit_impacts(cfg: SimulationConfig, target) -> tuple[dict, str]:
+    """The ``[[craters]]`` as an impact chunk, and how craters given by diameter were inverted."""
+
+    cr = cfg.craters
+    v_stated = cfg.impactors.velocity_m_s if cfg.impactors else 18300.0
+    note = ""
+    by_d = np.array([c.diameter_m is not None for c in cr], dtype=bool)
+    vel = np.array([c.impact_velocity_m_s or v_stated for c in cr], dtype=float)
+    ang = np.array([c.impact_angle_deg for c in cr], dtype=float)
+    di = np.array([c.impactor_diameter_m or 0.0 for c in cr], dtype=float)
+    if by_d.any():
+        given_d = np.array([c.diameter_m for c in cr if c.diameter_m is not None], dtype=float)
+        di[by_d] = scaling.impactor_diameter_for_crater_m(given_d, vel[by_d], ang[by_d], target,
+                                                          impactor_density_kg_m3=cfg.target.impactor_density_kg_m3)
+        note = (f"craters given by diameter_m: impactor from the inverse scaling at "
+                f"{v_stated:g} m/s (impactors.velocity_m_s) unless impact_velocity_m_s is given")
+    n = len(cr)
+    out = {"x_m": np.array([c.x_m for c in cr], float) % cfg.surface.side_m if n else np.zeros(0),
+           "y_m": np.array([c.y_m for c in cr], float) % cfg.surface.side_m if n else np.zeros(0)}
+    if n:
+        sc = scaling.scale_impactors(np.array(di), np.array(vel), np.array(ang), target,
+                                     impactor_density_kg_m3=cfg.target.impactor_density_kg_m3,
+                                     thermal_profile="TP1")
+        given = np.array([c.diameter_m if c.diameter_m is not None else np.nan for c in cr])
+        out["diameter_m"] = np.where(np.isfinite(given), given, sc["final_diameter_m"])
+        out["transient_diameter_m"] = sc["transient_diameter_m"]
+        out["gravity_transient_radius_m"] = sc["gravity_transient_radius_m"]
+    else:
+        out["diameter_m"] = out["transient_diameter_m"] = out["gravity_transient_radius_m"] = np.zeros(0)
+
+    out["rays_u"] = np.random.default_rng(np.random.SeedSequence([cfg.run.seed, 2])).random((n, ejecta.NUM_RAYS))
+    out["impactor_diameter_m"] = np.array(di, float)
+    out["impact_velocity_m_s"] = np.array(vel, float)
+    out["impact_angle_deg"] = np.array(ang, float)
+    return out, note
+
+
+def form_vectors(diameter_m, *, transition_diameter_m: float, pixel_size_m: float,
+                 side_m: float, blend_exponent: float | None = None) -> np.ndarray:
+    """Crater form vectors of :func:`ctem._kernels.stamp.form_crater` for many craters at once.
+
+    Vectorised :func:`ctem.morphology.crater_dimensions` (default rim-height and floor
+    models), with the plane entries zero (the loop fills them). Tested equal to it.
+    """
+
+    d = np.asarray(diameter_m, dtype=float)
+    out = np.zeros((d.size, stamp.FORM_SIZE))
+    rim = np.asarray(morphology.rim_height_m(d, transition_diameter_m), dtype=float)
+    radius = 0.5 * d
+    floor = np.where(d > transition_diameter_m, rim - np.asarray(scaling.pike_floor_depth_m(d), float), -np.inf)
+    cutoff = morphology.RIM_CUTOFF_PX * pixel_size_m
+    reach = radius * np.maximum(rim / cutoff, 1.0) ** (1.0 / morphology.RIM_DROP)
+    blend = morphology.RIM_BLEND_FACTOR * radius
+    reach = np.minimum(np.maximum(reach, blend), np.maximum(side_m, blend))
+    out[:, stamp.FORM_RADIUS_M] = radius
+    out[:, stamp.FORM_DEPTH_M] = morphology.DEPTH_TO_DIAMETER * d
+    out[:, stamp.FORM_RIM_HEIGHT_M] = rim
+    out[:, stamp.FORM_FLOOR_M] = floor
+    out[:, stamp.FORM_RIM_DROP] = morphology.RIM_DROP
+    out[:, stamp.FORM_BLEND_FACTOR] = morphology.RIM_BLEND_FACTOR
+    out[:, stamp.FORM_BLEND_EXPONENT] = morphology.RIM_BLEND_EXPONENT if blend_exponent is None else blend_exponent
+    out[:, stamp.FORM_REACH_M] = reach
+    return out
+
+
+def resolvable(diameter_m, cfg: SimulationConfig) -> np.ndarray:
+    """True for impacts that leave a resolvable mark (module docstring, "Sub-resolution")."""
+
+    px = cfg.surface.pixel_size_m
+    d = np.asarray(diameter_m, dtype=float)
+
+    if cfg.ejecta.enabled:
+        radius = 0.5 * d
+        trunc = cfg.ejecta.truncation_radii
+        reach_px = (ejecta.MAX_REACH_FACTOR * np.maximum(ejecta.continuous_radius_m(radius), radius)
+                    if trunc is None else trunc * radius) / px
+    else:
+        reach_px = np.zeros_like(d)
+    marks = (d / px >= cfg.impactors.min_crater_px if cfg.impactors else d > 0) | \
+        (reach_px >= (cfg.impactors.min_ejecta_px if cfg.impactors else 1.5))
+    fits = morphology.RIM_BLEND_FACTOR * d <= cfg.surface.side_m
+    return marks & fits
+
+
+def cavity_volume_m3(forms: np.ndarray) -> np.ndarray:
+    """Cavity volume below the pre-impact plane of each form vector [m^3], analytically.
+
+    For the parabolic bowl ``z = -(d - h) + d (r/R)^2`` clipped at the floor ``f``:
+    with ``r0^2 = R^2 (d - h) / d`` (where z = 0) and ``rf^2 = R^2 (f + d - h) / d``
+    (where the bowl meets the floor, 0 without floor),
+    ``V = pi rf^2 (-f) + pi (d - h)(r0^2 - rf^2) - pi d (r0^4 - rf^4) / (2 R^2)``;
+    equal to :meth:`ctem.morphology.CraterForm.cavity_volume_m3` (tested).
+    """
+
+    r = forms[:, stamp.FORM_RADIUS_M]
+    d = forms[:, stamp.FORM_DEPTH_M]
+    h = forms[:, stamp.FORM_RIM_HEIGHT_M]
+    f = forms[:, stamp.FORM_FLOOR_M]
+    r0sq = r * r * (d - h) / d
+    with np.errstate(invalid="ignore"):
+        rfsq = np.where(np.isfinite(f), np.clip(r * r * (f + d - h) / d, 0.0, r0sq), 0.0)
+        ff = np.where(np.isfinite(f), -f, 0.0)
+    return (np.pi * rfsq * ff + np.pi * (d - h) * (r0sq - rfsq)
+            - np.pi * d * (r0sq**2 - rfsq**2) / (2.0 * r * r))
+
+
+class EjectaModel:
+    """Per-crater ejecta parameters for the compiled loop, from :mod:`ctem.ejecta` tables.
+
+    Gravity regime (``Ybar = 0``): one dimensionless table serves every crater. With
+    strength, the table depends on ``s = C_vps^2 Ybar / (rho g R_g)`` and ``R_t / R_g``;
+    craters use the table at ``log10 s`` rounded to 0.25 and ``R_t/R_g`` rounded to 0.05
+    (tables are cached), i.e. the ejecta is tabulated over size as the architecture
+    note suggests. Normalisation "excavated": the blanket between the rim and the
+    truncation radius holds the cavity volume.
+    """
+
+    def __init__(self, cfg: SimulationConfig, target):
+        self.cfg, self.target = cfg, target
+        self.keys: dict = {}
+        self.tables: list = []
+
+    def _table(self, key):
+
+        if key not in self.keys:
+            s_term, ratio = key
+            self.keys[key] = len(self.tables)
+            self.tables.append(ejecta.ejecta_table(self.target.mu, strength_term=s_term,
+                                                   transient_to_gravity_ratio=ratio))
+        return self.keys[key]
+
+    def profiles(self) -> np.ndarray:
+        return np.ascontiguousarray(np.stack([t.profile for t in self.tables])) if self.tables \
+            else np.zeros((1, 3))
+
+    def arrays(self, chunk: dict, sel: np.ndarray, forms: np.ndarray):
+        """``(params, table_index, ray_reach_m)`` of the selected impacts."""
+
+        m = int(sel.sum())
+        params = np.zeros((m, ek.EJ_SIZE))
+        index = np.zeros(m, dtype=np.int64)
+        rays = np.zeros((m, chunk["rays_u"].shape[1]))
+        if not self.cfg.ejecta.enabled or m == 0:
+            return params, index, rays
+        t = self.target
+        radius = 0.5 * chunk["diameter_m"][sel]
+        rt = 0.5 * chunk["transient_diameter_m"][sel]
+        rg = chunk["gravity_transient_radius_m"][sel]
+        if t.strength_pa > 0:
+            yt = scaling.transition_strength_pa(chunk["impactor_diameter_m"][sel], chunk["impact_velocity_m_s"][sel],
+                                                chunk["impact_angle_deg"][sel], t,
+                                                impactor_density_kg_m3=self.cfg.target.impactor_density_kg_m3)
+            cvps = scaling.c_vps(t, gravity_transient_radius_m=rg, transient_radius_m=rt, transition_strength_pa=yt)
+            s_term = cvps**2 * t.strength_pa / (t.density_kg_m3 * t.gravity_m_s2 * rg)
+            log_s = np.round(np.log10(np.maximum(s_term, 1e-30)) * 4.0) / 4.0
+            ratio = np.clip(np.round(rt / rg * 20.0) / 20.0, 0.05, 1.0)
+            keys = [(0.0, 1.0) if ls < -3 else (float(10.0**ls), float(r)) for ls, r in zip(log_s, ratio)]
+        else:
+            keys = [(0.0, 1.0)] * m
+        uniq = {k: self._table(k) for k in dict.fromkeys(keys)}
+        index[:] = [uniq[k] for k in keys]
+        cont = np.maximum(np.asarray(ejecta.continuous_radius_m(radius)), radius)
+        trunc = self.cfg.ejecta.truncation_radii
+        lmax = ejecta.MAX_REACH_FACTOR * cont if trunc is None else trunc * radius
+        cont = np.minimum(cont, lmax)
+        excavated = cavity_volume_m3(forms)
+        frac = np.empty(m)
+        for k, ti in uniq.items():
+            w = index == ti
+            tb = self.tables[ti]
+            beyond = np.interp(np.log(np.stack([radius[w] / rt[w], lmax[w] / rt[w]])), tb.log_edges,
+                               tb.beyond_fraction)
+            frac[w] = beyond[0] - beyond[1]
+        ok = frac > 0
+        launched = np.where(ok, excavated / np.where(ok, frac, 1.0), 0.0)
+        params[:, ek.EJ_TRANSIENT_RADIUS_M] = rt
+        params[:, ek.EJ_THICKNESS_SCALE_M] = launched / rt**2
+        params[:, ek.EJ_INNER_RADIUS_M] = radius
+        params[:, ek.EJ_CONTINUOUS_RADIUS_M] = cont
+        params[:, ek.EJ_MAX_RADIUS_M] = np.where(ok, lmax, 0.0)
+        rays[:] = cont[:, None] + (lmax - cont)[:, None] * chunk["rays_u"][sel]
+        return params, index, rays
+
+
+
+def drawn_diameters(cfg: SimulationConfig) -> np.ndarray:
+    """Final diameters [m] of every impact a run would form (explicit and random, resolvable
+    ones only), drawn exactly as :func:`simulate` draws them but without forming anything."""
+    target = resolve_target(cfg)
+    explicit, _ = explicit_impacts(cfg, target)
+    n_rand = num_random_impacts(cfg)
+    parts = [explicit["diameter_m"][resolvable(explicit["diameter_m"], cfg)]]
+    if n_rand:
+        sampler = Sampler(cfg, target)
+        b = cfg.run.batch_size
+        for j in range((n_rand + b - 1) // b):
+            d = sampler.chunk(j, min(b, n_rand - j * b))["diameter_m"]
+            parts.append(d[resolvable(d, cfg)])
+    return np.concatenate(parts)
+
+
+
+__all__ = ["resolve_target", "num_random_impacts", "Sampler", "explicit_impacts", "form_vectors",
+           "resolvable", "cavity_volume_m3", "EjectaModel", "drawn_diameters"]

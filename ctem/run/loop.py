@@ -1,0 +1,298 @@
+"""The run loop: impacts in order through the compiled batch loop, tallies at the cadence.
+
+Order of one run: the explicit ``[[craters]]`` first, in order, then the random impacts
+(:mod:`ctem.run.impacts`). Boundaries (tally, snapshot, checkpoint, a requested stop) are
+positions in that sequence; the compiled loop (:func:`ctem._kernels.loop.form_batch`)
+runs between two boundaries and returns to Python only there.
+
+Sub-resolution craters: with ``impactors.subresolution = "skip"`` (default, as v1.1) an
+unresolvable impact is dropped: not formed, not tracked, not in truth.csv, but counted.
+With ``"diffuse"`` its degradation is aggregated as in the 2024 code's
+``crater_subpixel_diffusion``: each one adds ``kappa = subresolution_factor *
+(D/2)^subresolution_slope`` [m^2], and at each tally the whole grid is diffused (exactly,
+spectrally on the periodic grid, :func:`ctem.degradation.diffuse_periodic`) with
+``K t = sum kappa / n^2`` [m^2] plus ``degradation.background_diffusivity_m2``.
+
+Cadence. Tallies run every ``tally.cadence`` impacts, adapted after each tally as v1.1
+(:func:`ctem.tally.next_tally_after`) when ``tally.adaptive``; in ``mode = "measure"``
+intermediate tallies change nothing and are not run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ctem import degradation, scaling
+from ctem import tally as tally_mod
+from ctem._kernels import ejecta as ek
+from ctem._kernels import loop
+from ctem.config import SimulationConfig, to_toml
+from ctem.io import write_dem
+from ctem.run.impacts import (EjectaModel, Sampler, explicit_impacts, form_vectors,
+                                  num_random_impacts, resolvable, resolve_target)
+from ctem.run.state import CHECKPOINT_NAME, RunState, truth_table
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopResult:
+    """What :func:`simulate` returns: the final state, the truth table and timings [s]."""
+
+    state: RunState
+    truth: object
+    timings_s: dict
+    num_impacts: int
+    inversion_note: str
+
+
+def loop_options(cfg: SimulationConfig, pixel_size_m: float) -> np.ndarray:
+    """The ``options`` vector of :func:`ctem._kernels.loop.form_batch` for a config."""
+    options = np.zeros(loop.OPT_SIZE)
+    options[loop.OPT_COOKIE_CUT_RATIO] = cfg.tally.cookie_cut_ratio
+    options[loop.OPT_SOFTEN_FACTOR] = cfg.ejecta.soften_factor if cfg.ejecta.blanketing else 0.0
+    options[loop.OPT_EJECTA] = 1.0 if cfg.ejecta.enabled else 0.0
+    options[loop.OPT_COLLAPSE] = 1.0 if cfg.degradation.slope_collapse else 0.0
+    options[loop.OPT_CRITICAL_TANGENT] = cfg.degradation.critical_slope
+    options[loop.OPT_COLLAPSE_TOLERANCE_M] = degradation.COLLAPSE_TOLERANCE_PX * pixel_size_m
+    options[loop.OPT_COLLAPSE_MAX_ITER] = degradation.MAX_NUM_COLLAPSE_ITER
+    return options
+
+
+class _Run:
+    """One run in progress: the config's fixed parts, the state, the timings.
+
+    Reads: the config, the impact chunks. Writes: the state (surface, layers, crater
+    table, counters), snapshots and checkpoints under ``out_dir``.
+    """
+
+    def __init__(self, cfg: SimulationConfig, out_dir, resume: bool):
+        self.t_start = time.perf_counter()
+        self.timings = {"draw_scale": 0.0, "form_tag": 0.0, "tally": 0.0, "diffusion": 0.0, "io": 0.0}
+        self.cfg = cfg
+        self.target = resolve_target(cfg)
+        self.transition_m = float(scaling.transition_diameter_m(self.target.gravity_m_s2))
+        self.explicit, note = explicit_impacts(cfg, self.target)
+        self.num_explicit = self.explicit["x_m"].size
+        n_rand = num_random_impacts(cfg)
+        self.total = self.num_explicit + n_rand
+        self.sampler = Sampler(cfg, self.target) if cfg.impactors is not None and n_rand else None
+        if self.sampler is not None and cfg.impactors.crater_sizes:
+            note = (note + "; " if note else "") + (f"random craters given by diameter: impactor from the "
+                                                    f"inverse scaling at {cfg.impactors.velocity_m_s:g} m/s, vertical")
+        self.note = note
+        self.cfg_text = to_toml(cfg.to_dict())
+        self.out_dir = Path(out_dir) if out_dir is not None else None
+        self.checkpoint = self.out_dir / CHECKPOINT_NAME if self.out_dir is not None else None
+        if resume:
+            self.state = RunState.load(self.checkpoint, cfg, self.cfg_text)
+            self._grow_after_resume()
+        else:
+            self.state = RunState.fresh(cfg, capacity=self.total)
+        self.snapshots = [int(round(self.total * (i + 1) / (cfg.output.snapshots + 1)))
+                          for i in range(cfg.output.snapshots)]
+        self.kappa_on = cfg.impactors is not None and cfg.impactors.subresolution == "diffuse"
+        self.ejecta_model = EjectaModel(cfg, self.target)
+        self.options = loop_options(cfg, cfg.surface.pixel_size_m)
+        self.params = cfg.countability.params()
+
+    def _grow_after_resume(self):
+        """A checkpoint holds the crater ids formed so far: make room for the whole run."""
+        for k, v in self.state.craters.items():
+            grown = np.zeros(self.total + 1)
+            grown[: v.size] = v
+            self.state.craters[k] = grown
+        self.state.layers.ensure_capacity(self.total)
+
+    # -- the sequence
+    def chunk_bounds(self, pos: int):
+        """``(chunk_id, first, end)`` of the chunk holding position `pos`: -1 for the
+        explicit craters, else the index of the random chunk."""
+        if pos < self.num_explicit:
+            return -1, 0, self.num_explicit
+        batch = self.cfg.run.batch_size
+        j = (pos - self.num_explicit) // batch
+        return j, self.num_explicit + j * batch, min(self.num_explicit + (j + 1) * batch, self.total)
+
+    def next_stop(self, pos: int, chunk_end: int, stop_after) -> int:
+        """The next boundary after `pos`: chunk end, tally, snapshot, checkpoint or stop."""
+        stops = [chunk_end, self.state.next_tally] + [s for s in self.snapshots if s > pos]
+        every = self.cfg.output.checkpoint_every
+        if every:
+            stops.append((pos // every + 1) * every)
+        if stop_after is not None:
+            stops.append(max(int(stop_after), pos + 1))
+        return min(s for s in stops if s > pos)
+
+    # -- one segment of impacts between two boundaries
+    def form_segment(self, chunk: dict, ok: np.ndarray, a: int, b: int) -> None:
+        """Form the resolvable impacts ``a:b`` of `chunk` (positions within the chunk);
+        count the others as skipped (and add their diffusivity with ``"diffuse"``)."""
+        cfg, state, px = self.cfg, self.state, self.cfg.surface.pixel_size_m
+        sel = np.zeros(chunk["x_m"].size, dtype=bool)
+        sel[a:b] = ok[a:b]
+        skipped = np.zeros_like(sel)
+        skipped[a:b] = ~ok[a:b]
+        state.num_skipped += int(skipped.sum())
+        if self.kappa_on and skipped.any():
+            d_sk = chunk["diameter_m"][skipped]
+            state.kappa_sum_m2 += float(np.sum(cfg.degradation.subresolution_factor
+                                               * (0.5 * d_sk) ** cfg.degradation.subresolution_slope))
+        ids = state.add_craters(chunk, sel)
+        if not ids.size:
+            return
+        impacts = np.empty((ids.size, loop.IMPACT_SIZE))
+        impacts[:, loop.IMPACT_X_M] = chunk["x_m"][sel]
+        impacts[:, loop.IMPACT_Y_M] = chunk["y_m"][sel]
+        impacts[:, loop.IMPACT_DIAMETER_M] = chunk["diameter_m"][sel]
+        impacts[:, loop.IMPACT_ID] = ids
+        forms = form_vectors(chunk["diameter_m"][sel], transition_diameter_m=self.transition_m,
+                             pixel_size_m=px, side_m=cfg.surface.side_m,
+                             blend_exponent=cfg.degradation.rim_blend_exponent)
+        ej_params, ej_index, rays = self.ejecta_model.arrays(chunk, sel, forms)
+        reach = np.maximum(ej_params[:, ek.EJ_MAX_RADIUS_M], chunk["diameter_m"][sel])
+        n = cfg.surface.grid_size
+        size = int(min(n, 2 * np.ceil(reach.max() / px) + 6))
+        scratch = (np.zeros((size, size)), np.zeros((size, size)), np.zeros((3, size, size)))
+        lay = state.layers
+        loop.form_batch(state.surface.elevation_m, state.surface.ejecta_thickness_m,
+                        (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
+                        lay.crater_diameter_m, px, impacts, forms,
+                        (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options, scratch,
+                        state.stats)
+
+    # -- tallies
+    def tally(self, final: bool = False):
+        """Diffuse the aggregated sub-resolution degradation, then tally (``mode = "remove"``
+        or the final tally); adapt the cadence. Returns the tally result or None."""
+        cfg, state, n = self.cfg, self.state, self.cfg.surface.grid_size
+        t0 = time.perf_counter()
+        kt = cfg.degradation.background_diffusivity_m2 + (state.kappa_sum_m2 / n**2 if self.kappa_on else 0.0)
+        if kt > 0:
+            degradation.diffuse_periodic(state.surface.elevation_m, cfg.surface.pixel_size_m, kt)
+            state.kappa_sum_m2 = 0.0
+        t1 = time.perf_counter()
+        self.timings["diffusion"] += t1 - t0
+        res = None
+        mode = cfg.countability.mode
+        if final or mode == "remove":
+            res = tally_mod.tally(state.layers, state.surface.elevation_m, params=self.params, mode=mode,
+                                  min_pixels=cfg.tally.smallest_countable_px)
+            state.num_tallies += 1
+            state.last_countable = int(res.countable.sum())
+            if not final and cfg.tally.adaptive:
+                killed = int(res.erased_now.sum())
+                state.cadence = max(cfg.tally.min_cadence, tally_mod.next_tally_after(
+                    state.cadence, killed, n, target_per_px2=cfg.tally.target_kills_per_px2))
+        self.timings["tally"] += time.perf_counter() - t1
+        return res
+
+    def observe(self):
+        """The measurement of a stopped run: a "measure" tally on a copy of the surface."""
+        return tally_mod.tally(self.state.layers, self.state.surface.elevation_m.copy(), params=self.params,
+                               mode="measure", min_pixels=self.cfg.tally.smallest_countable_px)
+
+    # -- boundaries
+    def write_snapshot(self) -> None:
+        t0 = time.perf_counter()
+        self.state.snapshot_index += 1
+        write_dem(self.out_dir / "snapshots" / f"dem_{self.state.snapshot_index:04d}.tif",
+                  self.state.surface.elevation_m)
+        self.timings["io"] += time.perf_counter() - t0
+
+    def write_checkpoint(self) -> None:
+        t0 = time.perf_counter()
+        self.state.save(self.checkpoint, self.cfg_text)
+        self.timings["io"] += time.perf_counter() - t0
+
+    def at_boundary(self, end: int, stopping: bool, on_tally) -> None:
+        """Tally, snapshot and checkpoint as the boundary `end` asks."""
+        state, every = self.state, self.cfg.output.checkpoint_every
+        if end == state.next_tally and end < self.total:
+            tres = self.tally()
+            state.next_tally = end + state.cadence
+            if on_tally is not None and tres is not None:
+                on_tally(end, state, tres)
+        if end in self.snapshots and self.out_dir is not None:
+            self.write_snapshot()
+        if self.checkpoint is not None and ((every and end % every == 0 and end < self.total) or stopping):
+            self.write_checkpoint()
+
+
+def _progress_bar(run: _Run, show: bool):
+    if not show:
+        return None
+    return tqdm(total=run.total, initial=run.state.position, unit="impact", dynamic_ncols=True, leave=False)
+
+
+def _update_bar(bar, run: _Run, num: int) -> None:
+    if bar is None:
+        return
+    bar.update(num)
+    el = max(time.perf_counter() - run.t_start, 1e-9)
+    state = run.state
+    # before the first tally (always, in measure mode) nothing has been measured yet
+    bar.set_postfix(craters_s=f"{state.num_craters / el:.0f}",
+                    countable=state.last_countable if state.num_tallies else "-")
+
+
+def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_after=None,
+             progress=None, on_tally=None) -> LoopResult:
+    """Run one simulation; write checkpoints and snapshots under `out_dir` if given.
+
+    This is the loop alone: :func:`ctem.run.run_config` (and :func:`ctem.simulate`) wrap
+    it with the run directory (lock, completion marker, outputs).
+
+    Parameters
+    ----------
+    cfg : SimulationConfig
+    out_dir : path, optional
+        Run directory (checkpoints, snapshots).
+    resume : bool
+        Continue from ``out_dir/checkpoint.npz``.
+    stop_after : int, optional
+        Stop (after writing a checkpoint) once this many impacts of the sequence are done;
+        used to test resuming. The truth of a stopped run is that of its state then.
+    progress : bool, optional
+        Show a tqdm bar (default ``cfg.run.progress``).
+    on_tally : callable, optional
+        Called as ``on_tally(position, state, tally_result)`` after every intermediate
+        tally (read-only use: for time series such as the approach to equilibrium).
+
+    Returns
+    -------
+    LoopResult
+    """
+    run = _Run(cfg, out_dir, resume)
+    state = run.state
+    bar = _progress_bar(run, cfg.run.progress if progress is None else progress)
+    stopped = False
+    while state.position < run.total and not stopped:
+        chunk_id, c0, c1 = run.chunk_bounds(state.position)
+        t0 = time.perf_counter()
+        chunk = run.explicit if chunk_id < 0 else run.sampler.chunk(chunk_id, c1 - c0)
+        ok = resolvable(chunk["diameter_m"], cfg)
+        run.timings["draw_scale"] += time.perf_counter() - t0
+        while state.position < c1 and not stopped:
+            pos = state.position
+            end = run.next_stop(pos, c1, stop_after)
+            t0 = time.perf_counter()
+            run.form_segment(chunk, ok, pos - c0, end - c0)
+            run.timings["form_tag"] += time.perf_counter() - t0
+            state.position = end
+            stopped = stop_after is not None and end >= stop_after and end < run.total
+            run.at_boundary(end, stopped, on_tally)
+            _update_bar(bar, run, end - pos)
+    if bar is not None:
+        bar.close()
+    res = run.tally(final=True) if state.position >= run.total else run.observe()
+    truth = truth_table(state, res)
+    run.timings["total"] = time.perf_counter() - run.t_start
+    return LoopResult(state=state, truth=truth, timings_s=run.timings, num_impacts=run.total,
+                      inversion_note=run.note)
+
+
+__all__ = ["simulate", "LoopResult", "loop_options"]

@@ -1,0 +1,171 @@
+"""The state a run carries from one impact to the next, and its checkpoints.
+
+Owns: :class:`RunState` (surface, tag layers, the formed crater table, the position in
+the impact sequence, tally cadence and counters) and its checkpoint file, an ``.npz``
+written atomically. A checkpoint stores the state and the position; the resumed run
+redraws the chunk it was in (:mod:`ctem.run.impacts`), so resume is bit-identical.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io as _io
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ctem.config import SimulationConfig
+from ctem.errors import UserError
+from ctem.io import atomic_write_bytes
+from ctem.surface import Surface
+from ctem.tags import TagLayers
+
+#: Name of the checkpoint file inside a run directory.
+CHECKPOINT_NAME = "checkpoint.npz"
+#: Formed columns of the crater table kept during a run (truth.csv's formed part).
+FORMED_COLUMNS = ("x_m", "y_m", "diameter_m", "transient_diameter_m", "impactor_diameter_m",
+                  "impact_velocity_m_s", "impact_angle_deg")
+
+@dataclasses.dataclass(eq=False)
+class RunState:
+    """Everything a run carries from one impact to the next (and into a checkpoint)."""
+
+    surface: object
+    layers: object
+    craters: dict
+    num_craters: int = 0
+    position: int = 0
+    cadence: int = 5000
+    next_tally: int = 5000
+    num_tallies: int = 0
+    num_skipped: int = 0
+    num_too_large: int = 0
+    kappa_sum_m2: float = 0.0
+    last_countable: int = 0
+    snapshot_index: int = 0
+    stats: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7, dtype=np.int64))
+
+    @classmethod
+    def fresh(cls, cfg: SimulationConfig, capacity: int = 1024) -> "RunState":
+        """A flat surface with empty layers and room for `capacity` crater ids (allocated once,
+        so that the per-crater arrays of a 6-million-crater run are not grown by doubling)."""
+        n = cfg.surface.grid_size
+        layers = TagLayers.empty(n, num_layers=cfg.tally.num_layers, max_num_craters=int(capacity))
+        craters = {k: np.zeros(int(capacity) + 1) for k in FORMED_COLUMNS}
+        return cls(surface=Surface.flat(n, cfg.surface.pixel_size_m), layers=layers, craters=craters,
+                   cadence=cfg.tally.cadence, next_tally=cfg.tally.cadence)
+
+    def add_craters(self, chunk: dict, sel: np.ndarray) -> np.ndarray:
+        """Give the selected impacts of `chunk` the next ids; return the ids."""
+        m = int(sel.sum())
+        ids = np.arange(self.num_craters + 1, self.num_craters + m + 1)
+        need = self.num_craters + m + 1
+        if need > self.craters["x_m"].size:  # resumed runs: checkpoints hold only the ids so far
+            size = max(need, 2 * self.craters["x_m"].size)
+            for k, v in self.craters.items():
+                grown = np.zeros(size)
+                grown[: v.size] = v
+                self.craters[k] = grown
+        for k in FORMED_COLUMNS:
+            self.craters[k][ids] = chunk[k][sel]
+        self.layers.ensure_capacity(int(ids[-1]) if m else 0)
+        if m:
+            self.layers.crater_diameter_m[ids] = chunk["diameter_m"][sel]
+        self.num_craters += m
+        return ids
+
+    # -- checkpoints
+    def save(self, path, cfg_text: str) -> None:
+        """Write the state atomically to `path` (an ``.npz``)."""
+
+        n = self.num_craters + 1
+        arrays = {f"crater_{k}": v[:n] for k, v in self.craters.items()}
+        arrays.update(
+            elevation_m=self.surface.elevation_m, ejecta_thickness_m=self.surface.ejecta_thickness_m,
+            tag_id=self.layers.tag_id, tag_is_rim=self.layers.tag_is_rim,
+            tag_baseline_m=self.layers.tag_baseline_m, tag_original_depth_m=self.layers.tag_original_depth_m,
+            crater_diameter_m=self.layers.crater_diameter_m[:n], erased=self.layers.erased[:n],
+            stats=self.stats,
+            scalars=np.array([self.num_craters, self.position, self.cadence, self.next_tally,
+                              self.num_tallies, self.num_skipped, self.num_too_large,
+                              self.last_countable, self.snapshot_index, self.layers.num_cut,
+                              self.layers.num_dropped], dtype=np.int64),
+            kappa_sum_m2=np.array([self.kappa_sum_m2]),
+            config=np.array(cfg_text),
+        )
+        buf = _io.BytesIO()
+        np.savez(buf, **arrays)
+        atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path, cfg: SimulationConfig, cfg_text: str) -> "RunState":
+        """Read a checkpoint written by :meth:`save` for the same config.
+
+        Raises
+        ------
+        UserError
+            One line if the file is missing, truncated, not a checkpoint, or written for
+            another config.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise UserError(f"resume: no checkpoint at {path}")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+            st = cls._from_arrays(arrays, cfg, cfg_text, path)
+        except UserError:
+            raise
+        except (OSError, ValueError, KeyError, IndexError, EOFError, zipfile.BadZipFile) as exc:
+            raise UserError(f"checkpoint: {path} is truncated or not a ctem checkpoint "
+                            f"({exc.__class__.__name__}); rerun with overwrite") from None
+        return st
+
+    @classmethod
+    def _from_arrays(cls, z: dict, cfg: SimulationConfig, cfg_text: str, path) -> "RunState":
+        if str(z["config"]) != cfg_text:
+            raise UserError(f"resume: {path} was written for a different config")
+        s = z["scalars"]
+        n = int(s[0]) + 1
+        layers = TagLayers(tag_id=z["tag_id"].copy(), tag_is_rim=z["tag_is_rim"].copy(),
+                           tag_baseline_m=z["tag_baseline_m"].copy(),
+                           tag_original_depth_m=z["tag_original_depth_m"].copy(),
+                           crater_diameter_m=z["crater_diameter_m"].copy(), erased=z["erased"].copy(),
+                           num_cut=int(s[9]), num_dropped=int(s[10]))
+        craters = {k: z[f"crater_{k}"].copy() for k in FORMED_COLUMNS}
+        surface = Surface(elevation_m=z["elevation_m"].copy(), pixel_size_m=cfg.surface.pixel_size_m,
+                          ejecta_thickness_m=z["ejecta_thickness_m"].copy())
+        st = cls(surface=surface, layers=layers, craters=craters, num_craters=int(s[0]),
+                 position=int(s[1]), cadence=int(s[2]), next_tally=int(s[3]), num_tallies=int(s[4]),
+                 num_skipped=int(s[5]), num_too_large=int(s[6]), last_countable=int(s[7]),
+                 snapshot_index=int(s[8]), kappa_sum_m2=float(z["kappa_sum_m2"][0]),
+                 stats=z["stats"].copy())
+        if craters["x_m"].size != n:
+            raise UserError(f"resume: {path} is inconsistent (crater table of {craters['x_m'].size - 1} "
+                            f"rows for {n - 1} craters)")
+        return st
+
+
+def truth_table(state: RunState, res):
+    """The truth.csv table (interfaces.md) of a state and its final tally."""
+    ids = np.arange(1, state.num_craters + 1)
+    t = {"crater_id": ids}
+    for k in FORMED_COLUMNS:
+        t[k] = state.craters[k][ids]
+    t["formed_index"] = ids - 1
+    obs = res.observed_columns()
+    # the tally reports every formed id in increasing order
+    idx = np.searchsorted(res.crater_id, ids)
+    if ids.size and not np.array_equal(res.crater_id[np.minimum(idx, res.crater_id.size - 1)], ids):
+        raise RuntimeError("the final tally does not report every formed crater")
+    for k, v in obs.items():
+        t[k] = np.asarray(v)[idx]
+    # interfaces.md: erased = tags removed by cookie cutting or by an *earlier* tally; the
+    # final tally's own removals show as countable = False, erased = False
+    t["erased"] = np.asarray(t["erased"], bool)
+    return pd.DataFrame(t)
+
+
+__all__ = ["truth_table", "RunState", "CHECKPOINT_NAME", "FORMED_COLUMNS"]
