@@ -5,9 +5,10 @@ Owns three off-the-shelf detection methods beside the matched-filter image count
 
 * ``hough``: circles found by the Hough gradient transform of OpenCV (``cv2.HoughCircles``,
   ``HOUGH_GRADIENT_ALT``) on the shaded relief a person sees (:func:`ctem.hillshade.hillshade`).
-* ``log``: Laplacian-of-Gaussian blobs of scikit-image (``skimage.feature.blob_log``) on the
-  inverted elevation (a bowl is a bright blob), kept when the scale-normalised response
-  over the diameter passes a threshold.
+* ``log``: Laplacian-of-Gaussian blobs in scale space (the method of
+  ``skimage.feature.blob_log``, computed periodically by FFT, peaks by scikit-image's
+  ``peak_local_max``), kept when the scale-normalised response over the diameter passes a
+  threshold.
 * ``template``: normalised cross-correlation of scikit-image (``skimage.feature.match_template``)
   with the fresh v1.1 CTEM form (:func:`calibration.synthetic.template_crater`) at trial
   diameters ``2^(1/8)`` apart.
@@ -34,8 +35,8 @@ import math
 
 import numpy as np
 
-from calibration.synthetic import (DEFAULT_MIN_DIAMETER_PX, SCALE_STEP, _counts_frame, _patch,
-                                   image_counts, template_crater)
+from calibration.synthetic import (DEFAULT_MIN_DIAMETER_PX, SCALE_STEP, _counts_frame, image_counts,
+                                   template_crater)
 from ctem.errors import UserError
 
 #: Two detections are the same crater when their centres are closer than this fraction
@@ -230,11 +231,18 @@ def hough_counts(elevation_m, surface_meta, *, min_diameter_px=DEFAULT_MIN_DIAME
 _LOG_SCALE = {}
 
 
-def _log_response(z_px, sigma_px):
-    """Scale-normalised LoG ``sigma^2 lap(G_sigma * z)`` [px], periodic; positive at a bowl's centre."""
-    from scipy.ndimage import gaussian_laplace
+def _log_response(z_px, sigma_px, *, elevation_fft=None):
+    """Scale-normalised LoG ``sigma^2 lap(G_sigma * z)`` [px] of a periodic grid; positive at a bowl.
 
-    return sigma_px**2 * gaussian_laplace(z_px, sigma_px, mode="wrap")
+    By FFT: the transform of ``lap(G_sigma * z)`` is ``-|k|^2 exp(-sigma^2 |k|^2 / 2) Z(k)``
+    (k in radians per pixel), exact on the periodic grid. `elevation_fft` (``rfft2`` of
+    `z_px`) may be passed to save a transform.
+    """
+    z_px = np.asarray(z_px, float)
+    ny, nx = z_px.shape
+    zf = np.fft.rfft2(z_px) if elevation_fft is None else elevation_fft
+    k2 = ((2 * np.pi * np.fft.fftfreq(ny))[:, None] ** 2 + (2 * np.pi * np.fft.rfftfreq(nx))[None, :] ** 2)
+    return sigma_px**2 * np.fft.irfft2(-k2 * np.exp(-0.5 * sigma_px**2 * k2) * zf, s=z_px.shape)
 
 
 def log_sigma_per_diameter():
@@ -249,8 +257,9 @@ def log_sigma_per_diameter():
     if "value" not in _LOG_SCALE:
         n, d = 256, 40.0
         z = template_crater(n, d)
+        zf = np.fft.rfft2(z)
         sigmas = 0.3 * d * 2.0 ** (np.arange(-48, 33) / 64)
-        resp = np.array([_log_response(z, s)[n // 2, n // 2] for s in sigmas])
+        resp = np.array([_log_response(z, s, elevation_fft=zf)[n // 2, n // 2] for s in sigmas])
         i = int(np.argmax(resp))
         shift = _parabolic_shift(resp[i - 1], resp[i], resp[i + 1])
         _LOG_SCALE["value"] = float(sigmas[i] * 2.0 ** (shift / 64) / d)
@@ -258,17 +267,22 @@ def log_sigma_per_diameter():
 
 
 def log_counts(elevation_m, surface_meta, *, min_diameter_px=DEFAULT_MIN_DIAMETER_PX,
-               max_diameter_px=None, min_response=0.06, overlap=0.5, counter="log"):
-    """Craters as Laplacian-of-Gaussian blobs of the inverted elevation (scikit-image).
+               max_diameter_px=None, min_response=0.04, counter="log"):
+    """Craters as Laplacian-of-Gaussian blobs in scale space (Lindeberg 1998; scikit-image peaks).
 
-    ``skimage.feature.blob_log`` on ``-z / pixel_size`` (a bowl is a bright blob), sigmas
-    on a log scale covering the marked range (a crater of diameter D peaks at sigma =
-    :func:`log_sigma_per_diameter` x D), blobs overlapping by more than `overlap` pruned by
-    scikit-image. ``blob_log``'s own threshold is absolute (in pixels of relief, so it
-    favours large craters); it is set to the smallest value any kept blob can have, and
-    each blob is then kept when its scale-normalised response ``sigma^2 lap(G * z)``
-    divided by its diameter, a depth-like scale-free number (about 0.085 for the fresh
-    v1.1 form), is at least `min_response`. Computed on the periodic grid.
+    The scale-space blob detector of ``skimage.feature.blob_log``, with three changes for
+    crater counting: the LoG is computed by FFT on the periodic grid (:func:`_log_response`;
+    ``blob_log`` filters in space, at a cost growing with sigma, with reflecting borders);
+    the response is divided by the diameter, so that the threshold is scale-free
+    (``blob_log``'s ``sigma^2 LoG`` threshold is in pixels of relief and favours large
+    craters); and the scale is refined by a parabola in log sigma. For sigmas 2^(1/8)
+    apart covering the marked range (a crater of diameter D peaks at sigma =
+    :func:`log_sigma_per_diameter` x D = 0.239 D), the stack ``sigma^2 lap(G * z)`` is
+    searched for local maxima over (scale, row, col) by ``skimage.feature.peak_local_max``
+    (a 3 x 3 x 3 neighbourhood, as ``blob_log``); a maximum is kept when its response over
+    the diameter (0.101 at a fresh v1.1 crater's centre) is at least `min_response`, and the
+    same crater found twice is dropped
+    (:func:`suppress_duplicates`, in place of ``blob_log``'s overlap pruning).
 
     Parameters
     ----------
@@ -276,8 +290,6 @@ def log_counts(elevation_m, surface_meta, *, min_diameter_px=DEFAULT_MIN_DIAMETE
         As :func:`hough_counts`.
     min_response : float
         Smallest ``sigma^2 lap(G * z) / D`` [dimensionless], in (0, 1].
-    overlap : float
-        scikit-image's pruning overlap [dimensionless], in [0, 1].
 
     Returns
     -------
@@ -289,34 +301,38 @@ def log_counts(elevation_m, surface_meta, *, min_diameter_px=DEFAULT_MIN_DIAMETE
     .. [1] Lindeberg, T. (1998). Feature detection with automatic scale selection.
        Int. J. Comput. Vis., 30(2), 79-116. doi:10.1023/A:1008045108935
     """
-    from skimage.feature import blob_log
+    from skimage.feature import peak_local_max
 
     z_px = np.asarray(elevation_m, float) / float(surface_meta["pixel_size_m"])
     ny, nx = z_px.shape
     max_d = _check_range(ny, nx, min_diameter_px, max_diameter_px)
     _check_unit_interval("min_response", min_response, closed_low=False)
-    _check_unit_interval("overlap", overlap)
     k = log_sigma_per_diameter()
-    lo, hi = k * min_diameter_px / SCALE_STEP, k * max_d * SCALE_STEP
-    num_sigma = int(math.ceil(math.log(hi / lo) / math.log(SCALE_STEP))) + 1
-    margin = int(math.ceil(4 * hi)) + 2
-    z_px = z_px - z_px.mean()
-    blobs = blob_log(-_wrapped(z_px, margin), min_sigma=lo, max_sigma=hi, num_sigma=num_sigma,
-                     log_scale=True, threshold=min_response * min_diameter_px, overlap=overlap,
-                     exclude_border=False)
-    keep, rows, cols = _inside(blobs[:, 0], blobs[:, 1], margin, (ny, nx))
-    rows, cols, sigma = rows[keep], cols[keep], blobs[keep, 2]
-    d = sigma / k
-    score = np.array([_local_log_response(z_px, r, c, s) for r, c, s in zip(rows, cols, sigma)]) / np.maximum(d, 1e-9)
+    trials = _trial_diameters(min_diameter_px, max_d)
+    zf = np.fft.rfft2(z_px - z_px.mean())
+    # Scale selection on sigma^2 LoG (Lindeberg's gamma = 1, where k was computed); the
+    # threshold on sigma^2 LoG / D, whose least possible value in range bounds the search.
+    stack = np.stack([_log_response(z_px, k * d, elevation_fft=zf) for d in trials])
+    peaks = peak_local_max(stack, threshold_abs=min_response * trials[0], footprint=np.ones((3, 3, 3)),
+                           exclude_border=False)
+    peaks = peaks[(peaks[:, 0] > 0) & (peaks[:, 0] < len(trials) - 1)]
+    i, r, c = peaks.T
+    score = stack[i, r, c] / trials[i]
+    d = np.array([trials[a] * SCALE_STEP ** _parabolic_shift(stack[a - 1, b, e], stack[a, b, e],
+                                                              stack[a + 1, b, e])
+                  for a, b, e in peaks])
     ok = score >= min_response
-    return _table(rows[ok], cols[ok], d[ok], score[ok], surface_meta, counter, min_diameter_px, max_d)
+    return _table(r[ok], c[ok], d[ok], score[ok], surface_meta, counter, min_diameter_px, max_d)
 
 
-def _local_log_response(z_px, row, col, sigma_px):
-    """:func:`_log_response` at one pixel, computed on a periodic patch of 4 sigma around it."""
-    reach = int(math.ceil(4 * sigma_px)) + 1
-    patch, _, _ = _patch(z_px, int(round(row)) % z_px.shape[0], int(round(col)) % z_px.shape[1], reach)
-    return float(_log_response(patch, sigma_px)[reach, reach])
+def _trial_diameters(min_diameter_px, max_diameter_px):
+    """Trial diameters [px] 2^(1/8) apart, one step beyond the marked range on each side.
+
+    One step beyond so that a crater at either end of the range is a true maximum over scale.
+    """
+    lo, hi = min_diameter_px / SCALE_STEP, max_diameter_px * SCALE_STEP
+    num_scales = int(math.ceil(math.log(hi / lo) / math.log(SCALE_STEP))) + 1
+    return lo * SCALE_STEP ** np.arange(num_scales)
 
 
 # ------------------------------------------------------------------- template matching
@@ -357,9 +373,8 @@ def template_counts(elevation_m, surface_meta, *, min_diameter_px=DEFAULT_MIN_DI
     ny, nx = z_px.shape
     max_d = _check_range(ny, nx, min_diameter_px, max_diameter_px)
     _check_unit_interval("min_correlation", min_correlation, closed_low=False)
-    lo, hi = min_diameter_px / SCALE_STEP, max_d * SCALE_STEP
-    num_scales = int(math.ceil(math.log(hi / lo) / math.log(SCALE_STEP))) + 1
-    trials = lo * SCALE_STEP ** np.arange(num_scales)
+    trials = _trial_diameters(min_diameter_px, max_d)
+    num_scales = len(trials)
     stack = np.empty((num_scales, ny, nx))
     for i, d in enumerate(trials):
         side = 2 * int(math.ceil(d)) + 1
