@@ -56,34 +56,44 @@ def test_sector_partition_for_any_number_of_rays_matches_reference(num_rays, rng
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=0.0)
 
 
+# The reference twin's ray coverage and profile (plain NumPy), compiled so that the plain
+# rule below runs at grid sizes where the row passes and interval searches take over.
+_ray_coverage_plain = numba.njit(ejecta_reference.ray_coverage)
+_profile_thickness_plain = numba.njit(ejecta_reference.profile_thickness)
+
+
 @numba.njit
 def _plain_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_reach_m):
-    """The kernel's rule pixel by pixel, as the kernel had it before the row passes: every
-    offset within l_max, np.log, ray_coverage and the ray test with np.arctan2."""
-    n, row0, col0, h, w = spec[stamp.WIN_N], spec[stamp.WIN_ROW0], spec[stamp.WIN_COL0], spec[3], spec[4]
+    """The blanket's rule pixel by pixel, written apart from the kernel: every offset within
+    l_max (bounds from ``ceil(l_max)`` alone), the ray test with np.arctan2, and the twin's
+    ray coverage and profile (tests/reference/ejecta.py)."""
+    n, row0, col0 = spec[stamp.WIN_N], spec[stamp.WIN_ROW0], spec[stamp.WIN_COL0]
+    h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
     window[:h, :w] = 0.0
     rt_m, scale_m, inner_m, cont_m, max_m = params[0], params[1], params[2], params[3], params[4]
     sector = 2.0 * np.pi / ray_reach_m.size
     row_c, col_c = y_m / pixel_size_m, x_m / pixel_size_m
     row_f, col_f = int(np.floor(row_c)), int(np.floor(col_c))
-    a_lo, a_hi, _, _ = stamp.offset_range(row_c, max_m / pixel_size_m, n)
-    b_lo, b_hi, _, _ = stamp.offset_range(col_c, max_m / pixel_size_m, n)
     r2_in, r2_max = (inner_m / pixel_size_m) ** 2, (max_m / pixel_size_m) ** 2
+    reach = int(np.ceil(max_m / pixel_size_m)) + 1
     count = 0
-    for k in range(a_lo, a_hi + 1):
-        for l in range(b_lo, b_hi + 1):
+    for k in range(-reach, reach + 1):
+        for l in range(-reach, reach + 1):
             dy, dx = k - (row_c - row_f), l - (col_c - col_f)
             r2 = dx * dx + dy * dy
             if r2 < r2_in or r2 > r2_max:
                 continue
+            a, b = (row_f + k - row0) % n, (col_f + l - col0) % n
+            if a >= h or b >= w:  # a landing pixel outside the window: the twin's window is wrong
+                return -1
             l_m = np.sqrt(r2) * pixel_size_m
             coverage = 1.0
             if l_m > cont_m:
                 if not _in_ray_plain(dy, dx, l_m, cont_m, ray_reach_m, sector):
                     continue
-                coverage = ejecta_kernel.ray_coverage(ray_reach_m, cont_m, l_m)
-            thick_m = scale_m * ejecta_kernel.profile_thickness(profile, np.log(l_m) - np.log(rt_m))
-            window[(row_f + k - row0) % n, (col_f + l - col0) % n] += thick_m / coverage
+                coverage = _ray_coverage_plain(ray_reach_m, cont_m, l_m)
+            thick_m = scale_m * _profile_thickness_plain(profile, np.log(l_m / rt_m))
+            window[a, b] += thick_m / coverage
             count += 1
     return count
 
@@ -110,9 +120,11 @@ def test_row_passes_equal_the_plain_per_pixel_rule(diameter_m, rng):
     for row_c, col_c in centres:
         table, blanket, rays, spec = _blanket_and_spec(n, diameter_m, row_c, col_c, rng)
         h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+        # the path this diameter is meant to take, at every centre: sector partition at 80 m
+        assert (h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS) == (diameter_m == 80.0)
+        # and the 80 m blanket reaches beyond half the grid: it wraps onto itself
+        assert (blanket.max_radius_m > 0.5 * n * PIX_M) == (diameter_m == 80.0)
         _assert_plain_rule(spec, row_c, col_c, blanket, table, rays)
-    assert (h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS) == (diameter_m == 80.0)
-    assert blanket.max_radius_m > 0.5 * n * PIX_M or diameter_m < 80.0  # the 80 m blanket wraps
 
 
 @pytest.mark.parametrize("row_c, col_c", [(40.0, 40.0), (0.0, 13.3), (79.9, 0.07), (20.4, 79.7)])
@@ -241,7 +253,7 @@ def test_interval_search_on_many_random_craters(rng):
 @pytest.mark.parametrize("num_rays", [1, 2, 20])
 def test_run_coverage_from_sorted_spans_equals_ray_coverage(num_rays, rng):
     # monotone runs (both directions) crossing several spans, spans <= 0 among the rays, and
-    # distances on a span exactly: the sorted-span sum gives ray_coverage to rounding
+    # distances on a span exactly: the sorted-span sum gives the twin's ray coverage to rounding
     cont_m = 40.0
     for _ in range(20):
         reach_m = cont_m + rng.uniform(-20.0, 300.0, num_rays)
@@ -254,5 +266,5 @@ def test_run_coverage_from_sorted_spans_equals_ray_coverage(num_rays, rng):
         for run in (lm, lm[::-1].copy()):
             cover = np.empty(run.size)
             ejecta_kernel._run_coverage(run, cover, run.size, cont_m, table, num_spans, num_rays)
-            want = np.array([ejecta_kernel.ray_coverage(reach_m, cont_m, v) for v in run])
+            want = ejecta_reference.ray_coverage(reach_m, cont_m, run)
             np.testing.assert_allclose(cover, want, rtol=1e-13, atol=1e-15)

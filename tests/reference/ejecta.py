@@ -23,9 +23,30 @@ def _window_indices(spec):
     return rows, cols
 
 
-def _profile(profile, log_ratio):
+def profile_thickness(profile, log_ratio):
+    """Dimensionless thickness at ``log_ratio = ln(l / R_t)``: ``np.interp`` between the bin
+    centres ``profile[0] + k profile[1]`` of the values ``profile[2:]``, the end values beyond.
+
+    Plain NumPy, also valid under ``numba.njit`` (scalar or array `log_ratio`).
+    """
     centres = profile[0] + profile[1] * np.arange(profile.size - 2)
     return np.interp(log_ratio, centres, profile[2:])
+
+
+def ray_coverage(ray_reach_m, continuous_m, l_m):
+    """Azimuthal fraction of the rays reaching past ``l_m`` (v1.1 20-ray splat), at least 1/N.
+
+    A ray of reach ``L`` narrows linearly from its whole sector at ``l_c`` to nothing at ``L``,
+    so it covers ``max(0, 1 - (l - l_c) / (L - l_c))`` of its sector; rays with ``L <= l_c``
+    cover nothing. Elementwise on arrays; also valid under ``numba.njit`` for a scalar `l_m`.
+    """
+    num_rays = ray_reach_m.size
+    total = 0.0 * l_m
+    for k in range(num_rays):
+        span = ray_reach_m[k] - continuous_m
+        if span > 0:
+            total = total + np.maximum(0.0, 1.0 - (l_m - continuous_m) / span)
+    return np.maximum(total / num_rays, 1.0 / num_rays)
 
 
 def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_reach_m):
@@ -46,17 +67,12 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
             l_m = np.hypot(dx, dy) * pixel_size_m
             sel = (l_m >= inner) & (l_m <= lmax)
             thick = np.zeros((n, n))
-            thick[sel] = scale * _profile(profile, np.log(l_m[sel] / rt))
+            thick[sel] = scale * profile_thickness(profile, np.log(l_m[sel] / rt))
             phi = np.arctan2(dy, dx) + np.pi
             j = np.minimum((phi / sector).astype(int), num_rays - 1)
             u = np.abs(phi - (j + 0.5) * sector) / (0.5 * sector)
             ray_edge = cont + (ray_reach_m[j] - cont) * (1 - u)
-            spans = ray_reach_m - cont
-            cover = np.zeros((n, n))
-            for k in range(num_rays):
-                if spans[k] > 0:
-                    cover += np.maximum(0.0, 1 - (l_m - cont) / spans[k])
-            cover = np.maximum(cover / num_rays, 1.0 / num_rays)
+            cover = ray_coverage(ray_reach_m, cont, l_m)
             far = l_m > cont
             thick[far] = np.where(l_m[far] <= ray_edge[far], thick[far] / cover[far], 0.0)
             grid += thick
