@@ -3,8 +3,9 @@
 Pure Python (no Qt, no napari). Owns: loading a counting package (``dem.tif`` +
 ``surface.json``) or a bare single-band TIFF DEM, with the blindness checks (a truth
 table or an engine run directory is refused, with the reason); and the export of a
-session to the counts CSV and to craterstats' ``.diam`` format. The TIFF, JSON and
-counts formats themselves belong to :mod:`ctem.io`, which this module uses.
+session to the counts CSV and to craterstats' ``.diam`` and ``.scc`` formats; the pixel
+size of a GeoTIFF DEM from its tags. The TIFF, JSON and counts formats themselves belong
+to :mod:`ctem.io`, which this module uses.
 """
 
 from __future__ import annotations
@@ -90,8 +91,9 @@ def load_package(path, *, pixel_size_m=None) -> CountingPackage:
         ``.tif``/``.tiff`` DEM. A DEM with a ``surface.json`` beside it whose ``shape``
         matches takes its pixel size and identity from there.
     pixel_size_m : float, keyword-only
-        Pixel size [m] of a bare DEM without ``surface.json``; ignored otherwise. A
-        bare DEM is taken as non-periodic, with ``surface_id`` its file name stem.
+        Pixel size [m] of a bare DEM without ``surface.json``; ignored otherwise. Without
+        it, a GeoTIFF's tags give it (:func:`geotiff_pixel_size_m`). A bare DEM is taken
+        as non-periodic, with ``surface_id`` its file name stem.
 
     Returns
     -------
@@ -128,8 +130,10 @@ def load_package(path, *, pixel_size_m=None) -> CountingPackage:
         is_package = dem_path.name == "dem.tif"
     else:
         if pixel_size_m is None:
-            raise UserError(f"pixel_size_m: {dem_path.name} has no surface.json beside it; "
-                            "give its pixel size in metres (> 0)")
+            pixel_size_m, why_not = geotiff_pixel_size_m(dem_path)
+            if pixel_size_m is None:
+                raise UserError(f"pixel_size_m: {dem_path.name} has no surface.json beside it "
+                                f"and {why_not}; give its pixel size in metres (> 0)")
         if not (isinstance(pixel_size_m, (int, float)) and math.isfinite(pixel_size_m)
                 and pixel_size_m > 0):
             raise UserError(f"pixel_size_m: must be > 0 (got {pixel_size_m!r})")
@@ -138,6 +142,61 @@ def load_package(path, *, pixel_size_m=None) -> CountingPackage:
         is_package = False
     return CountingPackage(directory=dem_path.parent, dem_path=dem_path,
                            elevation_m=elevation_m, surface=surface, is_package=is_package)
+
+
+#: GeoTIFF keys (GeoTIFF 1.1, OGC 19-008r4, section 7 and annex B): the model type and the
+#: linear units of a projected CRS, and the values that matter here.
+GT_MODEL_TYPE_KEY = 1024
+PROJ_LINEAR_UNITS_KEY = 3076
+MODEL_TYPE_PROJECTED = 1
+#: EPSG linear units -> metres: metre, foot, US survey foot, kilometre.
+LINEAR_UNITS_M = {9001: 1.0, 9002: 0.3048, 9003: 1200.0 / 3937.0, 9036: 1000.0}
+#: TIFF tags of GeoTIFF: ModelPixelScaleTag and GeoKeyDirectoryTag.
+MODEL_PIXEL_SCALE_TAG = 33550
+GEO_KEY_DIRECTORY_TAG = 34735
+
+
+def geotiff_pixel_size_m(path):
+    """Pixel size [m] of a GeoTIFF DEM from its tags, or ``None`` and the reason why not.
+
+    The size is ``ModelPixelScaleTag``'s x scale in the linear units of a projected CRS
+    (``GTModelTypeGeoKey = 1``), converted to metres by ``ProjLinearUnitsGeoKey``
+    (:data:`LINEAR_UNITS_M`; a projected CRS without that key is taken as metres, as
+    nearly all are). Refused: no scale tag, a geographic CRS (degrees are no length),
+    other units, non-square pixels.
+
+    Returns
+    -------
+    pixel_size_m : float or None
+    reason : str
+        ``""`` when a size was found, else why not (for the one-line message).
+    """
+    import tifffile
+
+    try:
+        with tifffile.TiffFile(path) as tif:
+            tags = tif.pages[0].tags
+            scale = tags.get(MODEL_PIXEL_SCALE_TAG)
+            keys = tags.get(GEO_KEY_DIRECTORY_TAG)
+            scale = None if scale is None else tuple(float(v) for v in scale.value)
+            keys = None if keys is None else tuple(int(v) for v in keys.value)
+    except Exception as exc:  # tifffile raises several types for bad files
+        return None, f"is not a readable TIFF ({exc.__class__.__name__})"
+    if scale is None:
+        return None, "has no GeoTIFF ModelPixelScale tag"
+    geokeys = {keys[i]: keys[i + 3] for i in range(4, len(keys) - 3, 4)
+               if keys[i + 1] == 0} if keys else {}
+    model = geokeys.get(GT_MODEL_TYPE_KEY)
+    if model != MODEL_TYPE_PROJECTED:
+        kind = {2: "geographic (degrees)", 3: "geocentric", None: "not given"}.get(model, str(model))
+        return None, f"its GeoTIFF model type is {kind}, not a projected CRS in metres"
+    units = geokeys.get(PROJ_LINEAR_UNITS_KEY, 9001)
+    if units not in LINEAR_UNITS_M:
+        return None, f"its GeoTIFF linear units (EPSG {units}) are not metres or feet"
+    sx, sy = abs(scale[0]), abs(scale[1])
+    if not (math.isfinite(sx) and sx > 0 and math.isclose(sx, sy, rel_tol=1e-6)):
+        return None, f"its GeoTIFF pixels are not square and > 0 (scale {sx:g} x {sy:g})"
+    return sx * LINEAR_UNITS_M[units], ""
 
 
 def diam_text(diameters_m, area_m2, *, comment_lines=()) -> str:
@@ -190,17 +249,110 @@ def diam_text(diameters_m, area_m2, *, comment_lines=()) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _export_comments(session, marks):
+    polygon = session.area_polygon_m
+    area = ("the whole surface" if polygon is None
+            else f"a polygon of {len(polygon)} vertices (x_m, y_m): "
+                 + " ".join(f"({x:.6g}, {y:.6g})" for x, y in polygon))
+    return [f"surface_id: {session.surface.surface_id}", f"counter: {session.counter}",
+            f"counting area: {area}",
+            f"num_marks: {len(marks)} with their centre in the area (of {len(session)})"]
+
+
 def export_diam(session, path) -> Path:
     """Write a session's marks to a craterstats ``.diam`` file (atomically); return the path.
 
-    The area is the whole surface (:attr:`SurfaceInfo.area_m2`); every crater counts
-    fully (no ``fraction`` column), as on a periodic grid no crater is cut by an edge.
+    The area is the session's counting area (:attr:`CountingSession.area_m2`: its
+    polygon, else the whole surface) and the craters those whose centre lies in it
+    (:meth:`CountingSession.in_area`), each counting fully (no ``fraction`` column).
     """
     path = Path(path)
-    comments = [f"surface_id: {session.surface.surface_id}", f"counter: {session.counter}",
-                f"num_marks: {len(session)}"]
-    text = diam_text([m.diameter_m for m in session.marks], session.surface.area_m2,
-                     comment_lines=comments)
+    marks = session.in_area()
+    text = diam_text([m.diameter_m for m in marks], session.area_m2,
+                     comment_lines=_export_comments(session, marks))
+    ctem_io.atomic_write_text(path, text)
+    return path
+
+
+#: Mean radius of the Moon [m] (IAU WG 2015, Archinal et al. 2018, Celest. Mech. Dyn.
+#: Astr. 130, 22): the sphere an ``.scc`` export maps the flat surface onto by default.
+MOON_RADIUS_M = 1737.4e3
+
+
+def scc_text(marks, boundary_m, area_m2, *, body_radius_m=MOON_RADIUS_M, comment_lines=()) -> str:
+    """The text of a craterstats spatial crater count (``.scc``).
+
+    The format of craterstats' ``Spatialcount.readSCCfile`` and ``Cratercount.ReadSCCfile``
+    (Michael, craterstats 3, ``src/craterstats/Spatialcount.py`` and
+    ``sample/sample.scc``; the files of CraterTools, Kneissl et al. 2011, PSS 59, 1243):
+    ``#`` comments; ``a_axis_radius``, ``b_axis_radius``, ``c_axis_radius = <km>``; the
+    table ``unit_boundary = {vertex, sub_area, tag, lon, lat`` of one outer (``ext``)
+    ring, closed by repeating its first vertex; ``Total_area = <km^2>``; and the table
+    ``crater = {diam, fraction, lon, lat`` (diameter [km], fraction 1, centre [deg]).
+
+    The flat surface is laid on a sphere of radius `body_radius_m` at longitude and
+    latitude 0 by the equirectangular map ``lon = x / R``, ``lat = -y / R`` (radians;
+    north is up, y grows downwards). The sphere's area element is ``cos(lat)`` times the
+    map's, so craterstats' spherical area of the boundary is the planar ``Total_area``
+    to within ``(L / R)^2 / 2`` for a surface of side ``L``: 1.7e-7 for 1 km on the
+    Moon, 6e-14 for a 0.6 m sandbox.
+
+    Parameters
+    ----------
+    marks : sequence of Mark
+        The craters (their ``x_m``, ``y_m``, ``diameter_m``).
+    boundary_m : sequence of (x_m, y_m)
+        The counting area's vertices [m], 3 or more.
+    area_m2 : float
+        Its area [m^2].
+    body_radius_m : float, keyword-only
+        Radius of the sphere [m].
+    """
+    if not (math.isfinite(body_radius_m) and body_radius_m > 0):
+        raise UserError(f"body_radius_m: must be > 0 (got {body_radius_m!r})")
+    if not (math.isfinite(area_m2) and area_m2 > 0):
+        raise UserError(f"area_m2: must be > 0 (got {area_m2!r})")
+    ring = [(float(x), float(y)) for x, y in boundary_m]
+    if len(ring) < 3:
+        raise UserError(f"boundary_m: needs at least 3 vertices (got {len(ring)})")
+    ring.append(ring[0])
+    r_km = body_radius_m / 1e3
+
+    def lon_lat(x_m, y_m):
+        return math.degrees(x_m / body_radius_m), math.degrees(-y_m / body_radius_m)
+
+    lines = ["# Spatial crater count", "# written by the ctem counting plugin"]
+    lines += [f"# {line}" for line in comment_lines]
+    lines += ["#", "# Ellipsoid axes:"]
+    lines += [f"{axis}_axis_radius = {r_km:.10g} <km>" for axis in "abc"]
+    lines += ["#", "# area_shapes:", "unit_boundary = {vertex, sub_area, tag, lon, lat"]
+    for i, (x, y) in enumerate(ring, start=1):
+        lon, lat = lon_lat(x, y)
+        lines.append(f"{i}\t1\text\t{lon:.15f}\t{lat:.15f}")
+    lines += ["}", "#", f"Total_area = {area_m2 / 1e6:.10g} <km^2>", "#", "# crater_diameters:",
+              "crater = {diam, fraction, lon, lat"]
+    for m in sorted(marks, key=lambda m: -m.diameter_m):
+        lon, lat = lon_lat(m.x_m, m.y_m)
+        lines.append(f"{m.diameter_m / 1e3:.10g}\t1\t{lon:.15f}\t{lat:.15f}")
+    lines += ["}"]
+    return "\n".join(lines) + "\n"
+
+
+def export_scc(session, path, *, body_radius_m=MOON_RADIUS_M) -> Path:
+    """Write a session's marks in its counting area to a craterstats ``.scc`` (atomically).
+
+    The boundary is the counting polygon, else the surface's outline (pixel edges); the
+    craters those whose centre lies in it (see :func:`scc_text`).
+    """
+    path = Path(path)
+    s = session.surface
+    half = s.pixel_size_m / 2.0
+    boundary = session.area_polygon_m or [(-half, -half), (s.width_m - half, -half),
+                                          (s.width_m - half, s.height_m - half),
+                                          (-half, s.height_m - half)]
+    marks = session.in_area()
+    text = scc_text(marks, boundary, session.area_m2, body_radius_m=body_radius_m,
+                    comment_lines=_export_comments(session, marks))
     ctem_io.atomic_write_text(path, text)
     return path
 
@@ -213,6 +365,7 @@ def export_counts(session, path) -> Path:
 
 
 __all__ = [
-    "RUN_ONLY_FILES", "TRUTH_MARKER_COLUMNS", "CountingPackage", "refuse_truth", "load_package",
-    "diam_text", "export_diam", "export_counts",
+    "RUN_ONLY_FILES", "TRUTH_MARKER_COLUMNS", "MOON_RADIUS_M", "CountingPackage", "refuse_truth",
+    "load_package", "geotiff_pixel_size_m", "diam_text", "export_diam", "scc_text", "export_scc",
+    "export_counts",
 ]

@@ -3,7 +3,8 @@
 Opens napari with the crater-counting plugin on a counting package (``dem.tif`` +
 ``surface.json``) or a single-band TIFF DEM, and starts (or resumes) the session of
 NAME: every change is saved at once to ``counts-NAME.csv`` beside the package. A run
-directory or a truth table is refused: counting is blind.
+directory or a truth table is refused: counting is blind. One window per counter and
+package: while NAME's session is open elsewhere, a second one is refused.
 """
 
 from __future__ import annotations
@@ -40,15 +41,22 @@ def check_args(args):
     ------
     UserError
         A refused or unreadable package (see :func:`counting.io.load_package`), a bad
-        ``--counter``, or no ``--counter`` where no window can ask for it.
+        ``--counter``, a ``--counter`` whose session another live process has open
+        (:func:`counting.lock.check_unlocked`), or no ``--counter`` where no window can
+        ask for it.
     """
     from counting.io import load_package
+    from counting.lock import check_unlocked
     from counting.session import validate_counter_name
     from ctem.errors import UserError
 
     package = load_package(args.pkg_dir, pixel_size_m=args.pixel_size_m)
     if args.counter is not None:
         validate_counter_name(args.counter)
+        try:
+            check_unlocked(package.directory, args.counter)
+        except UserError as exc:
+            raise UserError(f"--{exc}") from None
     elif not display_available():
         raise UserError("--counter: required when no display is available to ask for it "
                         "(a name of letters, digits, _ . -)")

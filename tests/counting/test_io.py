@@ -120,3 +120,92 @@ def test_exports_of_a_session(tmp_path, package):
     copy = ctem_io.read_counts(csv)
     orig = ctem_io.read_counts(s.counts_path)
     assert copy.equals(orig)
+
+
+def _read_textstructure(text):
+    """Parse a craterstats text structure as gm.read_textstructure does: drop ``#``
+    comments; ``key = value`` lines; tables ``name = {col1, col2`` ... ``}``."""
+    out, table = {}, None
+    for line in text.splitlines():
+        line = line.split("#")[0].strip()
+        if not line:
+            continue
+        if table is not None:
+            if line == "}":
+                table = None
+                continue
+            for col, value in zip(out[table], line.split("\t")):
+                out[table][col].append(value)
+            continue
+        key, _, value = (part.strip() for part in line.partition("="))
+        if value.startswith("{"):
+            table = key
+            out[key] = {c.strip(): [] for c in value[1:].split(",")}
+        else:
+            out[key] = value
+    return out
+
+
+def test_scc_export_reads_back_as_craterstats_would(tmp_path, package):
+    from counting.io import MOON_RADIUS_M, export_scc
+
+    pkg = load_package(package)
+    s = CountingSession.open(pkg.surface, "oscar", pkg.directory)
+    s.add(100.0, 200.0, 340.0, crater_class="fresh")
+    s.add(900.0, 900.0, 220.0)
+    s.set_area_polygon([(0.0, 0.0), (600.0, 0.0), (600.0, 400.0), (0.0, 400.0)])
+    text = export_scc(s, tmp_path / "oscar.scc").read_text()
+    c = _read_textstructure(text)
+    assert float(c["a_axis_radius"].split()[0]) == pytest.approx(MOON_RADIUS_M / 1e3)
+    assert float(c["Total_area"].split()[0]) == pytest.approx(0.24, rel=1e-12)   # 600 m x 400 m
+    b = c["unit_boundary"]
+    assert b["tag"] == ["ext"] * 5 and b["sub_area"] == ["1"] * 5
+    lon = np.radians(np.array(b["lon"], dtype=float)) * MOON_RADIUS_M
+    lat = np.radians(np.array(b["lat"], dtype=float)) * MOON_RADIUS_M
+    np.testing.assert_allclose(lon, [0, 600, 600, 0, 0], atol=1e-6)       # x_m back, ring closed
+    np.testing.assert_allclose(-lat, [0, 0, 400, 400, 0], atol=1e-6)      # north up: lat = -y
+    craters = c["crater"]
+    assert craters["diam"] == ["0.34"] and craters["fraction"] == ["1"]    # only the mark inside
+    assert np.radians(float(craters["lon"][0])) * MOON_RADIUS_M == pytest.approx(100.0, abs=1e-6)
+    # The .diam uses the same area and marks.
+    area_km2, d_km = _parse_diam_like_craterstats(export_diam(s, tmp_path / "o.diam").read_text())
+    assert (area_km2, d_km) == (pytest.approx(0.24), [0.34])
+    s.close()
+
+
+def _write_geotiff(path, z, scale, geokeys):
+    import tifffile
+
+    keys = [1, 1, 0, len(geokeys)]
+    for key, value in geokeys.items():
+        keys += [key, 0, 1, value]
+    extratags = [(33550, "d", 3, (scale[0], scale[1], 0.0), False)]
+    if geokeys:
+        extratags.append((34735, "H", len(keys), keys, False))
+    tifffile.imwrite(path, z.astype(np.float32), extratags=extratags)
+
+
+def test_a_geotiff_dem_takes_its_pixel_size_from_its_tags(tmp_path):
+    z = np.arange(48.0).reshape(6, 8)
+    projected = tmp_path / "utm.tif"
+    _write_geotiff(projected, z, (2.5, 2.5), {1024: 1, 3076: 9001})   # projected, metres
+    pkg = load_package(projected)
+    assert pkg.surface.pixel_size_m == 2.5 and pkg.surface.shape == (6, 8)
+    np.testing.assert_array_equal(pkg.elevation_m, z)
+    feet = tmp_path / "feet.tif"
+    _write_geotiff(feet, z, (10.0, 10.0), {1024: 1, 3076: 9002})      # international feet
+    assert load_package(feet).surface.pixel_size_m == pytest.approx(3.048)
+    assert load_package(feet, pixel_size_m=1.0).surface.pixel_size_m == 1.0   # given one wins
+    geographic = tmp_path / "lonlat.tif"
+    _write_geotiff(geographic, z, (0.01, 0.01), {1024: 2})
+    with pytest.raises(UserError, match=r"^pixel_size_m: lonlat.tif has no surface.json beside it "
+                                        r"and its GeoTIFF model type is geographic \(degrees\)"):
+        load_package(geographic)
+    no_keys = tmp_path / "bare.tif"
+    _write_geotiff(no_keys, z, (1.0, 1.0), {})
+    with pytest.raises(UserError, match="model type is not given"):
+        load_package(no_keys)
+    skewed = tmp_path / "skew.tif"
+    _write_geotiff(skewed, z, (1.0, 2.0), {1024: 1})
+    with pytest.raises(UserError, match="pixels are not square"):
+        load_package(skewed)
