@@ -89,3 +89,21 @@ def test_bad_parameters_raise_user_error(kwargs, match):
         hillshade(np.zeros((4, 4)), 0.0)
     with pytest.raises(UserError, match="2-D grid"):
         hillshade(np.zeros(4), 1.0)
+
+
+def test_the_fast_renderer_agrees_with_hillshade():
+    from counting.hillshade import HillshadeRenderer, contrast_limits
+
+    rng = np.random.default_rng(3)
+    z = rng.normal(0.0, 2.0, size=(40, 50))
+    r = HillshadeRenderer(z, 1.5, periodic=True)
+    for az, el, ve in [(315.0, 45.0, 1.0), (90.0, 10.0, 3.0), (200.0, 70.0, 3.0), (0.0, 90.0, 0.0)]:
+        fast = r.render(azimuth_deg=az, elevation_deg=el, vertical_exaggeration=ve)
+        assert fast.dtype == np.float32
+        ref = hillshade(z, 1.5, azimuth_deg=az, elevation_deg=el, vertical_exaggeration=ve)
+        np.testing.assert_allclose(fast, ref, atol=3e-7)
+    assert np.all(ref == 1.0)                              # sun overhead, no relief: flat
+    ref = hillshade(z, 1.5, azimuth_deg=90.0, elevation_deg=10.0, vertical_exaggeration=3.0)
+    lo, hi = contrast_limits(ref, 5.0)
+    assert (lo, hi) == pytest.approx(tuple(np.percentile(ref, [5.0, 95.0])))
+    assert contrast_limits(np.full((4, 4), 0.5), 1.0) == (0.0, 1.0)
