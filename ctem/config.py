@@ -508,6 +508,10 @@ class TallyConfig(Section):
                                         "cadence aims at (CTEM TALLYTARGET)", unit="1/px^2", gt=0.0)
     smallest_countable_px: int = param(10, doc="fewest tagged pixels a crater needs to be measured "
                                        "(CTEM v1.1 SMALLESTCOUNTABLE)", unit="px", ge=1)
+    cadence_grid_size: int | None = param(None, doc="cadence and min_cadence count impacts on a grid "
+                                          "this many px wide and scale with the grid's area "
+                                          "(ctem.tally.area_scaled_cadence); default: impacts as given",
+                                          unit="px", ge=1)
 
 
 @dataclass(frozen=True, kw_only=True)
