@@ -22,6 +22,20 @@ above twice the simple-to-complex transition, ``threshold * min(2 D_tr / D, 1)``
 ``transition_diameter_m`` to switch that on (off by default: the paper does not
 describe it).
 
+Incremental tallies
+-------------------
+A crater's measure reads only its own tags and the elevation under them, all inside its
+footprint window. :class:`TallyCache` keeps the measures of the last tally and a coarse
+periodic grid of :data:`DIRTY_TILE_PX`-pixel tiles that the impact loop marks wherever an
+impact may change the surface or the tags (``ctem._kernels.loop.form_batch_marking``);
+whole-grid operations mark every tile (:meth:`TallyCache.mark_all`). Given a cache,
+:func:`tally` measures again only the tracked craters whose footprint window meets a
+marked tile, keeps the stored measures of the others, erases by visiting only the erased
+craters' windows, and clears the tiles. The measures are the same bits as a full tally's:
+the same per-crater code runs on the same tags in the same order
+(``ctem._kernels.tally.measure_listed``); tests/ctem/test_tally_incremental.py compares
+the two on runs with many tallies.
+
 Tally cadence (used by the run loop)
 ------------------------------------
 v1.1 tallied every ``cadence`` craters, starting at 5000 and adapting after each tally
@@ -34,6 +48,12 @@ changes between tallies through new craters, so a tally's outcome depends on the
 cadence only for craters whose p-score crosses the threshold and crosses back between
 two tallies; at 1 % coverage that is rare, and tests/ctem/test_tally.py shows that the
 final countable count does not depend on the coverage step.
+
+A cadence in impacts gives a larger grid more tallies for the same cratering (impacts per
+unit area). With ``tally.cadence_grid_size`` set, the run loop reads the cadence and its
+floor as impacts on a grid of that size and scales them with the grid's area
+(:func:`area_scaled_cadence`); the v1.1 adaptive rule is already per px^2, so the number
+of tallies per unit of cratering then does not grow with the grid.
 """
 
 from __future__ import annotations
@@ -58,6 +78,8 @@ TALLY_TARGET_PER_PX2 = 1e-4
 #: 2024 ``TALLYCOVERAGE``: crater area formed since the last tally, as a grid fraction.
 TALLY_COVERAGE = 0.01
 MODES = ("remove", "measure")
+#: Side of the tiles of the incremental tally's changed-tile grid [px].
+DIRTY_TILE_PX = 32
 
 STATUS_MEASURED = _kernel.STATUS_MEASURED
 STATUS_TOO_FEW_PIXELS = _kernel.STATUS_TOO_FEW_PIXELS
@@ -95,6 +117,9 @@ class TallyResult:
         This tally erased its tags (``mode="remove"`` only).
     num_slots_erased : int
         (pixel, layer) tags freed by this tally.
+    num_measured : int
+        Craters measured afresh by this tally (every formed one for a full tally; the
+        stale tracked ones for an incremental one).
     """
 
     crater_id: np.ndarray
@@ -115,6 +140,7 @@ class TallyResult:
     erased: np.ndarray
     erased_now: np.ndarray
     num_slots_erased: int
+    num_measured: int = 0
 
     def observed_columns(self) -> dict[str, np.ndarray]:
         """The truth.csv observed columns (``ctem.catalog.TRUTH_OBSERVED``), by crater id order."""
@@ -123,17 +149,9 @@ class TallyResult:
                 "countable": self.countable, "erased": self.erased}
 
 
-def measure(layers: TagLayers, elevation_m: np.ndarray, *, bowl_fraction: float = BOWL_FRACTION,
-            min_pixels: int = MIN_PIXELS, sigma_ddof: int = 0):
-    """Measure every crater id in `layers` (all ids, formed or not, with row 0 unused).
-
-    Returns
-    -------
-    measures : (num_ids, 5) float64 ndarray
-        Columns ``r_d, r_sigma, sigma_m, current_depth_m, original_depth_m``.
-    counts : (num_ids, 3) int64 ndarray
-        Columns ``n_rim, n_bowl, status``.
-    """
+def _check_measure(layers: TagLayers, elevation_m: np.ndarray, bowl_fraction, min_pixels,
+                   sigma_ddof) -> None:
+    """The argument checks shared by :func:`measure` and :func:`measure_changed`."""
     if not 0.0 < bowl_fraction <= 1.0:
         raise UserError(f"bowl_fraction: must be in (0, 1] (got {bowl_fraction!r})")
     if not (int(min_pixels) == min_pixels and min_pixels >= 0):
@@ -145,8 +163,27 @@ def measure(layers: TagLayers, elevation_m: np.ndarray, *, bowl_fraction: float 
     num_ids = layers.crater_diameter_m.shape[0]
     if layers.tag_id.size and int(layers.tag_id.max()) >= num_ids:
         raise ValueError("tag_id holds an id beyond crater_diameter_m; call ensure_capacity")
-    measures = np.empty((num_ids, len(_kernel.MEASURE_COLUMNS)), dtype=np.float64)
-    counts = np.empty((num_ids, len(_kernel.COUNT_COLUMNS)), dtype=np.int64)
+
+
+def measure(layers: TagLayers, elevation_m: np.ndarray, *, bowl_fraction: float = BOWL_FRACTION,
+            min_pixels: int = MIN_PIXELS, sigma_ddof: int = 0, out=None):
+    """Measure every crater id in `layers` (all ids, formed or not, with row 0 unused).
+
+    `out`, optional: ``(measures, counts)`` arrays of the shapes below to fill in place.
+
+    Returns
+    -------
+    measures : (num_ids, 5) float64 ndarray
+        Columns ``r_d, r_sigma, sigma_m, current_depth_m, original_depth_m``.
+    counts : (num_ids, 3) int64 ndarray
+        Columns ``n_rim, n_bowl, status``.
+    """
+    _check_measure(layers, elevation_m, bowl_fraction, min_pixels, sigma_ddof)
+    num_ids = layers.crater_diameter_m.shape[0]
+    if out is None:
+        out = (np.empty((num_ids, len(_kernel.MEASURE_COLUMNS)), dtype=np.float64),
+               np.empty((num_ids, len(_kernel.COUNT_COLUMNS)), dtype=np.int64))
+    measures, counts = out
     _kernel.measure_craters(layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m,
                             layers.tag_original_depth_m,
                             np.ascontiguousarray(elevation_m, dtype=np.float64),
@@ -154,13 +191,143 @@ def measure(layers: TagLayers, elevation_m: np.ndarray, *, bowl_fraction: float 
     return measures, counts
 
 
+@dataclass(eq=False, kw_only=True)
+class TallyCache:
+    """What an incremental tally keeps from one tally to the next (module docstring).
+
+    Whoever changes the surface or the tags between two tallies marks the tiles it
+    touched (the run loop: ``ctem._kernels.loop.form_batch_marking``; a whole-grid
+    change: :meth:`mark_all`). An unmarked change makes the next tally wrong.
+
+    Attributes
+    ----------
+    pixel_size_m : float
+        Pixel side [m] (crater footprint windows are computed in pixels).
+    tile_px : int
+        Tile side [px].
+    dirty_tiles : (T, T) uint8 ndarray
+        ``T = ceil(n / tile_px)``; 1 where something may have changed since the last tally.
+    measures : (>= num_ids, 5) float64 ndarray
+        The last tally's measures by crater id (:func:`measure`).
+    counts : (>= num_ids, 3) int64 ndarray
+        The last tally's ``n_rim, n_bowl, status`` by crater id.
+    settings : tuple or None
+        ``(bowl_fraction, min_pixels, sigma_ddof)`` of the stored measures; None: none
+        stored yet, so the next tally measures every crater.
+    """
+
+    pixel_size_m: float
+    tile_px: int
+    dirty_tiles: np.ndarray
+    measures: np.ndarray
+    counts: np.ndarray
+    settings: tuple | None = None
+
+    @classmethod
+    def empty(cls, grid_size: int, pixel_size_m: float, *, tile_px: int = DIRTY_TILE_PX,
+              num_ids: int = 1) -> "TallyCache":
+        """A cache with nothing stored, for an ``n x n`` grid and crater ids below `num_ids`.
+
+        Examples
+        --------
+        >>> TallyCache.empty(100, 1.0).dirty_tiles.shape
+        (4, 4)
+        """
+        if not (int(tile_px) == tile_px and tile_px >= 1):
+            raise UserError(f"tile_px: must be an integer >= 1 (got {tile_px!r})")
+        num_tiles = -(-int(grid_size) // int(tile_px))
+        cache = cls(pixel_size_m=float(pixel_size_m), tile_px=int(tile_px),
+                    dirty_tiles=np.ones((num_tiles, num_tiles), dtype=np.uint8),
+                    measures=np.zeros((0, len(_kernel.MEASURE_COLUMNS))),
+                    counts=np.zeros((0, len(_kernel.COUNT_COLUMNS)), dtype=np.int64))
+        cache.ensure_capacity(num_ids)
+        return cache
+
+    def ensure_capacity(self, num_ids: int) -> None:
+        """Grow the per-crater rows so that ids below `num_ids` fit (new rows: an empty crater)."""
+        old = self.measures.shape[0]
+        if num_ids <= old:
+            return
+        size = max(int(num_ids), 2 * old)
+        measures = np.full((size, self.measures.shape[1]), np.nan)
+        counts = np.zeros((size, self.counts.shape[1]), dtype=np.int64)
+        counts[:, 2] = STATUS_TOO_FEW_PIXELS
+        measures[:old], counts[:old] = self.measures, self.counts
+        self.measures, self.counts = measures, counts
+
+    def mark_all(self) -> None:
+        """Record a change of the whole grid (e.g. a spectral diffusion of the surface)."""
+        self.dirty_tiles[:] = 1
+
+    def forget(self) -> None:
+        """Drop the stored measures: the next tally with this cache measures every crater."""
+        self.settings = None
+        self.mark_all()
+
+
+def _by_id(values, num_ids: int) -> np.ndarray:
+    """`values` as a contiguous float64 array of exactly `num_ids` entries (zero-padded)."""
+    v = np.asarray(values, dtype=np.float64)[:num_ids]
+    if v.shape[0] < num_ids:
+        v = np.concatenate([v, np.zeros(num_ids - v.shape[0])])
+    return np.ascontiguousarray(v)
+
+
+def measure_changed(layers: TagLayers, elevation_m: np.ndarray, cache: TallyCache, *, crater_x_m,
+                    crater_y_m, bowl_fraction: float = BOWL_FRACTION, min_pixels: int = MIN_PIXELS,
+                    sigma_ddof: int = 0):
+    """:func:`measure` with `cache`: measure only the tracked craters whose footprint
+    window meets a marked tile, keep the stored measures of the others; then clear the
+    tiles. Modifies `cache` in place. The result equals :func:`measure`'s for every formed
+    crater, bit for bit.
+
+    Parameters
+    ----------
+    crater_x_m, crater_y_m : (>= num_ids,) float64 arrays
+        Crater centres by id [m] (as given to :func:`ctem.tags.tag_crater`).
+    (others as :func:`measure`)
+
+    Returns
+    -------
+    measures, counts : views of the cache's arrays, ``num_ids`` rows
+        As :func:`measure`, for formed craters (rows of ids not formed are not defined).
+    num_measured : int
+        Craters measured afresh.
+    """
+    _check_measure(layers, elevation_m, bowl_fraction, min_pixels, sigma_ddof)
+    num_ids = layers.crater_diameter_m.shape[0]
+    cache.ensure_capacity(num_ids)
+    measures, counts = cache.measures[:num_ids], cache.counts[:num_ids]
+    settings = (float(bowl_fraction), int(min_pixels), int(sigma_ddof))
+    elevation_m = np.ascontiguousarray(elevation_m, dtype=np.float64)
+    if cache.settings != settings:
+        measure(layers, elevation_m, bowl_fraction=bowl_fraction, min_pixels=min_pixels,
+                sigma_ddof=sigma_ddof, out=(measures, counts))
+        num_measured = int(np.count_nonzero(layers.crater_diameter_m[1:] > 0))
+    else:
+        x_m, y_m = _by_id(crater_x_m, num_ids), _by_id(crater_y_m, num_ids)
+        stale = np.empty(num_ids, dtype=np.uint8)
+        _kernel.stale_craters(x_m, y_m, layers.crater_diameter_m, layers.erased, cache.pixel_size_m,
+                              layers.grid_size, cache.dirty_tiles, cache.tile_px, stale)
+        ids = np.flatnonzero(stale).astype(np.int64)
+        _kernel.measure_listed(ids, x_m, y_m, layers.crater_diameter_m, cache.pixel_size_m,
+                               layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m,
+                               layers.tag_original_depth_m, elevation_m, float(bowl_fraction),
+                               int(min_pixels), int(sigma_ddof), measures, counts)
+        num_measured = int(ids.size)
+    cache.dirty_tiles[:] = 0
+    cache.settings = settings
+    return measures, counts, num_measured
+
+
 def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityParams = PAPER,
           mode: str = "remove", min_pixels: int = MIN_PIXELS, bowl_fraction: float = BOWL_FRACTION,
-          sigma_ddof: int = 0, transition_diameter_m: float | None = None) -> TallyResult:
+          sigma_ddof: int = 0, transition_diameter_m: float | None = None,
+          cache: TallyCache | None = None, crater_x_m=None, crater_y_m=None) -> TallyResult:
     """Measure and score every tracked crater; in ``mode="remove"`` erase the uncountable ones.
 
-    Modifies `layers` in place in ``"remove"`` mode (tags and ``layers.erased``); the
-    topography is never touched.
+    Modifies `layers` in place in ``"remove"`` mode (tags and ``layers.erased``), and
+    `cache` if given; the topography is never touched.
 
     Parameters
     ----------
@@ -181,6 +348,12 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
     transition_diameter_m : float, optional
         Simple-to-complex transition diameter D_tr [m]. If given, the threshold is
         ``threshold * min(2 D_tr / D, 1)`` (v1.1 ``complex_correction``); off by default.
+    cache : TallyCache, optional
+        Tally incrementally (module docstring, :func:`measure_changed`): the same result,
+        bit for bit, measuring only the craters whose footprint changed. Without it every
+        crater is measured and erasure scans the whole grid.
+    crater_x_m, crater_y_m : arrays by crater id [m], optional
+        Crater centres; needed with `cache`.
 
     Returns
     -------
@@ -190,10 +363,18 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
         raise UserError(f"countability.mode: must be 'remove' or 'measure' (got {mode!r})")
     if transition_diameter_m is not None and not transition_diameter_m > 0:
         raise UserError(f"transition_diameter_m: must be > 0 (got {transition_diameter_m!r})")
-    measures, counts = measure(layers, elevation_m, bowl_fraction=bowl_fraction,
-                               min_pixels=min_pixels, sigma_ddof=sigma_ddof)
     ids = np.nonzero(layers.crater_diameter_m > 0)[0]
     ids = ids[ids > 0]
+    if cache is None:
+        measures, counts = measure(layers, elevation_m, bowl_fraction=bowl_fraction,
+                                   min_pixels=min_pixels, sigma_ddof=sigma_ddof)
+        num_measured = int(ids.size)
+    else:
+        if crater_x_m is None or crater_y_m is None:
+            raise ValueError("tally with a cache needs crater_x_m and crater_y_m")
+        measures, counts, num_measured = measure_changed(
+            layers, elevation_m, cache, crater_x_m=crater_x_m, crater_y_m=crater_y_m,
+            bowl_fraction=bowl_fraction, min_pixels=min_pixels, sigma_ddof=sigma_ddof)
     m, c = measures[ids], counts[ids]
     status = c[:, 2]
     measured = status == STATUS_MEASURED
@@ -213,18 +394,29 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
     if mode == "remove":
         erased_now = ~countable & ~erased_before
         if erased_now.any():
-            flag = np.zeros(layers.crater_diameter_m.shape[0], dtype=np.uint8)
-            flag[ids[erased_now]] = 1
-            num_slots = int(_kernel.erase_craters(layers.tag_id, layers.tag_is_rim,
-                                                  layers.tag_baseline_m,
-                                                  layers.tag_original_depth_m, flag))
-            layers.erased[ids[erased_now]] = True
+            gone = ids[erased_now].astype(np.int64)
+            if cache is None:
+                flag = np.zeros(layers.crater_diameter_m.shape[0], dtype=np.uint8)
+                flag[gone] = 1
+                num_slots = int(_kernel.erase_craters(layers.tag_id, layers.tag_is_rim,
+                                                      layers.tag_baseline_m,
+                                                      layers.tag_original_depth_m, flag))
+            else:
+                num_ids = layers.crater_diameter_m.shape[0]
+                num_slots = int(_kernel.erase_listed(
+                    gone, _by_id(crater_x_m, num_ids), _by_id(crater_y_m, num_ids),
+                    layers.crater_diameter_m, cache.pixel_size_m, layers.tag_id, layers.tag_is_rim,
+                    layers.tag_baseline_m, layers.tag_original_depth_m))
+                # what a measure of a crater without tags gives (its footprint is unmarked)
+                cache.measures[gone] = np.nan
+                cache.counts[gone] = (0, 0, STATUS_TOO_FEW_PIXELS)
+            layers.erased[gone] = True
     return TallyResult(
         crater_id=ids.astype(np.int64), n_pixels=n_pixels, n_rim=c[:, 0], n_bowl=c[:, 1],
         status=status, r_d=r_d, r_sigma=r_sigma, sigma_m=m[:, 2], current_depth_m=m[:, 3],
         original_depth_m=m[:, 4], p_d=p_d, p_sigma=p_sigma, p_score=p, threshold=threshold,
         countable=countable, erased=erased_before, erased_now=erased_now,
-        num_slots_erased=num_slots,
+        num_slots_erased=num_slots, num_measured=num_measured,
     )
 
 
@@ -248,6 +440,27 @@ def next_tally_after(cadence: int, num_erased: int, grid_size: int, *,
     return max(1, int(cadence * target_per_px2 / (num_erased / float(grid_size) ** 2)))
 
 
+def area_scaled_cadence(cadence: int, grid_size: int, reference_grid_size: int | None) -> int:
+    """A cadence given in impacts on a ``reference_grid_size``-px grid, for a ``grid_size`` grid.
+
+    ``max(1, round(cadence * (grid_size / reference_grid_size)^2))``: the same number of
+    impacts per unit area between tallies on every grid, so that a larger grid needs no
+    more tallies for the same cratering. ``reference_grid_size = None``: `cadence` as given.
+
+    Examples
+    --------
+    >>> area_scaled_cadence(5000, 2000, 500), area_scaled_cadence(5000, 2000, None)
+    (80000, 5000)
+    """
+    if cadence < 1:
+        raise UserError(f"cadence: must be >= 1 (got {cadence!r})")
+    if reference_grid_size is None:
+        return int(cadence)
+    if not reference_grid_size >= 1:
+        raise UserError(f"tally.cadence_grid_size: must be >= 1 (got {reference_grid_size!r})")
+    return max(1, int(round(cadence * (float(grid_size) / float(reference_grid_size)) ** 2)))
+
+
 def tally_due_by_coverage(area_since_tally_m2: float, grid_area_m2: float, *,
                           coverage: float = TALLY_COVERAGE) -> bool:
     """The 2024 coverage cadence: True once the craters formed since the last tally cover
@@ -269,6 +482,7 @@ def crater_area_m2(diameter_m) -> np.ndarray:
     return np.pi * d * d / 4.0
 
 
-__all__ = ["TallyResult", "measure", "tally", "next_tally_after", "tally_due_by_coverage",
-           "crater_area_m2", "BOWL_FRACTION", "MIN_PIXELS", "TALLY_START",
-           "TALLY_TARGET_PER_PX2", "TALLY_COVERAGE", "MODES"]
+__all__ = ["TallyResult", "TallyCache", "measure", "measure_changed", "tally", "next_tally_after",
+           "area_scaled_cadence", "tally_due_by_coverage", "crater_area_m2", "BOWL_FRACTION",
+           "MIN_PIXELS", "TALLY_START", "TALLY_TARGET_PER_PX2", "TALLY_COVERAGE", "MODES",
+           "DIRTY_TILE_PX"]

@@ -27,6 +27,14 @@ stored original depth is that of the fresh crater with its own ejecta, before co
 
 The twin (``tests/reference/loop.py``) calls the same stage kernels one impact at a time
 from Python; the tests check the two agree bit for bit.
+
+Changed tiles (for the incremental tally, :mod:`ctem.tally`): :func:`form_batch_marking`
+also marks, for each impact, every tile of a coarse periodic tile grid that meets the
+window its stages may change: the union of the crater form's reach
+(``FORM_REACH_M``), the ejecta and blanketing-diffusion window (``EJ_MAX_RADIUS_M``), the
+tagged footprint and the collapse window (half-width ``D``), all centred on the impact,
+plus the one-pixel margin of ``window_spec``. Outside it no elevation, ejecta cover, tag
+or tag baseline changes. :func:`form_batch` is the same loop without the tile grid.
 """
 
 import numpy as np
@@ -34,9 +42,10 @@ import numpy as np
 from ctem._kernels.collapse import collapse_window
 from ctem._kernels.diffusion import diffuse_window
 from ctem._kernels.ejecta import EJ_MAX_RADIUS_M, add_window, ejecta_window
-from ctem._kernels.stamp import (FORM_PLANE, WIN_HEIGHT, WIN_SIZE, WIN_WIDTH, form_crater,
-                                 mean_plane, window_spec)
-from ctem._kernels.tags import tag_crater
+from ctem._kernels.stamp import (FORM_PLANE, FORM_REACH_M, WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE,
+                                 WIN_WIDTH, form_crater, mean_plane, window_spec)
+from ctem._kernels.tags import footprint_radius_m, tag_crater
+from ctem._kernels.tally import mark_window
 from ctem._numba import jit
 
 #: Columns of the per-impact ``impacts`` array given to :func:`form_batch`.
@@ -73,6 +82,20 @@ def form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
                forms, ejecta, options, scratch, stats):
     """Form every impact of a batch, in order, on the surface and tag layers; in place.
 
+    :func:`form_batch_marking` with a single tile (no record of what changed where); the
+    arguments and effects are those of :func:`form_batch_marking` without the last two.
+    """
+    form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
+                       forms, ejecta, options, scratch, stats, np.zeros((1, 1), dtype=np.uint8),
+                       elevation_m.shape[0])
+
+
+@jit
+def form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
+                       forms, ejecta, options, scratch, stats, dirty_tiles, tile_px):
+    """Form every impact of a batch, in order, on the surface and tag layers, and mark the
+    tiles each impact may change (module docstring); all in place.
+
     Parameters
     ----------
     elevation_m, ejecta_thickness_m : (n, n) float64 ndarrays
@@ -100,6 +123,11 @@ def form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
         ejecta and collapse window of the batch.
     stats : (STAT_SIZE,) int64 ndarray
         Counters, incremented in place.
+    dirty_tiles : (T, T) uint8 ndarray
+        Tile flags, ``T = ceil(n / tile_px)`` (``ctem._kernels.tally.mark_window``): set to 1
+        in place where an impact may change the surface or the tags; never cleared here.
+    tile_px : int
+        Tile side [px].
 
     Notes
     -----
@@ -122,6 +150,14 @@ def form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
         diameter_m = impacts[i, IMPACT_DIAMETER_M]
         crater_id = int(impacts[i, IMPACT_ID])
         form = forms[i]
+        # The union of the stage windows below, all centred on the impact.
+        reach_m = max(form[FORM_REACH_M], footprint_radius_m(diameter_m, pixel_size_m))
+        if do_ejecta and ej_params[i, EJ_MAX_RADIUS_M] > 0.0:
+            reach_m = max(reach_m, ej_params[i, EJ_MAX_RADIUS_M])
+        if do_collapse:
+            reach_m = max(reach_m, diameter_m)
+        window_spec(spec, n, pixel_size_m, x_m, y_m, reach_m, 1)
+        mark_window(dirty_tiles, tile_px, spec[WIN_ROW0], spec[WIN_HEIGHT], spec[WIN_COL0], spec[WIN_WIDTH], n)
         z0_m, dzdx, dzdy = mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * diameter_m)
         form[FORM_PLANE] = z0_m
         form[FORM_PLANE + 1] = dzdx

@@ -51,7 +51,7 @@ def footprint_radius_m(diameter_m, pixel_size_m):
 
 
 @jit
-def _window(center_px, reach_px, n):
+def wrapped_window(center_px, reach_px, n):
     """First index and number of indices of a wrapped 1-D window (each index at most once)."""
     start = int(np.floor(center_px - reach_px))
     stop = int(np.floor(center_px + reach_px)) + 1
@@ -137,8 +137,8 @@ def tag_crater(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, elevati
     reach_px = reach_m / pixel_size_m
     row_c = y_m / pixel_size_m
     col_c = x_m / pixel_size_m
-    row0, num_rows = _window(row_c, reach_px, n)
-    col0, num_cols = _window(col_c, reach_px, n)
+    row0, num_rows = wrapped_window(row_c, reach_px, n)
+    col0, num_cols = wrapped_window(col_c, reach_px, n)
 
     # Pass 1: mean rim height above the reference plane.
     rim_sum = 0.0

@@ -45,6 +45,7 @@ craters use their single deepest bowl pixel, which is the definition applied to 
 
 import numpy as np
 
+from ctem._kernels.tags import footprint_radius_m, wrapped_window
 from ctem._numba import jit
 
 STATUS_MEASURED = 0
@@ -117,77 +118,93 @@ def measure_craters(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, el
     cur = np.empty(max_entries, dtype=np.float64)
     orig = np.empty(max_entries, dtype=np.float64)
     for cid in range(num_ids):
-        for c in range(measures.shape[1]):
-            measures[cid, c] = np.nan
-        n_rim = 0
-        n_bowl = 0
-        rim_sum = 0.0
-        for e in range(start[cid], start[cid + 1]):
-            s = slot[e]
-            k = s % num_layers
-            pix = s // num_layers
-            row = pix // n
-            col = pix % n
-            height_m = elevation_m[row, col] - tag_baseline_m[row, col, k]
-            if tag_is_rim[row, col, k] != 0:
-                rim_sum += height_m
-                n_rim += 1
-            else:
-                cur[n_bowl] = height_m
-                orig[n_bowl] = tag_original_depth_m[row, col, k]
-                n_bowl += 1
-        counts[cid, 0] = n_rim
-        counts[cid, 1] = n_bowl
-        if n_rim + n_bowl <= min_pixels:
-            counts[cid, 2] = STATUS_TOO_FEW_PIXELS
-            continue
-        if n_rim == 0 or n_bowl < 2 or n_bowl <= sigma_ddof:
-            counts[cid, 2] = STATUS_NO_RIM_OR_BOWL
-            continue
-        rim_mean_m = rim_sum / n_rim
-        # Change in depth of every bowl pixel; its mean and spread (two-pass, exact
-        # equivalent of the code's Welford recurrence).
-        diff_sum = 0.0
-        for b in range(n_bowl):
-            cur[b] = rim_mean_m - cur[b]  # now the current depth below the mean rim
-            diff_sum += cur[b] - orig[b]
-        diff_mean = diff_sum / n_bowl
-        sq_sum = 0.0
-        for b in range(n_bowl):
-            d = cur[b] - orig[b] - diff_mean
-            sq_sum += d * d
-        sigma_m = np.sqrt(sq_sum / (n_bowl - sigma_ddof))
-        # The originally deepest n_sel bowl pixels.
-        n_sel = max(1, int(np.ceil(bowl_fraction * n_bowl)))
-        order = np.argsort(-orig[:n_bowl])
-        # Pixels tied with the last selected one are all included, so the selection (and
-        # the measure) does not depend on the order in which pixels are scanned.
-        cutoff_m = orig[order[n_sel - 1]]
-        cur_sum = 0.0
-        orig_sum = 0.0
-        n_deep = 0
-        for i in range(n_bowl):
-            if orig[order[i]] < cutoff_m:
-                break
-            cur_sum += cur[order[i]]
-            orig_sum += orig[order[i]]
-            n_deep += 1
-        current_depth_m = cur_sum / n_deep
-        original_depth_m = orig_sum / n_deep
-        if not original_depth_m > 0.0:
-            counts[cid, 2] = STATUS_NO_ORIGINAL_DEPTH
-            continue
-        counts[cid, 2] = STATUS_MEASURED
-        measures[cid, 0] = current_depth_m / original_depth_m
-        if current_depth_m <= 0.0:
-            measures[cid, 1] = np.inf
-        elif sigma_m == 0.0:
-            measures[cid, 1] = -np.inf
+        _measure_one(cid, slot, start[cid], start[cid + 1], n, num_layers, tag_is_rim, tag_baseline_m,
+                     tag_original_depth_m, elevation_m, bowl_fraction, min_pixels, sigma_ddof, cur, orig,
+                     measures, counts)
+
+
+@jit
+def _measure_one(cid, slot, lo, hi, n, num_layers, tag_is_rim, tag_baseline_m, tag_original_depth_m,
+                 elevation_m, bowl_fraction, min_pixels, sigma_ddof, cur, orig, measures, counts):
+    """Measure crater `cid` from its tags ``slot[lo:hi]`` (``(row * n + col) * L + k``, in
+    increasing order); fill ``measures[cid]`` and ``counts[cid]`` (the module docstring).
+
+    The one place the measurement is computed: the full tally (:func:`measure_craters`)
+    and the incremental one (:func:`measure_listed`) both call it with a crater's tags in
+    the same (increasing) order, so they give the same bits. `cur`, `orig`: float64
+    scratch of at least ``hi - lo`` entries.
+    """
+    for c in range(measures.shape[1]):
+        measures[cid, c] = np.nan
+    n_rim = 0
+    n_bowl = 0
+    rim_sum = 0.0
+    for e in range(lo, hi):
+        s = slot[e]
+        k = s % num_layers
+        pix = s // num_layers
+        row = pix // n
+        col = pix % n
+        height_m = elevation_m[row, col] - tag_baseline_m[row, col, k]
+        if tag_is_rim[row, col, k] != 0:
+            rim_sum += height_m
+            n_rim += 1
         else:
-            measures[cid, 1] = np.log10(sigma_m / current_depth_m)
-        measures[cid, 2] = sigma_m
-        measures[cid, 3] = current_depth_m
-        measures[cid, 4] = original_depth_m
+            cur[n_bowl] = height_m
+            orig[n_bowl] = tag_original_depth_m[row, col, k]
+            n_bowl += 1
+    counts[cid, 0] = n_rim
+    counts[cid, 1] = n_bowl
+    if n_rim + n_bowl <= min_pixels:
+        counts[cid, 2] = STATUS_TOO_FEW_PIXELS
+        return
+    if n_rim == 0 or n_bowl < 2 or n_bowl <= sigma_ddof:
+        counts[cid, 2] = STATUS_NO_RIM_OR_BOWL
+        return
+    rim_mean_m = rim_sum / n_rim
+    # Change in depth of every bowl pixel; its mean and spread (two-pass, exact
+    # equivalent of the code's Welford recurrence).
+    diff_sum = 0.0
+    for b in range(n_bowl):
+        cur[b] = rim_mean_m - cur[b]  # now the current depth below the mean rim
+        diff_sum += cur[b] - orig[b]
+    diff_mean = diff_sum / n_bowl
+    sq_sum = 0.0
+    for b in range(n_bowl):
+        d = cur[b] - orig[b] - diff_mean
+        sq_sum += d * d
+    sigma_m = np.sqrt(sq_sum / (n_bowl - sigma_ddof))
+    # The originally deepest n_sel bowl pixels.
+    n_sel = max(1, int(np.ceil(bowl_fraction * n_bowl)))
+    order = np.argsort(-orig[:n_bowl])
+    # Pixels tied with the last selected one are all included, so the selection (and
+    # the measure) does not depend on the order in which pixels are scanned.
+    cutoff_m = orig[order[n_sel - 1]]
+    cur_sum = 0.0
+    orig_sum = 0.0
+    n_deep = 0
+    for i in range(n_bowl):
+        if orig[order[i]] < cutoff_m:
+            break
+        cur_sum += cur[order[i]]
+        orig_sum += orig[order[i]]
+        n_deep += 1
+    current_depth_m = cur_sum / n_deep
+    original_depth_m = orig_sum / n_deep
+    if not original_depth_m > 0.0:
+        counts[cid, 2] = STATUS_NO_ORIGINAL_DEPTH
+        return
+    counts[cid, 2] = STATUS_MEASURED
+    measures[cid, 0] = current_depth_m / original_depth_m
+    if current_depth_m <= 0.0:
+        measures[cid, 1] = np.inf
+    elif sigma_m == 0.0:
+        measures[cid, 1] = -np.inf
+    else:
+        measures[cid, 1] = np.log10(sigma_m / current_depth_m)
+    measures[cid, 2] = sigma_m
+    measures[cid, 3] = current_depth_m
+    measures[cid, 4] = original_depth_m
 
 
 @jit
@@ -219,4 +236,233 @@ def erase_craters(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, eras
                     tag_baseline_m[row, col, k] = 0.0
                     tag_original_depth_m[row, col, k] = 0.0
                     num_slots += 1
+    return num_slots
+
+
+# ---------------------------------------------------------------- the incremental tally
+# A crater's measure reads only its own tags and the elevation under them, and all its
+# tags lie in its footprint window (``ctem._kernels.tags.wrapped_window`` of the footprint
+# radius: the window ``tag_crater`` visited). So it can change only where something
+# changed the elevation, a tag baseline or the tags inside that window. The impact loop
+# marks, on a coarse periodic grid of ``tile_px``-pixel tiles, every tile its stages
+# touched (:func:`mark_window`); a tally measures again only the craters whose footprint
+# window meets a marked tile (:func:`stale_craters`, :func:`measure_listed`) and keeps
+# the stored measures of the others.
+
+
+@jit
+def axis_runs(start, count, n):
+    """The wrapped 1-D window ``{(start + i) mod n : 0 <= i < count}`` as two increasing
+    runs of grid indices ``[lo1, hi1)`` then ``[lo2, hi2)`` (the first empty if it does
+    not wrap): visiting them in that order visits the window in increasing grid order."""
+    if count >= n:
+        return 0, n, 0, 0
+    s = start % n
+    if s + count <= n:
+        return s, s + count, 0, 0
+    return 0, s + count - n, s, n
+
+
+@jit
+def crater_window(x_m, y_m, diameter_m, pixel_size_m, n):
+    """``(row_start, num_rows, col_start, num_cols)`` of a crater's footprint window: the
+    very window ``ctem._kernels.tags.tag_crater`` tagged in, so it holds all the crater's tags."""
+    reach_px = footprint_radius_m(diameter_m, pixel_size_m) / pixel_size_m
+    row0, num_rows = wrapped_window(y_m / pixel_size_m, reach_px, n)
+    col0, num_cols = wrapped_window(x_m / pixel_size_m, reach_px, n)
+    return row0, num_rows, col0, num_cols
+
+
+@jit
+def mark_window(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n):
+    """Set to 1, in place, every tile of `dirty_tiles` that meets a wrapped pixel window.
+
+    Parameters
+    ----------
+    dirty_tiles : (T, T) uint8 ndarray
+        Tile flags, ``T = ceil(n / tile_px)``; tile ``(a, b)`` holds the pixels
+        ``a*tile_px <= row < (a+1)*tile_px``, likewise for columns. Modified in place.
+    tile_px : int
+        Tile side [px].
+    row0, num_rows, col0, num_cols : int
+        The window: rows ``(row0 + i) mod n`` for ``i < num_rows``, likewise columns
+        (``num_rows >= n``: every row).
+    n : int
+        Grid size [px].
+    """
+    r = axis_runs(row0, num_rows, n)
+    c = axis_runs(col0, num_cols, n)
+    for ra in range(2):
+        r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
+        if r_hi <= r_lo:
+            continue
+        for ca in range(2):
+            c_lo, c_hi = (c[0], c[1]) if ca == 0 else (c[2], c[3])
+            if c_hi <= c_lo:
+                continue
+            for a in range(r_lo // tile_px, (r_hi - 1) // tile_px + 1):
+                for b in range(c_lo // tile_px, (c_hi - 1) // tile_px + 1):
+                    dirty_tiles[a, b] = 1
+
+
+@jit
+def _window_is_dirty(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n):
+    """True if a tile that meets the wrapped window is marked (:func:`mark_window`'s window)."""
+    r = axis_runs(row0, num_rows, n)
+    c = axis_runs(col0, num_cols, n)
+    for ra in range(2):
+        r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
+        if r_hi <= r_lo:
+            continue
+        for ca in range(2):
+            c_lo, c_hi = (c[0], c[1]) if ca == 0 else (c[2], c[3])
+            if c_hi <= c_lo:
+                continue
+            for a in range(r_lo // tile_px, (r_hi - 1) // tile_px + 1):
+                for b in range(c_lo // tile_px, (c_hi - 1) // tile_px + 1):
+                    if dirty_tiles[a, b] != 0:
+                        return True
+    return False
+
+
+@jit
+def stale_craters(crater_x_m, crater_y_m, crater_diameter_m, erased, pixel_size_m, n, dirty_tiles,
+                  tile_px, stale):
+    """Flag, in `stale`, the tracked craters whose footprint window meets a marked tile.
+
+    Parameters
+    ----------
+    crater_x_m, crater_y_m, crater_diameter_m : (num_ids,) float64 ndarrays
+        Centre [m] and diameter [m] by crater id (0: not formed; row 0 unused).
+    erased : (num_ids,) bool ndarray
+        Craters with no tag left (``TagLayers.erased``): never stale, they measure as
+        empty for good.
+    pixel_size_m : float
+        Pixel side [m].
+    n : int
+        Grid size [px].
+    dirty_tiles : (T, T) uint8 ndarray
+        Tile flags of :func:`mark_window`; read only.
+    tile_px : int
+        Tile side [px].
+    stale : (num_ids,) uint8 ndarray
+        Output, overwritten: 1 for every formed, not erased crater whose footprint
+        window meets a marked tile, else 0.
+
+    Returns
+    -------
+    num_stale : int
+    """
+    num_stale = 0
+    stale[0] = 0
+    for cid in range(1, stale.shape[0]):
+        stale[cid] = 0
+        if crater_diameter_m[cid] > 0.0 and not erased[cid]:
+            row0, num_rows, col0, num_cols = crater_window(crater_x_m[cid], crater_y_m[cid],
+                                                           crater_diameter_m[cid], pixel_size_m, n)
+            if _window_is_dirty(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n):
+                stale[cid] = 1
+                num_stale += 1
+    return num_stale
+
+
+@jit
+def _gather_tags(tag_id, cid, row0, num_rows, col0, num_cols, slot):
+    """Slots ``(row * n + col) * L + k`` of crater `cid` in a window, in increasing order,
+    into `slot` (grown by doubling when full); returns ``(slot, count)``."""
+    n = tag_id.shape[0]
+    num_layers = tag_id.shape[2]
+    r = axis_runs(row0, num_rows, n)
+    c = axis_runs(col0, num_cols, n)
+    count = 0
+    for ra in range(2):
+        r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
+        for row in range(r_lo, r_hi):
+            for ca in range(2):
+                c_lo, c_hi = (c[0], c[1]) if ca == 0 else (c[2], c[3])
+                for col in range(c_lo, c_hi):
+                    for k in range(num_layers):
+                        if tag_id[row, col, k] == cid:
+                            if count == slot.shape[0]:
+                                grown = np.empty(2 * slot.shape[0], dtype=np.int64)
+                                grown[:count] = slot[:count]
+                                slot = grown
+                            slot[count] = (row * n + col) * num_layers + k
+                            count += 1
+    return slot, count
+
+
+@jit
+def measure_listed(ids, crater_x_m, crater_y_m, crater_diameter_m, pixel_size_m, tag_id, tag_is_rim,
+                   tag_baseline_m, tag_original_depth_m, elevation_m, bowl_fraction, min_pixels,
+                   sigma_ddof, measures, counts):
+    """Measure the craters `ids` only, each from the tags in its footprint window; the
+    rows ``measures[ids]``, ``counts[ids]`` are overwritten, the others are left alone.
+
+    Gives the same bits as :func:`measure_craters` for those craters: the tags are taken
+    in the same increasing slot order and measured by the same :func:`_measure_one`.
+
+    Parameters
+    ----------
+    ids : (m,) int64 ndarray
+        Crater ids to measure.
+    crater_x_m, crater_y_m, crater_diameter_m : (num_ids,) float64 ndarrays
+        Centre and diameter by id [m] (:func:`crater_window`).
+    pixel_size_m : float
+        Pixel side [m].
+    tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, elevation_m, bowl_fraction, min_pixels, sigma_ddof
+        As :func:`measure_craters`; read only.
+    measures, counts : (num_ids, 5) float64, (num_ids, 3) int64 ndarrays
+        Modified in place at the rows `ids`.
+
+    Notes
+    -----
+    Cost: for each listed crater, ``L`` times its footprint window's pixels. Work arrays
+    hold one entry per tag of the crater being measured (no grid is allocated).
+    """
+    n = tag_id.shape[0]
+    num_layers = tag_id.shape[2]
+    slot = np.empty(1024, dtype=np.int64)
+    cur = np.empty(1024, dtype=np.float64)
+    orig = np.empty(1024, dtype=np.float64)
+    for i in range(ids.shape[0]):
+        cid = ids[i]
+        row0, num_rows, col0, num_cols = crater_window(crater_x_m[cid], crater_y_m[cid],
+                                                       crater_diameter_m[cid], pixel_size_m, n)
+        slot, count = _gather_tags(tag_id, cid, row0, num_rows, col0, num_cols, slot)
+        if cur.shape[0] < count:
+            cur = np.empty(slot.shape[0], dtype=np.float64)
+            orig = np.empty(slot.shape[0], dtype=np.float64)
+        _measure_one(cid, slot, 0, count, n, num_layers, tag_is_rim, tag_baseline_m, tag_original_depth_m,
+                     elevation_m, bowl_fraction, min_pixels, sigma_ddof, cur, orig, measures, counts)
+
+
+@jit
+def erase_listed(ids, crater_x_m, crater_y_m, crater_diameter_m, pixel_size_m, tag_id, tag_is_rim,
+                 tag_baseline_m, tag_original_depth_m):
+    """Erase, in place, every tag of the craters `ids`, visiting only their footprint
+    windows; return the slots freed. The same effect as :func:`erase_craters` with those
+    ids flagged (arguments as :func:`measure_listed`; the tag arrays are modified)."""
+    n = tag_id.shape[0]
+    num_layers = tag_id.shape[2]
+    num_slots = 0
+    for i in range(ids.shape[0]):
+        cid = ids[i]
+        row0, num_rows, col0, num_cols = crater_window(crater_x_m[cid], crater_y_m[cid],
+                                                       crater_diameter_m[cid], pixel_size_m, n)
+        r = axis_runs(row0, num_rows, n)
+        c = axis_runs(col0, num_cols, n)
+        for ra in range(2):
+            r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
+            for row in range(r_lo, r_hi):
+                for ca in range(2):
+                    c_lo, c_hi = (c[0], c[1]) if ca == 0 else (c[2], c[3])
+                    for col in range(c_lo, c_hi):
+                        for k in range(num_layers):
+                            if tag_id[row, col, k] == cid:
+                                tag_id[row, col, k] = 0
+                                tag_is_rim[row, col, k] = 0
+                                tag_baseline_m[row, col, k] = 0.0
+                                tag_original_depth_m[row, col, k] = 0.0
+                                num_slots += 1
     return num_slots

@@ -14,8 +14,16 @@ spectrally on the periodic grid, :func:`ctem.degradation.diffuse_periodic`) with
 ``K t = sum kappa / n^2`` [m^2] plus ``degradation.background_diffusivity_m2``.
 
 Cadence. Tallies run every ``tally.cadence`` impacts, adapted after each tally as v1.1
-(:func:`ctem.tally.next_tally_after`) when ``tally.adaptive``; in ``mode = "measure"``
-intermediate tallies change nothing and are not run.
+(:func:`ctem.tally.next_tally_after`) when ``tally.adaptive``, never below
+``tally.min_cadence``; with ``tally.cadence_grid_size`` both are scaled with the grid's
+area (:func:`ctem.tally.area_scaled_cadence`). In ``mode = "measure"`` intermediate
+tallies change nothing and are not run.
+
+Tallies are incremental (:mod:`ctem.tally`, "Incremental tallies"): the compiled loop
+marks the tiles each impact may change (``form_batch_marking``), the whole-grid diffusion
+marks them all, and a tally measures again only the craters whose footprint meets a marked
+tile. ``simulate(..., full_tally=True)`` measures every crater at every tally instead
+(the same bits; for tests and benchmarks).
 """
 
 from __future__ import annotations
@@ -69,7 +77,7 @@ class _Run:
     table, counters), snapshots and checkpoints under ``out_dir``.
     """
 
-    def __init__(self, cfg: SimulationConfig, out_dir, resume: bool):
+    def __init__(self, cfg: SimulationConfig, out_dir, resume: bool, full_tally: bool = False):
         self.t_start = time.perf_counter()
         self.timings = {"draw_scale": 0.0, "form_tag": 0.0, "tally": 0.0, "diffusion": 0.0, "io": 0.0}
         self.cfg = cfg
@@ -98,6 +106,9 @@ class _Run:
         self.ejecta_model = EjectaModel(cfg, self.target)
         self.options = loop_options(cfg, cfg.surface.pixel_size_m)
         self.params = cfg.countability.params()
+        self.full_tally = bool(full_tally)
+        self.min_cadence = tally_mod.area_scaled_cadence(cfg.tally.min_cadence, cfg.surface.grid_size,
+                                                         cfg.tally.cadence_grid_size)
 
     def _grow_after_resume(self):
         """A checkpoint holds the crater ids formed so far: make room for the whole run."""
@@ -106,6 +117,7 @@ class _Run:
             grown[: v.size] = v
             self.state.craters[k] = grown
         self.state.layers.ensure_capacity(self.total)
+        self.state.tally_cache.ensure_capacity(self.total + 1)
 
     # -- the sequence
     def chunk_bounds(self, pos: int):
@@ -157,12 +169,12 @@ class _Run:
         n = cfg.surface.grid_size
         size = int(min(n, 2 * np.ceil(reach.max() / px) + 6))
         scratch = (np.zeros((size, size)), np.zeros((size, size)), np.zeros((3, size, size)))
-        lay = state.layers
-        loop.form_batch(state.surface.elevation_m, state.surface.ejecta_thickness_m,
-                        (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
-                        lay.crater_diameter_m, px, impacts, forms,
-                        (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options, scratch,
-                        state.stats)
+        lay, cache = state.layers, state.tally_cache
+        loop.form_batch_marking(state.surface.elevation_m, state.surface.ejecta_thickness_m,
+                                (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
+                                lay.crater_diameter_m, px, impacts, forms,
+                                (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options,
+                                scratch, state.stats, cache.dirty_tiles, cache.tile_px)
 
     # -- tallies
     def tally(self, final: bool = False):
@@ -174,18 +186,23 @@ class _Run:
         if kt > 0:
             degradation.diffuse_periodic(state.surface.elevation_m, cfg.surface.pixel_size_m, kt)
             state.kappa_sum_m2 = 0.0
+            state.tally_cache.mark_all()
         t1 = time.perf_counter()
         self.timings["diffusion"] += t1 - t0
         res = None
         mode = cfg.countability.mode
         if final or mode == "remove":
+            cache = None if self.full_tally else state.tally_cache
             res = tally_mod.tally(state.layers, state.surface.elevation_m, params=self.params, mode=mode,
-                                  min_pixels=cfg.tally.smallest_countable_px)
+                                  min_pixels=cfg.tally.smallest_countable_px, cache=cache,
+                                  crater_x_m=state.craters["x_m"], crater_y_m=state.craters["y_m"])
+            if cache is None:
+                state.tally_cache.forget()  # its stored measures are out of date now
             state.num_tallies += 1
             state.last_countable = int(res.countable.sum())
             if not final and cfg.tally.adaptive:
                 killed = int(res.erased_now.sum())
-                state.cadence = max(cfg.tally.min_cadence, tally_mod.next_tally_after(
+                state.cadence = max(self.min_cadence, tally_mod.next_tally_after(
                     state.cadence, killed, n, target_per_px2=cfg.tally.target_kills_per_px2))
         self.timings["tally"] += time.perf_counter() - t1
         return res
@@ -240,7 +257,7 @@ def _update_bar(bar, run: _Run, num: int) -> None:
 
 
 def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_after=None,
-             progress=None, on_tally=None) -> LoopResult:
+             progress=None, on_tally=None, full_tally: bool = False) -> LoopResult:
     """Run one simulation; write checkpoints and snapshots under `out_dir` if given.
 
     This is the loop alone: :func:`ctem.run.run_config` (and :func:`ctem.simulate`) wrap
@@ -261,12 +278,15 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
     on_tally : callable, optional
         Called as ``on_tally(position, state, tally_result)`` after every intermediate
         tally (read-only use: for time series such as the approach to equilibrium).
+    full_tally : bool
+        Measure every crater at every tally instead of only those whose footprint changed
+        (the same bits; module docstring).
 
     Returns
     -------
     LoopResult
     """
-    run = _Run(cfg, out_dir, resume)
+    run = _Run(cfg, out_dir, resume, full_tally=full_tally)
     state = run.state
     bar = _progress_bar(run, cfg.run.progress if progress is None else progress)
     stopped = False

@@ -1,9 +1,12 @@
 """The state a run carries from one impact to the next, and its checkpoints.
 
 Owns: :class:`RunState` (surface, tag layers, the formed crater table, the position in
-the impact sequence, tally cadence and counters) and its checkpoint file, an ``.npz``
-written atomically. A checkpoint stores the state and the position; the resumed run
-redraws the chunk it was in (:mod:`ctem.run.impacts`), so resume is bit-identical.
+the impact sequence, tally cadence and counters, the incremental tally's cache) and its
+checkpoint file, an ``.npz`` written atomically. A checkpoint stores the state and the
+position; the resumed run redraws the chunk it was in (:mod:`ctem.run.impacts`), so resume
+is bit-identical. The tally cache (stored measures and changed tiles) goes into the
+checkpoint too, so a resumed run tallies incrementally at once; a checkpoint without it
+(older files) resumes with a full first tally, which gives the same bits.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from ctem.errors import UserError
 from ctem.io import atomic_write_bytes
 from ctem.surface import Surface
 from ctem.tags import TagLayers
+from ctem.tally import TallyCache, area_scaled_cadence
 
 #: Name of the checkpoint file inside a run directory.
 CHECKPOINT_NAME = "checkpoint.npz"
@@ -46,6 +50,7 @@ class RunState:
     last_countable: int = 0
     snapshot_index: int = 0
     stats: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7, dtype=np.int64))
+    tally_cache: object = None
 
     @classmethod
     def fresh(cls, cfg: SimulationConfig, capacity: int = 1024) -> "RunState":
@@ -54,8 +59,10 @@ class RunState:
         n = cfg.surface.grid_size
         layers = TagLayers.empty(n, num_layers=cfg.tally.num_layers, max_num_craters=int(capacity))
         craters = {k: np.zeros(int(capacity) + 1) for k in FORMED_COLUMNS}
+        cadence = area_scaled_cadence(cfg.tally.cadence, n, cfg.tally.cadence_grid_size)
+        cache = TallyCache.empty(n, cfg.surface.pixel_size_m, num_ids=int(capacity) + 1)
         return cls(surface=Surface.flat(n, cfg.surface.pixel_size_m), layers=layers, craters=craters,
-                   cadence=cfg.tally.cadence, next_tally=cfg.tally.cadence)
+                   cadence=cadence, next_tally=cadence, tally_cache=cache)
 
     def add_craters(self, chunk: dict, sel: np.ndarray) -> np.ndarray:
         """Give the selected impacts of `chunk` the next ids; return the ids."""
@@ -95,6 +102,14 @@ class RunState:
             kappa_sum_m2=np.array([self.kappa_sum_m2]),
             config=np.array(cfg_text),
         )
+        cache = self.tally_cache
+        if cache is not None and cache.settings is not None:
+            bowl_fraction, min_pixels, sigma_ddof = cache.settings
+            cache.ensure_capacity(n)
+            arrays.update(tally_measures=cache.measures[:n], tally_counts=cache.counts[:n],
+                          tally_dirty_tiles=cache.dirty_tiles,
+                          tally_settings=np.array([bowl_fraction, min_pixels, sigma_ddof, cache.tile_px],
+                                                  dtype=np.float64))
         buf = _io.BytesIO()
         np.savez(buf, **arrays)
         atomic_write_bytes(path, buf.getvalue())
@@ -141,11 +156,27 @@ class RunState:
                  position=int(s[1]), cadence=int(s[2]), next_tally=int(s[3]), num_tallies=int(s[4]),
                  num_skipped=int(s[5]), num_too_large=int(s[6]), last_countable=int(s[7]),
                  snapshot_index=int(s[8]), kappa_sum_m2=float(z["kappa_sum_m2"][0]),
-                 stats=z["stats"].copy())
+                 stats=z["stats"].copy(), tally_cache=cls._cache_from_arrays(z, cfg, n))
         if craters["x_m"].size != n:
             raise UserError(f"resume: {path} is inconsistent (crater table of {craters['x_m'].size - 1} "
                             f"rows for {n - 1} craters)")
         return st
+
+    @staticmethod
+    def _cache_from_arrays(z: dict, cfg: SimulationConfig, num_ids: int) -> TallyCache:
+        """The tally cache of a checkpoint; an empty one (full next tally) if it has none."""
+        n, px = cfg.surface.grid_size, cfg.surface.pixel_size_m
+        if "tally_settings" not in z:
+            return TallyCache.empty(n, px, num_ids=num_ids)
+        bowl_fraction, min_pixels, sigma_ddof, tile_px = z["tally_settings"]
+        cache = TallyCache.empty(n, px, tile_px=int(tile_px), num_ids=num_ids)
+        if z["tally_dirty_tiles"].shape != cache.dirty_tiles.shape or z["tally_measures"].shape[0] != num_ids:
+            raise ValueError("tally cache of another shape")
+        cache.measures[:num_ids] = z["tally_measures"]
+        cache.counts[:num_ids] = z["tally_counts"]
+        cache.dirty_tiles[:] = z["tally_dirty_tiles"]
+        cache.settings = (float(bowl_fraction), int(min_pixels), int(sigma_ddof))
+        return cache
 
 
 def truth_table(state: RunState, res):
