@@ -26,7 +26,7 @@ BASE = {
 def cfg_with(**changes):
     data = {k: dict(v) if isinstance(v, dict) else v for k, v in BASE.items()}
     for section, values in changes.items():
-        data[section] = {**data.get(section, {}), **values}
+        data[section] = {**data.get(section, {}), **values} if isinstance(values, dict) else values
     return parse_config(data)
 
 
@@ -68,7 +68,7 @@ def test_compiled_batch_equals_one_impact_at_a_time_twin(rng, centre):
     from ctem.run import EjectaModel, resolve_target
 
     n, px, m = 48, 1.0, 30
-    cfg = cfg_with(surface={"grid_size": n})
+    cfg = cfg_with(surface={"grid_size": n}, craters=[])
     chunk = {"x_m": rng.random(m) * n * px, "y_m": rng.random(m) * n * px,
              "diameter_m": 1.0 + 7.0 * rng.random(m) ** 3, "rays_u": rng.random((m, 20))}
     chunk["x_m"][0], chunk["y_m"][0] = centre  # at the borders and at fractional centres
@@ -97,16 +97,30 @@ def test_compiled_batch_equals_one_impact_at_a_time_twin(rng, centre):
         impl(z, ej, (layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m, layers.tag_original_depth_m),
              layers.crater_diameter_m, px, impacts, forms.copy(), (params, index, model.profiles(), rays),
              options, scratch, stats)
-        states.append((z, ej, layers.tag_id, layers.tag_baseline_m, layers.tag_original_depth_m, stats))
-    for a, b in zip(*states):
-        np.testing.assert_array_equal(a, b)
-    assert states[0][5][loop.STAT_TAGGED] > 0 and states[0][5][loop.STAT_EJECTA_PIXELS] > 0
-    assert states[0][5][loop.STAT_DIFFUSION_SUBSTEPS] > 0
+        states.append((z, ej, layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m,
+                       layers.tag_original_depth_m, stats))
+    # the twin runs the NumPy stage twins (tests/reference/loop.py): the same tags, heights to
+    # float64 rounding (1e-12 m on metres of relief); the float32 layers are rounded once per
+    # later crater whose rim lifts them (half an ulp of the running value each), so up to m ulps
+    (z1, ej1, id1, rim1, base1, depth1, st1), (z2, ej2, id2, rim2, base2, depth2, st2) = states
+    np.testing.assert_array_equal(id1, id2)
+    np.testing.assert_array_equal(rim1, rim2)
+    np.testing.assert_allclose(z1, z2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ej1, ej2, rtol=0, atol=1e-12)
+    for a, b in ((base1, base2), (depth1, depth2)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=m * 2.0**-23 * np.abs(a).max())
+    for stat in (loop.STAT_TAGGED, loop.STAT_CUT, loop.STAT_DROPPED, loop.STAT_DIFFUSION_SUBSTEPS,
+                 loop.STAT_COLLAPSE_ITER):
+        assert st1[stat] == st2[stat], stat
+    # the kernel counts updates, the twin cells: they differ where the 30 m blanket wraps onto itself
+    assert 0 < st2[loop.STAT_EJECTA_PIXELS] < st1[loop.STAT_EJECTA_PIXELS]
+    assert st1[loop.STAT_TAGGED] > 0 and st1[loop.STAT_CUT] > 0
+    assert st1[loop.STAT_DIFFUSION_SUBSTEPS] > 0 and st1[loop.STAT_COLLAPSE_ITER] > 0
 
 
-def test_ejecta_volume_equals_the_excavated_cavity():
-    # a single crater on a flat grid: the ejecta added equals the cavity volume (normalisation
-    # "excavated"), and the analytic cavity volume equals morphology's quadrature
+def test_cavity_volume_of_form_vectors_equals_morphology():
+    # the analytic cavity volume (what the "excavated" normalisation puts in the blanket)
+    # equals morphology's quadrature
     from ctem.run import cavity_volume_m3
 
     dtr = float(scaling.transition_diameter_m(1.62))
@@ -115,18 +129,47 @@ def test_ejecta_volume_equals_the_excavated_cavity():
     for row, di in zip(cavity_volume_m3(v), d):
         f = morphology.crater_dimensions(di, transition_diameter_m=dtr, pixel_size_m=1.0, side_m=1e9)
         assert row == pytest.approx(f.cavity_volume_m3(), rel=1e-5)
+
+
+@pytest.mark.parametrize("centre_m", [(64.3, 64.6), (0.4, 127.8)])  # inside, and across the corner
+def test_run_blanket_holds_the_cavity_volume_to_pixel_sampling(centre_m):
+    # One crater with its blanket truncated at 2 R: l_c = min(2.3 R^1.006, 2 R) = 2 R, so there is
+    # no ray zone and the blanket is the continuous annulus R..2R holding the cavity volume
+    # (normalisation "excavated"). The grid differs from it only by sampling the thickness at pixel
+    # centres: ~1.27 L/px pixels straddle an edge of length L, each misplacing a uniform fraction
+    # in [-1/2, 1/2] of px^2 (standard deviation 1/sqrt(12)), times the jump T there. Four standard
+    # deviations of that (1.6 % for R = 20 px) bound the difference; the old bound was 10 %.
+    # The blanket is what the run adds to ejecta_thickness_m with ejecta on beyond the run without
+    # (inside R that layer also holds the bowl's rise above the pre-impact plane).
+    from ctem import ejecta
     from ctem.config import CraterSpec
+    from ctem.run import cavity_volume_m3
 
-    cfg = cfg_with(impactors={"num_impacts": 0}, degradation={"slope_collapse": False},
-                   ejecta={"blanketing": False})
-
-    cfg = cfg.replace(craters=(CraterSpec(x_m=32.3, y_m=31.6, diameter_m=8.0),))
-    res = simulate(cfg, progress=False)
-    ej = res.state.surface.ejecta_thickness_m
-    expected = cavity_volume_m3(form_vectors(np.array([8.0]), transition_diameter_m=dtr, pixel_size_m=1.0,
-                                             side_m=64.0))[0]
-    # pixel sampling of the blanket: a few per cent
-    assert ej.sum() == pytest.approx(expected, rel=0.1)
+    n, px, diameter_m = 128, 1.0, 40.0
+    layers = []
+    for enabled in (True, False):
+        cfg = cfg_with(surface={"grid_size": n, "pixel_size_m": px}, impactors={"num_impacts": 0},
+                       degradation={"slope_collapse": False}, craters=[],
+                       ejecta={"enabled": enabled, "blanketing": False, "truncation_radii": 2.0})
+        cfg = cfg.replace(craters=(CraterSpec(x_m=centre_m[0], y_m=centre_m[1], diameter_m=diameter_m),))
+        layers.append(simulate(cfg, progress=False).state.surface.ejecta_thickness_m)
+    blanket_m3 = float((layers[0] - layers[1]).sum()) * px**2
+    dtr = float(scaling.transition_diameter_m(1.62))
+    cavity_m3 = cavity_volume_m3(form_vectors(np.array([diameter_m]), transition_diameter_m=dtr,
+                                              pixel_size_m=px, side_m=n * px))[0]
+    # the thickness at both edges: the gravity-regime table (ctem-lunar: mu 0.55, Ybar 0),
+    # R_t = R / 1.25 (simple crater), scaled so that R..2R holds the cavity volume
+    radius_m = diameter_m / 2
+    rt_m = radius_m / scaling.SIMPLE_TO_TRANSIENT_RATIO
+    table = ejecta.ejecta_table(0.55)
+    scale_m = cavity_m3 / table.fraction_between(radius_m / rt_m, 2 * radius_m / rt_m) / rt_m**2
+    centres = 0.5 * (table.log_edges[1:] + table.log_edges[:-1])
+    sd_m3 = 0.0
+    for edge_m in (radius_m, 2 * radius_m):
+        jump_m = scale_m * np.interp(np.log(edge_m / rt_m), centres, table.thickness)
+        sd_m3 += jump_m * px**2 * np.sqrt(1.27 * 2 * np.pi * edge_m / px / 12.0)
+    assert 4 * sd_m3 / cavity_m3 < 0.02
+    assert blanket_m3 == pytest.approx(cavity_m3, abs=4 * sd_m3)
 
 
 def test_form_vectors_equal_crater_dimensions():

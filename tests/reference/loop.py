@@ -1,51 +1,74 @@
-"""Pure-Python twin of ctem._kernels.loop: the same stages, one impact at a time.
+"""Plain NumPy twin of ctem._kernels.loop: the same stages, one impact at a time.
 
-Each impact goes through the stage kernels in the documented order (plane, form, ejecta
-with blanketing diffusion, tag, collapse) from a plain Python loop that allocates its
-own windows; the compiled batch loop must give bit-identical arrays.
+Each impact goes through the NumPy twins of the stage kernels (tests/reference/stamp.py,
+ejecta.py, diffusion.py, tags.py, collapse.py) in the documented order (plane, form, ejecta
+with blanketing diffusion, tag, collapse), from a plain Python loop with its own windows
+(:func:`window_spec`). No compiled code is called: only the layout constants (the columns
+of the packed arrays) come from ``ctem._kernels``. The compiled batch must give the same
+arrays to rounding.
 """
 
 import numpy as np
 
-from ctem._kernels import collapse, diffusion, ejecta, stamp, tags
-from ctem._kernels import loop as L
+from ctem._kernels.ejecta import EJ_MAX_RADIUS_M
+from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M,
+                                OPT_COLLAPSE, OPT_COLLAPSE_MAX_ITER, OPT_COLLAPSE_TOLERANCE_M,
+                                OPT_COOKIE_CUT_RATIO, OPT_CRITICAL_TANGENT, OPT_EJECTA,
+                                OPT_SOFTEN_FACTOR, STAT_COLLAPSE_ITER, STAT_CUT,
+                                STAT_DIFFUSION_SUBSTEPS, STAT_DROPPED, STAT_EJECTA_PIXELS,
+                                STAT_TAGGED)
+from ctem._kernels.stamp import FORM_PLANE, WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_SIZE, WIN_WIDTH
+from tests.reference import collapse, diffusion, ejecta, stamp, tags
+
+
+def window_spec(n, pixel_size_m, x_m, y_m, reach_m, margin_px):
+    """The window of every pixel centre within ``reach_m`` of the centre along each axis.
+
+    Along an axis with centre ``c`` [px], the pixels ``ceil(c - r) .. floor(c + r)`` plus
+    `margin_px` on each side, starting at grid index ``(ceil(c - r) - margin_px) mod n``;
+    ``n`` or more pixels make the whole (periodic) axis, of size ``n``.
+    """
+    spec = np.zeros(WIN_SIZE, dtype=np.int64)
+    for start_entry, size_entry, centre_m in ((WIN_ROW0, WIN_HEIGHT, y_m), (WIN_COL0, WIN_WIDTH, x_m)):
+        c, r = centre_m / pixel_size_m, reach_m / pixel_size_m
+        first, last = int(np.ceil(c - r)), int(np.floor(c + r))
+        spec[start_entry] = (first - margin_px) % n
+        spec[size_entry] = min(last - first + 1 + 2 * margin_px, n)
+    spec[WIN_N] = n
+    return spec
 
 
 def form_batch(elevation_m, ejecta_thickness_m, tag_layers, crater_diameter_m, pixel_size_m, impacts,
                forms, ejecta_arrays, options, scratch, stats):
-    """Same arguments and effects as :func:`ctem._kernels.loop.form_batch` (scratch unused)."""
+    """Same arguments and effects as :func:`ctem._kernels.loop.form_batch` (scratch unused;
+    ``STAT_UPDATES``, the form kernel's count of pixel updates, is not counted)."""
     tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m = tag_layers
     params, index, profiles, rays = ejecta_arrays
     n = elevation_m.shape[0]
     for i in range(impacts.shape[0]):
-        x_m, y_m, d_m = impacts[i, L.IMPACT_X_M], impacts[i, L.IMPACT_Y_M], impacts[i, L.IMPACT_DIAMETER_M]
+        x_m, y_m, d_m = impacts[i, IMPACT_X_M], impacts[i, IMPACT_Y_M], impacts[i, IMPACT_DIAMETER_M]
         plane = stamp.mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * d_m)
-        forms[i, stamp.FORM_PLANE:stamp.FORM_PLANE + 3] = plane
-        stats[L.STAT_UPDATES] += stamp.form_crater(elevation_m, ejecta_thickness_m, tag_id,
-                                                   tag_baseline_m, pixel_size_m, x_m, y_m, forms[i])
-        if options[L.OPT_EJECTA] > 0 and params[i, ejecta.EJ_MAX_RADIUS_M] > 0:
-            spec = np.zeros(stamp.WIN_SIZE, dtype=np.int64)
-            stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[i, ejecta.EJ_MAX_RADIUS_M], 1)
-            h, w = int(spec[stamp.WIN_HEIGHT]), int(spec[stamp.WIN_WIDTH])
-            window = np.zeros((h, w))
-            stats[L.STAT_EJECTA_PIXELS] += ejecta.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[i],
-                                                                profiles[index[i]], rays[i])
-            if options[L.OPT_SOFTEN_FACTOR] > 0:
-                kappa = options[L.OPT_SOFTEN_FACTOR] * window / pixel_size_m
-                stats[L.STAT_DIFFUSION_SUBSTEPS] += diffusion.diffuse_window(elevation_m, spec, kappa,
-                                                                             np.zeros((2, h, w)))
+        forms[i, FORM_PLANE:FORM_PLANE + 3] = plane
+        stamp.form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, x_m, y_m,
+                          forms[i])
+        if options[OPT_EJECTA] > 0 and params[i, EJ_MAX_RADIUS_M] > 0:
+            spec = window_spec(n, pixel_size_m, x_m, y_m, params[i, EJ_MAX_RADIUS_M], 1)
+            window = np.zeros((spec[WIN_HEIGHT], spec[WIN_WIDTH]))
+            stats[STAT_EJECTA_PIXELS] += ejecta.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[i],
+                                                              profiles[index[i]], rays[i])
+            if options[OPT_SOFTEN_FACTOR] > 0:
+                kappa = options[OPT_SOFTEN_FACTOR] * window / pixel_size_m
+                stats[STAT_DIFFUSION_SUBSTEPS] += diffusion.diffuse_window(elevation_m, spec, kappa, None)
             ejecta.add_window(elevation_m, ejecta_thickness_m, spec, window)
         t, c, d = tags.tag_crater(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m,
-                                  elevation_m, pixel_size_m, x_m, y_m, d_m, int(impacts[i, L.IMPACT_ID]),
-                                  *plane, crater_diameter_m, options[L.OPT_COOKIE_CUT_RATIO])
-        stats[L.STAT_TAGGED] += t
-        stats[L.STAT_CUT] += c
-        stats[L.STAT_DROPPED] += d
-        if options[L.OPT_COLLAPSE] > 0:
-            spec = np.zeros(stamp.WIN_SIZE, dtype=np.int64)
-            stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, d_m, 1)
-            h, w = int(spec[stamp.WIN_HEIGHT]), int(spec[stamp.WIN_WIDTH])
-            stats[L.STAT_COLLAPSE_ITER] += collapse.collapse_window(
-                elevation_m, ejecta_thickness_m, spec, pixel_size_m, options[L.OPT_CRITICAL_TANGENT],
-                options[L.OPT_COLLAPSE_TOLERANCE_M], int(options[L.OPT_COLLAPSE_MAX_ITER]), np.zeros((3, h, w)))
+                                  elevation_m, pixel_size_m, x_m, y_m, d_m, int(impacts[i, IMPACT_ID]),
+                                  *plane, crater_diameter_m, options[OPT_COOKIE_CUT_RATIO])
+        stats[STAT_TAGGED] += t
+        stats[STAT_CUT] += c
+        stats[STAT_DROPPED] += d
+        if options[OPT_COLLAPSE] > 0:
+            spec = window_spec(n, pixel_size_m, x_m, y_m, d_m, 1)
+            stats[STAT_COLLAPSE_ITER] += collapse.collapse_window(
+                elevation_m, ejecta_thickness_m, spec, pixel_size_m, options[OPT_CRITICAL_TANGENT],
+                options[OPT_COLLAPSE_TOLERANCE_M], int(options[OPT_COLLAPSE_MAX_ITER]), None)
     return np.asarray(stats)
