@@ -592,11 +592,11 @@ def fit_countability(r_d, r_sigma, counted, *, rng, method="binned", num_bootstr
     r_sigma = np.asarray(r_sigma, float)
     counted = np.asarray(counted, bool)
     if method not in METHODS:
-        raise UserError(f"--method: must be one of {', '.join(METHODS)} (got {method!r})")
+        raise UserError(f"method: must be one of {', '.join(METHODS)} (got {method!r})")
     if not 0.0 < confidence < 1.0:
         raise UserError(f"confidence: must be in (0, 1) (got {confidence})")
     if num_bootstrap < 0:
-        raise UserError(f"--bootstrap: must be >= 0 (got {num_bootstrap})")
+        raise UserError(f"num_bootstrap: must be >= 0 (got {num_bootstrap})")
     if not (np.all(np.isfinite(r_d)) and np.all(np.isfinite(r_sigma))):
         raise UserError("fit: r_d and r_sigma must be finite (NaN rows must be filtered and reported)")
     n = len(r_d)
@@ -617,9 +617,9 @@ def fit_countability(r_d, r_sigma, counted, *, rng, method="binned", num_bootstr
         try:
             t = float(threshold)
         except (TypeError, ValueError):
-            raise UserError(f"--threshold: must be paper, total or a number in (0, 1] (got {threshold!r})") from None
+            raise UserError(f"threshold: must be paper, total or a number in (0, 1] (got {threshold!r})") from None
         if not 0.0 < t <= 1.0:
-            raise UserError(f"--threshold: must be in (0, 1] (got {t})")
+            raise UserError(f"threshold: must be in (0, 1] (got {t})")
 
     r_d_range = (float(r_d.min()), float(r_d.max()))
     r_sigma_range = (float(r_sigma.min()), float(r_sigma.max()))

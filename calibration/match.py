@@ -107,7 +107,7 @@ def load_surface(run_dir) -> Surface:
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
-        raise UserError(f"--truth: {run_dir} is not a run directory")
+        raise UserError(f"run_dir: {run_dir} is not a run directory")
     meta = read_surface_json(run_dir / "surface.json")
     truth = read_truth(run_dir)
     return Surface(
@@ -153,9 +153,9 @@ def periodic_offset_m(x1_m, y1_m, x2_m, y2_m, side_m, *, periodic=True):
 def check_tolerances(position_tolerance: float, diameter_factor: float) -> None:
     """Raise :class:`UserError` unless ``0 < position_tolerance <= 2`` and ``1 < diameter_factor <= 4``."""
     if not (math.isfinite(position_tolerance) and 0.0 < position_tolerance <= 2.0):
-        raise UserError(f"--position-tolerance: must be in (0, 2] (got {position_tolerance})")
+        raise UserError(f"position_tolerance: must be in (0, 2] (got {position_tolerance})")
     if not (math.isfinite(diameter_factor) and 1.0 < diameter_factor <= 4.0):
-        raise UserError(f"--diameter-factor: must be in (1, 4] (got {diameter_factor})")
+        raise UserError(f"diameter_factor: must be in (1, 4] (got {diameter_factor})")
 
 
 def assign_marks(
@@ -434,13 +434,13 @@ def match_all(surfaces, counts, *, position_tolerance=PAPER_POSITION_TOLERANCE,
     check_tolerances(position_tolerance, diameter_factor)
     ids = [s.surface_id for s in surfaces]
     if len(set(ids)) != len(ids):
-        raise UserError(f"--truth: surface_id values must be distinct (got {ids})")
+        raise UserError(f"surfaces: surface_id values must be distinct (got {ids})")
     unknown = counts.loc[~counts["surface_id"].astype(str).isin(ids), "surface_id"].astype(str)
     if len(unknown):
         names = sorted(unknown.unique())
         raise UserError(
             f"counts: {len(unknown)} mark(s) have surface_id {', '.join(names)} that matches no "
-            f"--truth run (known: {', '.join(ids)}); give the matching run or remove those rows")
+            f"run given (known: {', '.join(ids)}); give the matching run or remove those rows")
     frames = [match_surface(s, counts[counts["surface_id"].astype(str) == s.surface_id],
                             position_tolerance=position_tolerance, diameter_factor=diameter_factor,
                             min_diameter_m=min_diameter_m)

@@ -32,12 +32,12 @@ def read_counts_files(paths):
 
     paths = list(paths)
     if not paths:
-        raise UserError("--counts: give at least one counts CSV")
+        raise UserError("paths: give at least one counts CSV")
     frames = [read_counts(p) for p in paths]
     table = pd.concat(frames, ignore_index=True)
     dup = table.duplicated(subset=["counter", "surface_id", "mark_id"])
     if dup.any():
-        raise UserError(f"--counts: {int(dup.sum())} mark(s) repeat a (counter, surface_id, mark_id) "
+        raise UserError(f"counts: {int(dup.sum())} mark(s) repeat a (counter, surface_id, mark_id) "
                         "across files; each counter's marks must be in one file")
     return table
 
@@ -50,11 +50,13 @@ def write_matches(path, matches) -> None:
 
 
 def _as_bool(series, name, path):
+    from ctem.io import cell_text
+
     s = series.astype(str).str.strip().str.lower()
     ok = s.isin(["true", "false", "1", "0", "1.0", "0.0"])
     if not ok.all():
         row = int(np.flatnonzero(~ok.to_numpy())[0])
-        raise UserError(f"matches: {path} column {name} must be true or false (row {row + 1}: {series.iloc[row]!r})")
+        raise UserError(f"matches: {path} column {name} must be true or false (row {row + 1}: {cell_text(series.iloc[row])})")
     return s.isin(["true", "1", "1.0"])
 
 
@@ -64,24 +66,23 @@ def read_matches_files(paths):
     Raises
     ------
     UserError
-        A file is missing, lacks a column of interfaces.md's Matches, or has a
-        non-boolean ``counted``, or a non-numeric ``r_d``/``r_sigma`` value
-        (NaN is allowed there: unmeasured craters are ignored and reported).
+        A file is missing, not UTF-8, not a CSV, lacks a column of interfaces.md's
+        Matches, or has a non-boolean ``counted``, a non-numeric value, or an infinite
+        one (NaN is allowed in ``r_d``/``r_sigma``: unmeasured craters are ignored and
+        reported; ``r_sigma = -inf`` is sigma = 0, :func:`ctem.tally.measure_craters`).
+        The message names the file, the column and the data row.
     """
     import pandas as pd
 
+    from ctem.io import cell_text, read_csv_table
+
     paths = list(paths)
     if not paths:
-        raise UserError("fit: give at least one matches CSV")
+        raise UserError("matches: give at least one matches CSV")
     frames = []
     for p in paths:
         p = Path(p)
-        if not p.is_file():
-            raise UserError(f"matches: {p} does not exist")
-        try:
-            t = pd.read_csv(p)
-        except pd.errors.EmptyDataError:
-            raise UserError(f"matches: {p} is empty") from None
+        t = read_csv_table(p, "matches")
         missing = [c for c in MATCHES_COLUMNS if c not in t.columns]
         if missing:
             raise UserError(f"matches: {p} lacks column(s) {', '.join(missing)}")
@@ -94,11 +95,21 @@ def read_matches_files(paths):
             bad = vals.isna() & t[col].notna()
             if bad.any():
                 row = int(np.flatnonzero(bad.to_numpy())[0])
-                raise UserError(f"matches: {p} column {col} must be a number (row {row + 1}: {t[col].iloc[row]!r})")
+                raise UserError(f"matches: {p} column {col} must be a number (row {row + 1}: {cell_text(t[col].iloc[row])})")
+            inf = np.isinf(vals.to_numpy(float))
+            if col == "r_sigma":
+                inf &= vals.to_numpy(float) > 0  # -inf: sigma = 0, a perfect profile
+            if inf.any():
+                row = int(np.flatnonzero(inf)[0])
+                raise UserError(f"matches: {p} column {col} must be finite or empty (row {row + 1}: {vals.iloc[row]})")
             t[col] = vals.astype(float)
-        if np.isinf(t[["r_d"]].to_numpy()).any():
-            raise UserError(f"matches: {p} column r_d must be finite or empty")
-        t["crater_id"] = pd.array(pd.to_numeric(t["crater_id"], errors="coerce"), dtype="Int64")
+        ids = pd.to_numeric(t["crater_id"], errors="coerce")
+        bad = (ids.isna() & t["crater_id"].notna()) | ~(ids.isna() | (ids.abs() < 2**53) & (ids % 1 == 0))
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise UserError(f"matches: {p} column crater_id must be an integer or empty "
+                            f"(row {row + 1}: {cell_text(t['crater_id'].iloc[row])})")
+        t["crater_id"] = pd.array(ids, dtype="Int64")
         t["surface_id"] = t["surface_id"].astype(str)
         if "counter" not in t.columns:
             t["counter"] = p.stem

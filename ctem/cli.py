@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import re
 import sys
 
 from ctem import __version__
@@ -20,6 +21,45 @@ from ctem.errors import UserError
 #: Subcommands in the order ``ctem --help`` lists them (interfaces.md).
 COMMANDS = ("demo", "scale", "targets", "run", "sandbox", "ensemble", "package", "count",
             "detect", "match", "fit", "rplot")
+
+
+#: Library parameters whose flag is not their name with dashes (command -> parameter -> flag).
+PARAMETER_FLAGS = {
+    "fit": {"num_bootstrap": "--bootstrap"},
+    "match": {"run_dir": "--truth", "surfaces": "--truth", "counts_files": "--counts"},
+    "scale": {"final_diameter_m": "--crater-diameter", "crater_diameter_m": "--crater-diameter"},
+    "ensemble": {"num_workers": "--workers"},
+    "package": {"out_dir": "--out", "run_dir": "RUN_DIR"},
+}
+#: Unit suffixes a parameter carries and its flag may not (``velocity_m_s`` -> ``--velocity``).
+_UNIT_SUFFIX = re.compile(r"_(m|m_s|m_s2|m2|kg_m3|deg|pa|s)$")
+
+
+def flag_message(message: str, command: str | None, parser: argparse.ArgumentParser | None) -> str:
+    """Name the command's flag where a library message names a Python parameter.
+
+    Library errors start with the parameter (``"num_bootstrap: must be >= 0"``); the
+    command line shows its option instead (``"--bootstrap: must be >= 0"``): the
+    parameter's name with dashes if the subcommand has that option (also without a
+    unit suffix), else :data:`PARAMETER_FLAGS`. Other messages are returned unchanged.
+
+    Examples
+    --------
+    >>> flag_message("num_bootstrap: must be >= 0 (got -1)", "fit", None)
+    '--bootstrap: must be >= 0 (got -1)'
+    """
+    head, sep, rest = message.partition(":")
+    if not sep or not head.isidentifier():
+        return message
+    options = set()
+    if parser is not None:
+        options = {o for a in parser._actions for o in a.option_strings if o.startswith("--")}
+    for name in (head, _UNIT_SUFFIX.sub("", head)):
+        flag = "--" + name.replace("_", "-")
+        if flag in options:
+            return flag + sep + rest
+    flag = PARAMETER_FLAGS.get(command, {}).get(head)
+    return flag + sep + rest if flag else message
 
 
 class _Parser(argparse.ArgumentParser):
@@ -59,6 +99,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _subparser(parser: argparse.ArgumentParser, name: str):
+    """The parser of subcommand `name` (None if there is none)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action.choices.get(name)
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``ctem`` with `argv` (default ``sys.argv[1:]``) and return the exit status."""
     parser = build_parser()
@@ -73,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         if args.debug:
             raise
-        print(f"ctem {args.command}: error: {exc}", file=sys.stderr)
+        sub = _subparser(parser, args.command)
+        print(f"ctem {args.command}: error: {flag_message(str(exc), args.command, sub)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"ctem {args.command}: interrupted", file=sys.stderr)

@@ -24,116 +24,15 @@ file loads again as a config). Every key, unit and range: :func:`describe_all`.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
-import tomllib
-import types
+import os
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ctem.errors import UserError
-
-_MISSING = dataclasses.MISSING
-
-
-def param(default=_MISSING, *, doc: str, unit: str = "", gt=None, ge=None, lt=None, le=None,
-          choices=None, default_factory=_MISSING, path: bool = False):
-    """Declare a config field with its unit, description and allowed range.
-
-    Parameters
-    ----------
-    default : object
-        Default value (omit for a required field).
-    doc : str
-        One-line description.
-    unit : str
-        SI unit of the value ("" for dimensionless).
-    gt, ge, lt, le : float, optional
-        Bounds: value > gt, >= ge, < lt, <= le.
-    choices : sequence, optional
-        The allowed values.
-    path : bool
-        The value is a file path that must exist (relative paths are taken relative
-        to the config file's folder).
-    """
-    meta = {"doc": doc, "unit": unit, "gt": gt, "ge": ge, "lt": lt, "le": le,
-            "choices": tuple(choices) if choices is not None else None, "path": path}
-    if default_factory is not _MISSING:
-        return field(default_factory=default_factory, metadata=meta)
-    return field(default=default, metadata=meta)
-
-
-def suggest(word: str, candidates) -> str:
-    """Return ``" (did you mean 'x'?)"`` for the closest candidate, or ``""``.
-
-    Examples
-    --------
-    >>> suggest("pixel_sise_m", ["pixel_size_m", "grid_size"])
-    " (did you mean 'pixel_size_m'?)"
-    """
-    close = difflib.get_close_matches(str(word), [str(c) for c in candidates], n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else ""
-
-
-def _range_text(meta) -> str:
-    parts = []
-    if meta.get("gt") is not None:
-        parts.append(f"> {meta['gt']}")
-    if meta.get("ge") is not None:
-        parts.append(f">= {meta['ge']}")
-    if meta.get("lt") is not None:
-        parts.append(f"< {meta['lt']}")
-    if meta.get("le") is not None:
-        parts.append(f"<= {meta['le']}")
-    return " and ".join(parts)
-
-
-def _base_type(tp):
-    """Return (python_type, optional) for an annotation like ``float | None``."""
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        return (args[0] if len(args) == 1 else tuple(args)), True
-    return tp, False
-
-
-def check_value(name: str, value, tp, meta):
-    """Coerce and range-check one value; return it or raise a one-line UserError."""
-    base, optional = _base_type(tp)
-    if value is None:
-        if optional:
-            return None
-        raise UserError(f"{name}: is required")
-    if base is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise UserError(f"{name}: must be a number (got {value!r})")
-        value = float(value)
-        if not math.isfinite(value):
-            raise UserError(f"{name}: must be a finite number (got {value!r})")
-    elif base is int:
-        if isinstance(value, bool) or not (isinstance(value, int) or (isinstance(value, float) and value.is_integer())):
-            raise UserError(f"{name}: must be an integer (got {value!r})")
-        value = int(value)
-    elif base is bool:
-        if not isinstance(value, bool):
-            raise UserError(f"{name}: must be true or false (got {value!r})")
-    elif base is str:
-        if not isinstance(value, str):
-            raise UserError(f"{name}: must be a string (got {value!r})")
-    if base in (int, float):
-        rng = _range_text(meta)
-        bad = ((meta.get("gt") is not None and not value > meta["gt"])
-               or (meta.get("ge") is not None and not value >= meta["ge"])
-               or (meta.get("lt") is not None and not value < meta["lt"])
-               or (meta.get("le") is not None and not value <= meta["le"]))
-        if bad:
-            raise UserError(f"{name}: must be {rng} (got {value})")
-    choices = meta.get("choices")
-    if choices is not None and value not in choices:
-        raise UserError(f"{name}: must be one of {', '.join(map(str, choices))} (got {value!r}){suggest(value, choices)}")
-    return value
-
+from ctem.schema import base_type, check_keys, check_value, param, range_text, suggest
+from ctem.schema import read_toml as schema_read_toml
 
 def _as_toml_data(v):
     """A config value as TOML-ready data: sections become dicts, tuples lists."""
@@ -157,6 +56,24 @@ def fields_to_dict(obj, *, drop_empty: bool = False) -> dict:
             continue
         out[f.name] = value
     return out
+
+
+_MISSING = dataclasses.MISSING
+
+
+def _existing_file(name: str, value: str, base_dir: Path | None) -> str:
+    """The resolved path of the file `value` names (relative to `base_dir`), or a UserError."""
+    try:
+        p = Path(value).expanduser()
+        if not p.is_absolute() and base_dir is not None:
+            p = base_dir / p
+        found = p.is_file()
+    except (ValueError, OSError, RuntimeError) as exc:  # NUL byte, unknown ~user, too long
+        raise UserError(f"{name}: {value!r} is not a usable path ({exc.__class__.__name__})") from None
+    if not found:
+        what = "is a folder, not a file" if p.is_dir() else "does not exist"
+        raise UserError(f"{name}: file {value!r} {what} (looked at {p})")
+    return str(p.resolve())
 
 
 class Section:
@@ -189,17 +106,16 @@ class Section:
     def from_dict(cls, data, *, base_dir: Path | None = None, where: str | None = None):
         """Build the section from a parsed TOML table, rejecting unknown keys."""
         where = where or cls._section
-        if not isinstance(data, dict):
-            raise UserError(f"{where}: must be a table (got {type(data).__name__})")
         hints = typing.get_type_hints(cls)
         fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-        for key in data:
-            if key not in fields:
-                raise UserError(f"{where}: unknown key '{key}'{suggest(key, fields)}; allowed: {', '.join(fields)}")
+        check_keys(where, data, fields)
+        for name, f in fields.items():
+            if f.default is _MISSING and f.default_factory is _MISSING and name not in data:
+                raise UserError(f"{where}.{name}: is required ({f.metadata.get('doc', name)})")
         kwargs = {}
         for key, value in data.items():
             tp = hints[key]
-            base, _ = _base_type(tp)
+            base, _ = base_type(tp)
             origin = typing.get_origin(base)
             if isinstance(base, type) and issubclass(base, Section):
                 kwargs[key] = base.from_dict(value, base_dir=base_dir, where=f"{where}.{key}")
@@ -210,19 +126,9 @@ class Section:
                     raise UserError(f"{where}.{key}: must be an array of tables")
                 kwargs[key] = tuple(item.from_dict(v, base_dir=base_dir, where=f"{where}.{key}[{i}]")
                                     for i, v in enumerate(value))
-            elif origin is tuple:
-                if not isinstance(value, list):
-                    raise UserError(f"{where}.{key}: must be an array (got {value!r})")
-                kwargs[key] = tuple(value)
-            else:
-                meta = fields[key].metadata
-                if meta.get("path") and isinstance(value, str):
-                    p = Path(value).expanduser()
-                    if not p.is_absolute() and base_dir is not None:
-                        p = base_dir / p
-                    if not p.exists():
-                        raise UserError(f"{where}.{key}: file {value!r} does not exist (looked at {p})")
-                    value = str(p.resolve())
+            elif fields[key].metadata.get("path") and isinstance(value, str):
+                kwargs[key] = _existing_file(f"{where}.{key}", value, base_dir)
+            else:  # checked, tuples included, by check_value in __post_init__
                 kwargs[key] = value
         try:
             return cls(**kwargs)
@@ -242,7 +148,7 @@ class Section:
         rows = []
         for f in dataclasses.fields(cls):
             if f.metadata:
-                rng = _range_text(f.metadata)
+                rng = range_text(f.metadata)
                 if f.metadata.get("choices"):
                     rng = " | ".join(map(str, f.metadata["choices"]))
                 rows.append((cls._name(f.name), f.metadata.get("unit", ""), rng, f.metadata["doc"]))
@@ -250,13 +156,24 @@ class Section:
 
 
 # ------------------------------------------------------------------ the sections
+#: Smallest accepted pixel [m]: 0.1 mm, a tenth of the Gault (1970) sandbox pixels (1.1 mm
+#: at 8 px). Below it every crater of any population falls under a pixel or the scaling
+#: laws (laboratory sand impacts and larger) no longer apply; a 1e-30 m pixel used to
+#: skip every impact and exit 0 with no crater.
+MIN_PIXEL_SIZE_M = 1e-4
 @dataclass(frozen=True, kw_only=True)
 class SurfaceConfig(Section):
     """``[surface]``: the square periodic grid."""
 
     _section: typing.ClassVar[str] = "surface"
     grid_size: int = param(1000, doc="pixels per side of the square periodic grid", unit="px", ge=8, le=20000)
-    pixel_size_m: float = param(6.0, doc="side of one pixel", unit="m", gt=0.0, le=1e6)
+    pixel_size_m: float = param(6.0, doc="side of one pixel (refused below MIN_PIXEL_SIZE_M = 1e-4 m)",
+                                unit="m", gt=0.0, le=1e6)
+
+    def validate(self):
+        if self.pixel_size_m < MIN_PIXEL_SIZE_M:
+            raise UserError(f"surface.pixel_size_m: must be >= {MIN_PIXEL_SIZE_M:g} (got {self.pixel_size_m!r}); "
+                            "smaller pixels than a sand grain are outside the scaling laws' range")
 
     @property
     def side_m(self) -> float:
@@ -294,6 +211,19 @@ class TargetConfig(Section):
             if self.preset not in scaling.TARGETS:
                 raise UserError(f"target.preset: must be one of {', '.join(scaling.TARGETS)} "
                                 f"(got {self.preset!r}){suggest(self.preset, scaling.TARGETS)}")
+
+    def resolve(self):
+        """The :class:`ctem.scaling.Target` of this section (the preset, then explicit overrides)."""
+        from ctem import scaling  # noqa: PLC0415
+
+        keys = ("gravity_m_s2", "density_kg_m3", "k1", "mu", "strength_pa")
+        values = {}
+        if self.preset is not None:
+            base = scaling.get_target(self.preset)
+            values = {k: getattr(base, k) for k in keys}
+        values.update({k: getattr(self, k) for k in keys if getattr(self, k) is not None})
+        name = self.preset if self.preset and all(getattr(self, k) is None for k in keys) else "custom"
+        return scaling.Target(name=name, **values)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -385,7 +315,7 @@ class ImpactorsConfig(Section):
     max_diameter_m: float | None = param(None, doc="largest diameter of the power law / table",
                                          unit="m", gt=0.0)
     class_diameters_m: tuple[float, ...] = param((), doc="gault-steps: class diameters, largest "
-                                                 "first", unit="m")
+                                                 "first", unit="m", gt=0.0)
     class_ratio: float = param(6.0, doc="gault-steps: each class is this many times as numerous "
                                "as the next larger one (Gault's k)", ge=1.0, le=1000.0)
     file: str | None = param(None, doc="tabulated: production file (impactor diameter m, N(>D) "
@@ -435,23 +365,44 @@ class ImpactorsConfig(Section):
             d = self.class_diameters_m
             if not d:
                 raise UserError("impactors.class_diameters_m: gault-steps needs at least one class")
-            for i, v in enumerate(d):
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-                    raise UserError(f"impactors.class_diameters_m[{i}]: must be a number > 0 (got {v!r})")
             if any(not d[i] > d[i + 1] for i in range(len(d) - 1)):
                 raise UserError("impactors.class_diameters_m: must be strictly decreasing (largest first)")
-            object.__setattr__(self, "class_diameters_m", tuple(float(v) for v in d))
         elif self.class_diameters_m:
             raise UserError("impactors.class_diameters_m: only for population = 'gault-steps'")
         if self.population != "tabulated" and self.file is not None:
             raise UserError("impactors.file: only for population = 'tabulated'")
         if self.velocity == "file" and self.velocity_file is None:
             raise UserError("impactors.velocity_file: required with velocity = 'file'")
+        self._check_tables()
+
+    def _check_tables(self):
+        """Read the production and speed files now, so that a bad file is refused at load time
+        (one line naming the key and the file) rather than in the middle of a run."""
+        from ctem import io, production  # noqa: PLC0415 (file contents; config sits left of both)
+
+        if self.file is not None:
+            arr = io.read_number_columns(self.file, names=("diameter_m", "cumulative_number_per_m2"),
+                                         what="impactors.file")
+            _table_check("impactors.file", self.file, lambda: production.TabulatedSFD(
+                diameters_m=arr[:, 0], cumulative_number=arr[:, 1]))
+        if self.velocity_file is not None:
+            arr = io.read_number_columns(self.velocity_file, names=("velocity_m_s", "weight"),
+                                         what="impactors.velocity_file")
+            _table_check("impactors.velocity_file", self.velocity_file, lambda: production.VelocityDistribution(
+                velocity_m_s=arr[:, 0], weight=arr[:, 1]))
 
     @property
     def crater_sizes(self) -> bool:
         """True when the population's diameters are final crater diameters."""
         return self.population == "gault-steps" or self.size_of == "crater"
+
+
+def _table_check(key: str, path, build):
+    """Call `build` (which checks a table read from `path`); name `key` and `path` in its error."""
+    try:
+        build()
+    except UserError as exc:
+        raise UserError(f"{key}: {path}: {exc}") from None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -549,16 +500,8 @@ class ProvenanceSection(Section):
 
 
 def read_toml(path) -> dict:
-    """Parse a TOML file, with one-line errors for a missing or malformed file."""
-    path = Path(path)
-    if not path.is_file():
-        raise UserError(f"config: {path} does not exist")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"config {path}: not valid TOML ({exc})") from None
-    except UnicodeDecodeError:
-        raise UserError(f"config {path}: not a text file") from None
+    """Parse a config TOML file, with one-line errors (see :func:`ctem.schema.read_toml`)."""
+    return schema_read_toml(path, what="config")
 
 
 def parse_sections(data: dict, sections: dict, *, base_dir: Path | None, where: str) -> dict:
@@ -567,10 +510,9 @@ def parse_sections(data: dict, sections: dict, *, base_dir: Path | None, where: 
     A section whose class is wrapped in a ``tuple`` is an array of tables.
     Unknown top-level names are errors with a suggestion.
     """
+    check_keys(where, data, sections, kind="section")
     out = {}
     for key, value in data.items():
-        if key not in sections:
-            raise UserError(f"{where}: unknown section [{key}]{suggest(key, sections)}; allowed: {', '.join(sections)}")
         cls = sections[key]
         if isinstance(cls, tuple):
             if not isinstance(value, list):
@@ -608,6 +550,42 @@ class SimulationConfig:
         "run": RunSection, "provenance": ProvenanceSection,
     }
 
+    def __post_init__(self):
+        self._check_craters()
+
+    def _check_craters(self):
+        """Each ``[[craters]]`` entry lies on the grid and, if given by diameter, is not a basin.
+
+        A centre outside ``[0, side)`` used to be wrapped silently (``x_m = 1e9``); it is
+        refused. A crater given by diameter is inverted to its impactor by the scaling laws
+        without a basin thermal profile (no config key gives one), so a basin-sized diameter
+        is refused here, naming the entry, instead of failing in the run.
+        """
+        side = self.surface.side_m
+        v_stated = self.impactors.velocity_m_s if self.impactors else LUNAR_RMS_VELOCITY_M_S
+        target = None
+        for i, c in enumerate(self.craters):
+            for key in ("x_m", "y_m"):
+                value = getattr(c, key)
+                if not 0.0 <= value < side:
+                    raise UserError(f"craters[{i}].{key}: must be in [0, {side:g}) m, the grid's side "
+                                    f"(surface.grid_size * pixel_size_m) (got {value:g})")
+            if c.diameter_m is None:
+                continue
+            from ctem import scaling  # noqa: PLC0415 (the inversion the run will make)
+
+            target = target or self.target.resolve()
+            try:
+                scaling.impactor_diameter_for_crater_m(
+                    c.diameter_m, c.impact_velocity_m_s or v_stated, c.impact_angle_deg, target,
+                    impactor_density_kg_m3=self.target.impactor_density_kg_m3)
+            except UserError as exc:
+                why = str(exc).removeprefix("crater_diameter_m: ")
+                if why.startswith("thermal_profile"):
+                    why = ("is basin-sized: a run inverts craters given by diameter without a basin "
+                           "thermal profile; give impactor_diameter_m and impact_velocity_m_s instead")
+                raise UserError(f"craters[{i}].diameter_m: {c.diameter_m:g} m {why}") from None
+
     def to_dict(self) -> dict:
         """The complete resolved configuration as a TOML-ready dict (empty sections left out)."""
         return fields_to_dict(self, drop_empty=True)
@@ -615,6 +593,69 @@ class SimulationConfig:
     def replace(self, **changes) -> "SimulationConfig":
         """Return a copy with some sections replaced."""
         return dataclasses.replace(self, **changes)
+
+
+#: Bytes per pixel of the surface grids: elevation and ejecta thickness, float64 each
+#: (:class:`ctem.surface.Surface`).
+SURFACE_BYTES_PER_PX = 8 + 8
+#: Bytes per pixel and tag layer: tag_id int32, tag_is_rim uint8, tag_baseline_m and
+#: tag_original_depth_m float32 (:class:`ctem.tags.TagLayers`).
+TAG_BYTES_PER_PX_LAYER = 4 + 1 + 4 + 4
+
+
+def run_memory_bytes(cfg: "SimulationConfig") -> int:
+    """A lower bound of the memory a run of `cfg` allocates [bytes]: its grids and tag layers.
+
+    ``n^2 (SURFACE_BYTES_PER_PX + num_layers * TAG_BYTES_PER_PX_LAYER)``; the crater
+    tables, kernel scratch and outputs come on top. ``grid_size = 20000`` with 10 layers
+    is 58.4 GB.
+
+    Examples
+    --------
+    >>> run_memory_bytes(parse_config({"surface": {"grid_size": 1000}}))
+    146000000
+    """
+    n = cfg.surface.grid_size
+    return n * n * (SURFACE_BYTES_PER_PX + cfg.tally.num_layers * TAG_BYTES_PER_PX_LAYER)
+
+
+def available_memory_bytes() -> int | None:
+    """Memory this machine can give a new allocation [bytes]: ``MemAvailable`` of
+    /proc/meminfo (Linux), else the physical memory (``os.sysconf``); None if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(cfg: "SimulationConfig", *, available_bytes: int | None = None) -> int:
+    """Refuse a config whose grids and tag layers cannot fit in memory; return their bytes.
+
+    Call it before allocating anything: a run that cannot fit is refused up front
+    with one line naming the fields, instead of failing (or swapping) an hour later.
+    `available_bytes` defaults to :func:`available_memory_bytes`; unknown memory is not
+    refused.
+
+    Raises
+    ------
+    UserError
+        When :func:`run_memory_bytes` exceeds the available memory.
+    """
+    need = run_memory_bytes(cfg)
+    have = available_memory_bytes() if available_bytes is None else int(available_bytes)
+    if have is not None and need > have:
+        raise UserError(
+            f"surface.grid_size, tally.num_layers: a {cfg.surface.grid_size}^2 grid with "
+            f"{cfg.tally.num_layers} tag layers needs at least {need / 1e9:.1f} GB, more than the "
+            f"{have / 1e9:.1f} GB of memory available; use a smaller grid_size or fewer num_layers")
+    return need
 
 
 def describe_all() -> list[tuple[str, str, str, str]]:
@@ -668,6 +709,7 @@ def to_toml(data: dict) -> str:
     Examples
     --------
     >>> text = to_toml({"surface": {"grid_size": 64, "pixel_size_m": 0.1}})
+    >>> import tomllib
     >>> tomllib.loads(text)["surface"]["pixel_size_m"]
     0.1
     """
@@ -691,5 +733,6 @@ __all__ = [
     "CountabilityConfig", "RunSection", "read_toml", "parse_sections", "ImpactorsConfig",
     "EjectaConfig", "DegradationConfig", "TallyConfig", "OutputConfig", "ProvenanceSection",
     "POPULATIONS", "VELOCITY_MODELS", "ANGLE_MODELS", "SUBRESOLUTION_MODES", "to_toml",
-    "describe_all",
+    "describe_all", "MIN_PIXEL_SIZE_M", "run_memory_bytes", "available_memory_bytes", "check_memory",
+    "check_keys",
 ]

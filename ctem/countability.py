@@ -24,13 +24,13 @@ probability whatever coefficients a fit produces.
 from __future__ import annotations
 
 import math
-import tomllib
+import typing
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from ctem.errors import UserError
+from ctem.schema import check_value, read_toml, suggest
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -169,8 +169,6 @@ def parse_countability(data: dict, *, where: str = "countability file") -> Count
     UserError
         On an unknown section or key, a non-numeric value or an inconsistent breakpoint.
     """
-    from ctem.config import suggest  # local: config imports this module's neighbours
-
     for section, body in data.items():
         if section not in _SCHEMA:
             raise UserError(f"{where}: unknown section [{section}]{suggest(section, _SCHEMA)}")
@@ -179,17 +177,15 @@ def parse_countability(data: dict, *, where: str = "countability file") -> Count
         for key in body:
             if key not in _SCHEMA[section]:
                 raise UserError(f"{where}: unknown key {section}.{key}{suggest(key, _SCHEMA[section])}")
-    kwargs = {}
+    hints = typing.get_type_hints(CountabilityParams)
+    kwargs = {"source": where}
     try:
         for (section, key), field_name in _FIELDS.items():
-            if key in data.get(section, {}):
-                value = data[section][key]
-                kwargs[field_name] = (tuple(float(c) for c in value) if key == "coefficients"
-                                      else float(value))
-    except (TypeError, ValueError) as exc:
-        raise UserError(f"{where}: values must be numbers ({exc})") from None
-    kwargs["source"] = where
-    return CountabilityParams(**kwargs)
+            if key in data.get(section, {}):  # strict: "123" is no array of numbers, true no number
+                kwargs[field_name] = check_value(f"{section}.{key}", data[section][key], hints[field_name])
+        return CountabilityParams(**kwargs)
+    except UserError as exc:
+        raise UserError(f"{where}: {exc}") from None
 
 
 def load_countability(path) -> CountabilityParams:
@@ -200,14 +196,7 @@ def load_countability(path) -> CountabilityParams:
     UserError
         If the file is missing, is not TOML, or holds bad values.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise UserError(f"countability file: {path} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"countability file {path}: not valid TOML ({exc})") from None
-    return parse_countability(data, where=str(path))
+    return parse_countability(read_toml(path, what="countability file"), where=str(path))
 
 
 def write_countability(path, params: CountabilityParams) -> None:

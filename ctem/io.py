@@ -8,6 +8,7 @@ dropped silently. Owns no physics.
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -20,25 +21,74 @@ from ctem.catalog import COUNTS, COUNTS_COLUMNS, COUNTS_OPTIONAL, TRUTH_COLUMNS
 from ctem.errors import UserError
 
 
+#: OSError numbers that mean "this file cannot be written here" (user-fixable), and the
+#: words a one-line error uses for them.
+_WRITE_ERRORS = {
+    errno.ENOSPC: "disk full", errno.EDQUOT: "disk quota exceeded", errno.EROFS: "read-only file system",
+    errno.EACCES: "permission denied", errno.EPERM: "permission denied", errno.EISDIR: "is a folder",
+    errno.ENOTDIR: "a parent is not a folder", errno.EEXIST: "a parent is not a folder",
+    errno.ENAMETOOLONG: "name too long", errno.EFBIG: "file too large", errno.EIO: "input/output error",
+}
+
+
+def current_umask() -> int:
+    """The process's file-mode creation mask, read without changing it when possible.
+
+    Linux shows it in ``/proc/self/status`` (thread-safe); elsewhere it is read by
+    setting and restoring it with ``os.umask``.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def write_error(path, exc: OSError) -> UserError:
+    """A one-line :class:`UserError` for an OSError met writing `path`, e.g. "disk full
+    writing out/truth.csv"; an errno not in the user-fixable list is re-raised as is."""
+    words = _WRITE_ERRORS.get(exc.errno)
+    if words is None:
+        raise exc
+    return UserError(f"{words} writing {path}" + ("; earlier files are intact" if exc.errno in
+                                                  (errno.ENOSPC, errno.EDQUOT) else ""))
+
+
 def atomic_write_bytes(path, data: bytes) -> None:
     """Write `data` to `path` atomically: temporary file in the same folder, flush,
     fsync, then ``os.replace``. A reader sees the old file or the new one, never a
-    partial one, even if the process is killed mid-write."""
+    partial one, even if the process is killed mid-write.
+
+    The file gets the mode a plain ``open`` would give (``0o666`` less the umask), not
+    the ``0o600`` of a temporary file. A full disk, a read-only or forbidden folder
+    raise a one-line :class:`UserError` naming `path` (:func:`write_error`); the
+    temporary file is removed and an earlier `path` is left as it was.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~current_umask())
         os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+        tmp = None
+    except OSError as exc:
+        raise write_error(path, exc) from None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
     try:  # make the rename itself durable
         dfd = os.open(path.parent, os.O_RDONLY)
         try:
@@ -56,18 +106,24 @@ def atomic_write_text(path, text: str) -> None:
 
 # ----------------------------------------------------------------------------- DEM
 def save_figure(fig, path, *, dpi: int) -> Path:
-    """Lay out a matplotlib figure, write it as PNG at `path` (folders made) and close it.
+    """Lay out a matplotlib figure, write it as PNG at `path` (folders made, atomically) and
+    close it. The name is used as given (no ``.png`` is added).
 
     No "Software" stamp in the PNG, so that the same figure gives the same bytes whatever
     the matplotlib version. Returns the path.
     """
+    import io as _io
+
     import matplotlib.pyplot as plt
 
     path = Path(path)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, metadata={"Software": None})
-    plt.close(fig)
+    buf = _io.BytesIO()
+    try:
+        fig.tight_layout()
+        fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    finally:
+        plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
@@ -109,8 +165,8 @@ def read_dem(path) -> np.ndarray:
     arr = np.squeeze(np.asarray(arr))
     if arr.ndim != 2:
         raise UserError(f"dem: {path} must be a single-band 2-D image (got shape {arr.shape})")
-    if not np.issubdtype(arr.dtype, np.number):
-        raise UserError(f"dem: {path} must hold numbers (got dtype {arr.dtype})")
+    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise UserError(f"dem: {path} must hold real numbers (got dtype {arr.dtype})")
     arr = arr.astype(np.float64)
     if not np.all(np.isfinite(arr)):
         raise UserError(f"dem: {path} holds {int((~np.isfinite(arr)).sum())} non-finite values")
@@ -165,6 +221,104 @@ def read_surface_json(path) -> dict:
     return validate_surface_meta(meta, where=str(path))
 
 
+def require_complete_run(run_dir) -> dict:
+    """Refuse a run directory whose writer did not finish; return its ``run.json``.
+
+    A run is complete when ``run.json`` exists, parses as a JSON object and has
+    ``"complete": true``: the run writer writes it last, atomically, so a run killed
+    mid-write (or one still being written) has none.
+
+    Raises
+    ------
+    UserError
+        ``"RUN is incomplete (no run.json): rerun with --resume or --overwrite"`` and the
+        like, one line.
+    """
+    run_dir = Path(run_dir)
+    hint = "rerun with --resume or --overwrite"
+    path = run_dir / "run.json"
+    if not path.is_file():
+        raise UserError(f"{run_dir} is incomplete (no run.json): {hint}")
+    try:
+        summary = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        raise UserError(f"{run_dir} is incomplete (run.json is not valid JSON): {hint}") from None
+    if not isinstance(summary, dict) or summary.get("complete") is not True:
+        raise UserError(f"{run_dir} is incomplete (run.json lacks \"complete\": true): {hint}")
+    return summary
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and os.path.samefile(a, b))
+    except (OSError, RuntimeError, ValueError):
+        return False
+
+
+def _inside_run(path: Path):
+    """The run directory that holds `path` (its folder or any folder above), else None."""
+    for folder in path.resolve().parents:
+        if (folder / "truth.csv").is_file() or (folder / "config.toml").is_file() and (
+                (folder / "surface.json").is_file() or (folder / "run.json").is_file()):
+            return folder
+    return None
+
+
+def _check_writable_parent(path: Path, what: str) -> None:
+    """The nearest existing folder above `path` must be a writable folder."""
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"{what}: {path} cannot be written ({parent} is not a folder)")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{what}: {path} cannot be written ({parent} is not writable)")
+
+
+def check_output_file(path, *, inputs=(), what: str = "out") -> Path:
+    """Refuse an output file path that would destroy something; return it as a Path.
+
+    Refused: an existing folder; one of the command's `inputs` (same file after
+    resolving links); a path inside a run directory (a folder, or a folder above,
+    holding ``truth.csv``, or ``config.toml`` with ``surface.json`` or ``run.json``):
+    a run's files are its writer's only; a path whose nearest existing parent is not a
+    writable folder. `what` names the parameter in the message (the command layer shows
+    it as its flag).
+    """
+    path = Path(path)
+    try:
+        is_dir = path.is_dir()
+        is_input = any(_same_file(path, Path(given)) for given in inputs)
+        run = _inside_run(path)
+    except (OSError, ValueError, RuntimeError) as exc:  # NUL byte, loop of links
+        raise UserError(f"{what}: {path} is not a usable path ({exc.__class__.__name__})") from None
+    if is_dir:
+        raise UserError(f"{what}: {path} is a folder; give a file name")
+    if is_input:
+        raise UserError(f"{what}: {path} is also an input; write to another file")
+    if run is not None:
+        raise UserError(f"{what}: {path} lies inside the run directory {run}; write outside it")
+    _check_writable_parent(path, what)
+    return path
+
+
+def check_output_dir(path, *, what: str = "out") -> Path:
+    """Refuse an output folder that is an existing file, lies inside a run directory or
+    cannot be made (nearest existing parent not a writable folder); return it as a Path."""
+    path = Path(path)
+    try:
+        is_file = path.exists() and not path.is_dir()
+        run = _inside_run(path / "_")
+    except (OSError, ValueError, RuntimeError) as exc:
+        raise UserError(f"{what}: {path} is not a usable path ({exc.__class__.__name__})") from None
+    if is_file:
+        raise UserError(f"{what}: {path} is a file, not a folder")
+    if run is not None:
+        raise UserError(f"{what}: {path} lies inside the run directory {run}; write outside it")
+    _check_writable_parent(path / "_", what)
+    return path
+
+
 def looks_like_run_directory(path) -> bool:
     """True if `path` is an engine run directory (it holds truth.csv or config.toml).
 
@@ -177,18 +331,34 @@ def looks_like_run_directory(path) -> bool:
 
 
 # ---------------------------------------------------------------------- tables
-def _read_csv(path, what):
+def read_csv_table(path, what: str):
+    """Read a CSV file into a DataFrame, with one-line errors naming `what` and the file.
+
+    Refused: a missing file or a folder, an unreadable file, bytes that are not UTF-8
+    (the files of interfaces.md are UTF-8 text), an empty file, a malformed CSV.
+    """
+    import io as _io
+
     import pandas as pd
 
     path = Path(path)
     if not path.is_file():
-        raise UserError(f"{what}: {path} does not exist")
+        raise UserError(f"{what}: {path} {'is a folder, not a file' if path.is_dir() else 'does not exist'}")
     try:
-        return pd.read_csv(path, keep_default_na=True)
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise UserError(f"{what}: {path} cannot be read ({exc.strerror or exc.__class__.__name__})") from None
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{what}: {path} is not UTF-8 text (byte {exc.start}); is it a CSV?") from None
+    if "\x00" in text:
+        raise UserError(f"{what}: {path} holds NUL bytes; is it a CSV?")
+    try:
+        return pd.read_csv(_io.StringIO(text), keep_default_na=True)
     except pd.errors.EmptyDataError:
         raise UserError(f"{what}: {path} is empty") from None
-    except pd.errors.ParserError as exc:
-        raise UserError(f"{what}: {path} is not a valid CSV ({str(exc).splitlines()[0]})") from None
+    except (pd.errors.ParserError, ValueError, OverflowError) as exc:
+        first = (str(exc).splitlines() or [exc.__class__.__name__])[0]
+        raise UserError(f"{what}: {path} is not a valid CSV ({first})") from None
 
 
 def _require_columns(table, required, path, what):
@@ -208,7 +378,7 @@ def _require_numeric(table, cols, path, what, *, positive=()):
             raise UserError(f"{what}: {path} column {col} is empty or NaN at data row {row + 1}")
         if bad.any():
             row = int(np.flatnonzero(bad.to_numpy())[0])
-            raise UserError(f"{what}: {path} column {col} must be a finite number (row {row + 1}: {table[col].iloc[row]!r})")
+            raise UserError(f"{what}: {path} column {col} must be a finite number (row {row + 1}: {cell_text(table[col].iloc[row])})")
         if col in positive and (vals <= 0).any():
             row = int(np.flatnonzero((vals <= 0).to_numpy())[0])
             raise UserError(f"{what}: {path} column {col} must be > 0 (row {row + 1}: {vals.iloc[row]})")
@@ -227,9 +397,10 @@ def read_counts(path):
         Missing column, NaN or non-numeric coordinate, non-positive diameter,
         duplicate ``mark_id`` within one counter.
     """
-    table = _read_csv(path, "counts")
+    table = read_csv_table(path, "counts")
     _require_columns(table, COUNTS_COLUMNS, path, "counts")
     _require_numeric(table, ["x_m", "y_m", "diameter_m"], path, "counts", positive=("diameter_m",))
+    check_confidence(table, path)
     for col in ("surface_id", "counter"):
         table[col] = table[col].astype(str)
     dup = table.duplicated(subset=["counter", "surface_id", "mark_id"])
@@ -237,6 +408,28 @@ def read_counts(path):
         row = int(np.flatnonzero(dup.to_numpy())[0])
         raise UserError(f"counts: {path} has a duplicate mark_id {table['mark_id'].iloc[row]!r} (row {row + 1})")
     return table
+
+
+def cell_text(value) -> str:
+    """A table cell as an error message shows it: text quoted, numbers plainly (``1.5``,
+    not ``np.float64(1.5)``)."""
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+def check_confidence(table, path) -> None:
+    """Refuse a counts ``confidence`` (when the column exists) that is not a number in
+    [0, 1]; an empty cell is allowed (no confidence given). Converts the column to float."""
+    import pandas as pd
+
+    if "confidence" not in table.columns:
+        return
+    vals = pd.to_numeric(table["confidence"], errors="coerce")
+    bad = (vals.isna() & table["confidence"].notna()) | ~((vals >= 0) & (vals <= 1) | vals.isna())
+    if bad.any():
+        row = int(np.flatnonzero(bad.to_numpy())[0])
+        raise UserError(f"counts: {path} column confidence must be a number in [0, 1] "
+                        f"(row {row + 1}: {cell_text(table['confidence'].iloc[row])})")
+    table["confidence"] = vals.astype(float)
 
 
 def write_counts(path, table) -> None:
@@ -253,18 +446,61 @@ def write_counts(path, table) -> None:
 def read_truth(path):
     """Read a run's ``truth.csv`` (interfaces.md) into a DataFrame.
 
-    `path` may be the file or the run directory.
+    `path` may be the file or the run directory. A truth in an engine run directory (its
+    folder holds ``config.toml``) is read only from a complete run
+    (:func:`require_complete_run`).
     """
     path = Path(path)
     if path.is_dir():
         path = path / "truth.csv"
-    table = _read_csv(path, "truth")
+    if (path.parent / "config.toml").is_file():
+        require_complete_run(path.parent)
+    table = read_csv_table(path, "truth")
     _require_columns(table, TRUTH_COLUMNS, path, "truth")
     _require_numeric(table, ["x_m", "y_m", "diameter_m"], path, "truth", positive=("diameter_m",))
     for col in ("countable", "erased"):
         if table[col].dtype != bool:
             table[col] = table[col].astype(str).str.lower().isin(["true", "1"])
     return table
+
+
+def read_number_columns(path, *, names, what: str) -> np.ndarray:
+    """Read a whitespace-separated table of numbers (``#`` comments) with at least
+    ``len(names)`` columns; return a float ``(rows, columns)`` array.
+
+    `names` name the columns in the error messages (``("diameter_m", "N per m^2")``).
+    Same parsing as ``numpy.loadtxt(path, ndmin=2)``.
+
+    Raises
+    ------
+    UserError
+        One line naming `what` and the file: missing, not UTF-8, not numbers, too few
+        columns or rows, a non-finite value.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{what}: {path} {'is a folder, not a file' if path.is_dir() else 'does not exist'}")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise UserError(f"{what}: {path} cannot be read ({exc.strerror or exc.__class__.__name__})") from None
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{what}: {path} is not UTF-8 text (byte {exc.start})") from None
+    import io as _io
+
+    try:
+        arr = np.loadtxt(_io.StringIO(text), ndmin=2, dtype=float)
+    except ValueError as exc:
+        first = (str(exc).splitlines() or ["not numbers"])[0]
+        raise UserError(f"{what}: {path} must hold columns of numbers ({first})") from None
+    if arr.shape[0] < 2 or arr.shape[1] < len(names):
+        raise UserError(f"{what}: {path} needs at least 2 rows of {len(names)} columns "
+                        f"({', '.join(names)}) (got {arr.shape[0]} x {arr.shape[1]})")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        row, col = map(int, np.argwhere(bad)[0])
+        raise UserError(f"{what}: {path} row {row + 1} column {col + 1} must be a finite number (got {arr[row, col]})")
+    return arr
 
 
 def write_truth(path, table) -> None:
@@ -279,7 +515,9 @@ def write_truth(path, table) -> None:
 
 
 __all__ = [
-    "atomic_write_bytes", "atomic_write_text", "write_dem", "read_dem", "write_surface_json",
+    "atomic_write_bytes", "atomic_write_text", "current_umask", "write_error", "check_output_file",
+    "check_output_dir", "require_complete_run", "read_csv_table", "check_confidence",
+    "read_number_columns", "cell_text", "write_dem", "read_dem", "write_surface_json",
     "read_surface_json", "validate_surface_meta", "looks_like_run_directory", "read_counts",
     "write_counts", "read_truth", "write_truth", "COUNTS", "COUNTS_OPTIONAL",
 ]

@@ -487,7 +487,7 @@ def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, ta
     if np.all(non_basin):
         return out
     if thermal_profile is None:
-        raise UserError("--thermal-profile: required for basin-sized craters (TP1 or TP2)")
+        raise UserError("thermal_profile: required for basin-sized craters (TP1 or TP2)")
     if np.any(crater(np.full(dc.shape, hi_m), thermal_profile)[~non_basin] < dc[~non_basin]):
         raise UserError(f"crater_diameter_m: no impactor below {hi_m:g} m gives it with these settings")
     return np.where(non_basin, out, bisect(bound_m, hi_m, thermal_profile))

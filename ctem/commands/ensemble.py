@@ -111,6 +111,8 @@ def run_ensemble(cfg, runs: int, out_dir, *, scheduler=None, workers=None, proce
 
     if not 1 <= runs <= 100000:
         raise UserError(f"--runs: must be in [1, 100000] (got {runs})")
+    if workers is not None and not 1 <= workers <= 4096:  # 0 or fewer: a cluster with no worker waits forever
+        raise UserError(f"--workers: must be in [1, 4096] (got {workers})")
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:  # pragma: no cover

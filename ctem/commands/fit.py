@@ -43,8 +43,13 @@ def run(args) -> int:
 
     from calibration import pipeline
     from ctem.errors import UserError
-    from ctem.io import atomic_write_text
+    from ctem.io import atomic_write_text, check_output_dir, check_output_file
 
+    check_output_file(args.out, inputs=args.matches, what="out")
+    if args.report:
+        check_output_file(args.report, inputs=[*args.matches, args.out], what="report")
+    if args.plots:
+        check_output_dir(args.plots, what="plots")
     if args.bootstrap < 0 or args.bootstrap > 100000:
         raise UserError(f"--bootstrap: must be in [0, 100000] (got {args.bootstrap})")
     if args.seed < 0:

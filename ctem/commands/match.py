@@ -44,8 +44,11 @@ def run(args) -> int:
 
     from calibration import match, pipeline
     from ctem.errors import UserError
-    from ctem.io import atomic_write_text
+    from ctem.io import atomic_write_text, check_output_file
 
+    check_output_file(args.out, inputs=args.counts, what="out")
+    if args.summary:
+        check_output_file(args.summary, inputs=[*args.counts, args.out], what="summary")
     if args.min_diameter_m is not None and not (math.isfinite(args.min_diameter_m) and args.min_diameter_m > 0):
         raise UserError(f"--min-diameter-m: must be > 0 (got {args.min_diameter_m})")
     match.check_tolerances(args.position_tolerance, args.diameter_factor)

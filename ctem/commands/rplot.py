@@ -30,9 +30,13 @@ def run(args) -> int:
     from pathlib import Path
 
     from ctem.errors import UserError
-    from ctem.io import atomic_write_text
+    from ctem.io import atomic_write_text, check_output_file
     from ctem.rplot import plot_rplot, read_crater_list, rplot_table
 
+    if args.out:
+        check_output_file(args.out, inputs=[args.catalog], what="out")
+    if args.csv:
+        check_output_file(args.csv, inputs=[args.catalog, *([args.out] if args.out else [])], what="csv")
     if not (math.isfinite(args.area_m2) and args.area_m2 > 0):
         raise UserError(f"--area-m2: must be > 0 (got {args.area_m2})")
     d = read_crater_list(args.catalog)

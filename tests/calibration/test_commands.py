@@ -59,7 +59,7 @@ def test_match_then_fit_from_the_command_line(two_surfaces, capsys):
 @pytest.mark.parametrize("mutate, message", [
     (lambda t: t.drop(columns=["y_m"]), "lacks column"),
     (lambda t: t.assign(diameter_m=t.diameter_m / 1000.0), "km"),
-    (lambda t: t.assign(surface_id="elsewhere"), "matches no --truth"),
+    (lambda t: t.assign(surface_id="elsewhere"), "matches no run given"),
     (lambda t: t.assign(x_m=np.where(np.arange(len(t)) == 3, np.nan, t.x_m)), "NaN"),
 ])
 def test_match_bad_input_exits_2_with_one_line(two_surfaces, capsys, mutate, message):

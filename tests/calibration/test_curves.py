@@ -138,10 +138,10 @@ def test_bad_input_is_refused(rng):
         curves.fit_countability([0.5] * 5, [-1.0] * 5, [True] * 5, rng=rng)
     with pytest.raises(UserError, match="both counted and uncounted"):
         curves.fit_countability(np.linspace(0, 1, 20), np.full(20, -1.0), np.ones(20, bool), rng=rng)
-    with pytest.raises(UserError, match="--method"):
+    with pytest.raises(UserError, match="method: must"):
         curves.fit_countability(np.linspace(0, 1, 20), np.full(20, -1.0), np.arange(20) % 2 == 0, rng=rng,
                                 method="greedy")
-    with pytest.raises(UserError, match="--threshold"):
+    with pytest.raises(UserError, match="threshold: must"):
         curves.fit_countability(np.linspace(0, 1, 20), np.full(20, -1.0), np.arange(20) % 2 == 0, rng=rng,
                                 threshold=1.5, num_bootstrap=0)
 

@@ -150,7 +150,7 @@ def test_several_counters_and_surfaces_and_agreement(rng):
 
 
 def test_counts_of_an_unknown_surface_are_an_error():
-    with pytest.raises(UserError, match="surface_id other.*matches no --truth"):
+    with pytest.raises(UserError, match="surface_id other.*matches no run given"):
         match.match_all([_surface([[50, 50, 10]])], _counts([[50, 50, 10]], surface_id="other"))
 
 
@@ -178,7 +178,7 @@ def test_bad_counts_files_are_errors(tmp_path):
     write_counts(path, good)
     with pytest.raises(UserError, match="repeat"):
         read_counts_files([path, path])
-    with pytest.raises(UserError, match="--position-tolerance"):
+    with pytest.raises(UserError, match="position_tolerance"):
         match.check_tolerances(0.0, 1.4)
-    with pytest.raises(UserError, match="--diameter-factor"):
+    with pytest.raises(UserError, match="diameter_factor"):
         match.check_tolerances(0.3, 1.0)
