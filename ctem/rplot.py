@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ctem.errors import UserError
-from ctem.io import save_figure
+from ctem.io import cell_text, read_csv_table, save_figure
 
 #: The bins are pinned to this diameter [m] (interfaces.md: edges 1 km * 2^(k/2)).
 BIN_ANCHOR_M = 1000.0
@@ -151,12 +151,7 @@ def read_crater_list(path) -> np.ndarray:
     import pandas as pd
 
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"catalog: {path} does not exist")
-    try:
-        table = pd.read_csv(path)
-    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise UserError(f"catalog: {path} is not a readable CSV ({exc.__class__.__name__})") from None
+    table = read_csv_table(path, "catalog")
     if "diameter_m" in table.columns:
         col, factor = "diameter_m", 1.0
     elif "Diam_km" in table.columns:
@@ -169,7 +164,7 @@ def read_crater_list(path) -> np.ndarray:
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
         raise UserError(f"catalog: {path} column {col} must be a number > 0 (row {row + 1}: "
-                        f"{table[col].iloc[row]!r})")
+                        f"{cell_text(table[col].iloc[row])})")
     return values * factor
 
 
