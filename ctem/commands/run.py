@@ -36,31 +36,13 @@ def describe_run(out, res) -> str:
             f"{info['num_countable']} countable, {info['timings_s']['total']:.1f} s")
 
 
-def apply_overrides(cfg, *, seed=None, countability=None):
-    """Return `cfg` with the command-line seed and countability file applied."""
-    from pathlib import Path
-
-    from ctem.config import CountabilityConfig, RunSection
-    from ctem.errors import UserError
-
-    if seed is not None:
-        if not 0 <= seed <= 2**63 - 1:
-            raise UserError(f"--seed: must be in [0, 2^63-1] (got {seed})")
-        cfg = cfg.replace(run=RunSection.from_dict({**cfg.run.to_dict(), "seed": seed}))
-    if countability is not None:
-        if not Path(countability).is_file():
-            raise UserError(f"--countability: file {countability!r} does not exist")
-        cfg = cfg.replace(countability=CountabilityConfig.from_dict(
-            {**cfg.countability.to_dict(), "file": str(Path(countability).resolve())}))
-    return cfg
-
-
 def run(args) -> int:
     """Load, override, simulate, write."""
+    from ctem.api import with_overrides
     from ctem.config import load_config
     from ctem.run import run_config
 
-    cfg = apply_overrides(load_config(args.config), seed=args.seed, countability=args.countability)
+    cfg = with_overrides(load_config(args.config), seed=args.seed, countability=args.countability)
     res = run_config(cfg, args.out, resume=args.resume, overwrite=args.overwrite,
                      progress=False if args.no_progress else None)
     print(describe_run(args.out, res))
