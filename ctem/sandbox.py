@@ -39,6 +39,7 @@ import numpy as np
 from ctem.config import (CountabilityConfig, ImpactorsConfig, RunSection, SimulationConfig,
                          SurfaceConfig, TallyConfig, TargetConfig)
 from ctem.errors import UserError
+from ctem.production import gault_step_population
 from ctem.portable import decimal_round
 
 #: Sandbox terrain names (Gault 1970; MRF15 Sec. 2.4).
@@ -70,8 +71,6 @@ PAPER_PIXEL_SIZE_M = {
 
 def population(terrain: str):
     """The Gault step population of a terrain (:func:`ctem.production.gault_step_population`)."""
-    from ctem.production import gault_step_population
-
     if terrain not in TERRAINS:
         raise UserError(f"sandbox: terrain must be one of {', '.join(TERRAINS)} (got {terrain!r})")
     return gault_step_population(terrain)
