@@ -19,6 +19,7 @@ import numpy as np
 
 from ctem.catalog import COUNTS, COUNTS_COLUMNS, COUNTS_OPTIONAL, TRUTH_COLUMNS
 from ctem.errors import UserError
+from ctem.schema import read_text
 
 
 #: OSError numbers that mean "this file cannot be written here" (user-fixable), and the
@@ -342,14 +343,7 @@ def read_csv_table(path, what: str):
     import pandas as pd
 
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{what}: {path} {'is a folder, not a file' if path.is_dir() else 'does not exist'}")
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise UserError(f"{what}: {path} cannot be read ({exc.strerror or exc.__class__.__name__})") from None
-    except UnicodeDecodeError as exc:
-        raise UserError(f"{what}: {path} is not UTF-8 text (byte {exc.start}); is it a CSV?") from None
+    text = read_text(path, what=what)
     if "\x00" in text:
         raise UserError(f"{what}: {path} holds NUL bytes; is it a CSV?")
     try:
@@ -478,14 +472,7 @@ def read_number_columns(path, *, names, what: str) -> np.ndarray:
         columns or rows, a non-finite value.
     """
     path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{what}: {path} {'is a folder, not a file' if path.is_dir() else 'does not exist'}")
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise UserError(f"{what}: {path} cannot be read ({exc.strerror or exc.__class__.__name__})") from None
-    except UnicodeDecodeError as exc:
-        raise UserError(f"{what}: {path} is not UTF-8 text (byte {exc.start})") from None
+    text = read_text(path, what=what)
     import io as _io
 
     try:

@@ -194,27 +194,39 @@ def check_value(name: str, value, tp, meta=None):
     return _check_scalar(name, value, base, meta)
 
 
+def read_text(path, *, what: str) -> str:
+    """The UTF-8 text of the file `path`; `what` ("config", "counts") names it in errors.
+
+    Raises
+    ------
+    UserError
+        One line naming the file: missing, a folder, unreadable or not UTF-8 (every
+        text file of interfaces.md is UTF-8).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{what}: {path} {'is a folder, not a file' if path.is_dir() else 'does not exist'}")
+    try:
+        return path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise UserError(f"{what}: {path} cannot be read ({exc.strerror or exc.__class__.__name__})") from None
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{what}: {path} is not UTF-8 text (byte {exc.start})") from None
+
+
 def read_toml(path, *, what: str) -> dict:
     """Parse the TOML file `path`; `what` ("config", "countability file") names it in errors.
 
     Raises
     ------
     UserError
-        One line naming the file: missing, a folder, unreadable, not UTF-8, or not TOML.
+        One line naming the file: as :func:`read_text`, or not TOML.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise UserError(f"{what}: {path} {'is a folder' if path.is_dir() else 'does not exist'}")
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise UserError(f"{what} {path}: cannot be read ({exc.strerror or exc.__class__.__name__})") from None
-    except UnicodeDecodeError as exc:
-        raise UserError(f"{what} {path}: not UTF-8 text (byte {exc.start})") from None
+    text = read_text(path, what=what)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{what} {path}: not valid TOML ({exc})") from None
 
 
-__all__ = ["param", "suggest", "check_keys", "check_value", "range_text", "base_type", "read_toml"]
+__all__ = ["param", "suggest", "check_keys", "check_value", "range_text", "base_type", "read_text", "read_toml"]

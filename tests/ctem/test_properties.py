@@ -137,51 +137,45 @@ def _csv(columns):
                      text.map(lambda t: t.encode("utf-8") + b"\xff"))
 
 
+def _read_or_one_line(path, raw, reader):
+    """Write `raw` to `path` and read it: the table, or None after a one-line refusal."""
+    path.write_bytes(raw)
+    try:
+        return reader(path)
+    except UserError as exc:
+        _one_line(exc, names=path)
+        return None
+
+
 @FAST
 @given(raw=_csv(COUNTS_COLUMNS + ("confidence",)))
 def test_the_counts_reader_accepts_or_refuses_in_one_line(tmp_path, raw):
-    path = tmp_path / "counts.csv"
-    path.write_bytes(raw)
-    try:
-        table = io.read_counts(path)
-    except UserError as exc:
-        _one_line(exc, names=path)
-        return
-    d = table["diameter_m"].to_numpy(float)
-    assert np.all(np.isfinite(d) & (d > 0))
-    assert np.all(np.isfinite(table[["x_m", "y_m"]].to_numpy(float)))
-    if "confidence" in table:
-        c = table["confidence"].to_numpy(float)
+    table = _read_or_one_line(tmp_path / "counts.csv", raw, io.read_counts)
+    if table is not None:
+        d = table["diameter_m"].to_numpy(float)
+        assert np.all(np.isfinite(d) & (d > 0))
+        assert np.all(np.isfinite(table[["x_m", "y_m"]].to_numpy(float)))
+        c = table["confidence"].to_numpy(float) if "confidence" in table else np.zeros(0)
         assert np.all(np.isnan(c) | ((c >= 0) & (c <= 1)))
 
 
 @FAST
 @given(raw=_csv(MATCHES_COLUMNS))
 def test_the_matches_reader_accepts_or_refuses_in_one_line(tmp_path, raw):
-    path = tmp_path / "m.csv"
-    path.write_bytes(raw)
-    try:
-        table = read_matches_files([path])
-    except UserError as exc:
-        _one_line(exc, names=path)
-        return
-    assert table["counted"].dtype == bool
-    assert not np.isinf(table["r_d"].to_numpy(float)).any()
-    assert not (table["r_sigma"].to_numpy(float) == np.inf).any()
+    table = _read_or_one_line(tmp_path / "m.csv", raw, lambda p: read_matches_files([p]))
+    if table is not None:
+        assert table["counted"].dtype == bool
+        assert not np.isinf(table["r_d"].to_numpy(float)).any()
+        assert not (table["r_sigma"].to_numpy(float) == np.inf).any()
 
 
 @FAST
 @given(raw=_csv(TRUTH_COLUMNS))
 def test_the_truth_reader_accepts_or_refuses_in_one_line(tmp_path, raw):
-    path = tmp_path / "truth.csv"
-    path.write_bytes(raw)
-    try:
-        table = io.read_truth(path)
-    except UserError as exc:
-        _one_line(exc, names=path)
-        return
-    assert table["countable"].dtype == bool and table["erased"].dtype == bool
-    assert np.all(table["diameter_m"].to_numpy(float) > 0)
+    table = _read_or_one_line(tmp_path / "truth.csv", raw, io.read_truth)
+    if table is not None:
+        assert table["countable"].dtype == bool and table["erased"].dtype == bool
+        assert np.all(table["diameter_m"].to_numpy(float) > 0)
 
 
 @pytest.mark.parametrize("columns", [COUNTS_COLUMNS, MATCHES_COLUMNS, TRUTH_COLUMNS])
