@@ -6,7 +6,16 @@ whose field names carry their units. Loading is strict:
 * an unknown section or key is an error, with a "did you mean" suggestion;
 * every number is range-checked and every path is checked;
 * every error is one line naming the field (``surface.pixel_size_m``) and the
-  allowed range, raised as :class:`ctem.errors.UserError`.
+  allowed range, raised as :class:`ctem.errors.UserError`;
+* types are strict (:func:`ctem.schema.check_value`): a string or a boolean is never a
+  number, an array needs numbers element by element.
+
+Refused at load rather than warned about (issue 13): a ``[[craters]]`` centre outside
+``[0, side)`` (it used to be wrapped silently), a crater given by a basin-sized
+diameter (a run inverts those without a thermal profile), a pixel below
+:data:`MIN_PIXEL_SIZE_M` (1e-30 m used to skip every impact and exit 0), and production
+or speed files that do not read as their tables. A config whose grids cannot fit in
+memory is refused by :func:`check_memory`, which the run calls before allocating.
 
 A field is declared with :func:`param`, which records its unit, description and
 allowed range in the field metadata; :class:`Section` validates them in
