@@ -1,7 +1,7 @@
 """Hostile matches files and fit options (issue 13): exit 2 and one line naming the file,
 the column and the row; nothing is fitted from a row the reader could not vouch for.
 
-Count: 9 hostile inputs in this file, 9 pass.
+Count: 10 hostile inputs in 9 test items, all 10 pass.
 """
 
 import numpy as np

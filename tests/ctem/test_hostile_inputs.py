@@ -1,12 +1,14 @@
 """Hostile inputs (issue 13): every fault gives exit 2 and one line naming the file and the fault.
 
 Each case was first reproduced as a traceback, a hang, a silent acceptance or a wrong
-message, then fixed. Count at the last full run: 46 hostile inputs in this file (the
-``HOSTILE`` cases, the output-path cases, the flag-name cases and the single tests
-below), 46 pass. tests/ctem/test_properties.py adds generated inputs (hypothesis) for
-the config, countability, counts, matches and truth readers, and
-tests/calibration/test_hostile_calibration.py the matches and fit cases of the
-calibration package.
+message, then fixed. Count at the last run: 50 hostile inputs in 41 test items here
+(18 bad configs for ``ctem run``; the 1e7 m crater through run and scale; 2 memory
+refusals; a confidence of 1.5; a complex DEM; 2 incomplete runs; 4 match, 3 fit, 2
+package and 1 rplot output paths; ENOSPC, EROFS and EACCES; ``--workers`` 0 and -3; 6
+parameter/flag names; a subprocess; 2 loose countability types): all 50 pass.
+tests/ctem/test_properties.py adds generated inputs (hypothesis, 6 properties x 120
+examples) for the config, countability, counts, matches and truth readers, and
+tests/calibration/test_hostile_calibration.py 10 hostile matches files and fit options.
 """
 
 import errno
