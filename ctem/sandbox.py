@@ -177,10 +177,12 @@ def sandbox_config(terrain: str, grid: int, *, seed: int = 1, crater_density_per
 SINUS_MEDII_GRID = 2000
 SINUS_MEDII_PIXEL_SIZE_M = 3.6
 SINUS_MEDII_SLOPE = 3.25
+#: Impacts of the full-size test (our choice: the small craters reach equilibrium well before).
+SINUS_MEDII_IMPACTS = 2_000_000
 
 
 def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SINUS_MEDII_PIXEL_SIZE_M,
-                       num_impacts: int = 2_000_000, seed: int = 1) -> SimulationConfig:
+                       num_impacts: int | None = None, seed: int = 1) -> SimulationConfig:
     """The Sinus Medii equilibrium test: ``N(>D_i) ~ D_i^-3.25`` impactors on "dry soil".
 
     MRF15 Sec. 2.4: 2000^2 px at 3.6 m/px, dry soil (mu 0.41, K1 0.24, Ybar 0.18 MPa),
@@ -188,9 +190,12 @@ def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SI
     craters of about 1 px, to side/200, making craters of about side/10) and the number
     of impacts are our choices; the impactor
     speeds are the shipped lunar main-belt distribution. A smaller `grid` keeps the
-    pixel size and shrinks the domain.
+    pixel size and shrinks the domain; the default `num_impacts` keeps the impacts per
+    area of the full test (2e6 on 2000^2).
     """
     side_m = grid * pixel_size_m
+    if num_impacts is None:
+        num_impacts = round(SINUS_MEDII_IMPACTS * (grid / SINUS_MEDII_GRID) ** 2)
     # impactors from ~1 px craters to craters ~ side/10 (D_c/D_i ~ 25 in dry soil at 18 km/s)
     return SimulationConfig(
         surface=SurfaceConfig(grid_size=int(grid), pixel_size_m=float(pixel_size_m)),

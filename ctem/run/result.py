@@ -116,15 +116,16 @@ class RunResult:
 
 
 def run_config(cfg: SimulationConfig, out_dir, *, resume: bool = False, overwrite: bool = False,
-               progress=None, command: str = "ctem run") -> RunResult:
+               progress=None, command: str = "ctem run", on_tally=None) -> RunResult:
     """Simulate `cfg` into the run directory `out_dir` and return its :class:`RunResult`.
 
     The directory is held for the whole run (:class:`ctem.run.RunDirectory`): it must be
     new or empty unless `resume` (continue its checkpoint) or `overwrite` (replace it);
-    it is complete only once ``run.json`` is written, last.
+    it is complete only once ``run.json`` is written, last. `on_tally` is passed to
+    :func:`ctem.run.simulate`.
     """
     with RunDirectory(out_dir, resume=resume, overwrite=overwrite):
-        loop = simulate(cfg, out_dir=out_dir, resume=resume, progress=progress)
+        loop = simulate(cfg, out_dir=out_dir, resume=resume, progress=progress, on_tally=on_tally)
         info = write_run_directory(out_dir, cfg, loop, command=command)
     return RunResult.from_loop(cfg, loop, path=out_dir, info=info)
 

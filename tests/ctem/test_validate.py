@@ -1,0 +1,73 @@
+"""The Sinus Medii check (ctem validate): Gault's points, the binned R, the report's
+level, quarters and verdict, and the command's run directory."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ctem.cli import main
+from ctem.config import CountabilityConfig, TallyConfig
+from ctem.errors import UserError
+from ctem.sandbox import sinus_medii_config
+from ctem.validate import binned_r, gault_points, quarter_means, sinus_medii_report, validate_sinus_medii
+
+#: Gault's R in the five bins, read off datasets/SinusMedii-data-binned.dat by hand.
+GAULT_R = (0.056639270366641098, 0.044794827628773327, 0.063170608314923285, 0.056739961798065119,
+           0.065618414323169352)
+
+
+def test_gault_points_are_one_per_bin_and_their_mean_is_the_issues_0_057():
+    pts = gault_points()
+    assert [p["gault_r"] for p in pts] == pytest.approx(GAULT_R, rel=1e-12)
+    assert pts[0]["bin_low_m"] == pytest.approx(1000 * 2**-6.5) and pts[-1]["bin_high_m"] == pytest.approx(62.5)
+    assert np.mean(GAULT_R) == pytest.approx(0.0574, abs=5e-5)
+
+
+def test_binned_r_by_hand():
+    area = 1.0e6
+    # 10 craters of 20 m (bin 15.63-22.10 m) and 4 of 50 m (44.19-62.5 m)
+    r, n = binned_r([20.0] * 10 + [50.0] * 4 + [5.0, 100.0], area)
+    assert n.tolist() == [0, 10, 0, 0, 4]
+    w1 = 1000 * (2**-5.5 - 2**-6)
+    w4 = 1000 * (2**-4 - 2**-4.5)
+    assert r[1] == pytest.approx(20.0**3 * 10 / (area * w1), rel=1e-12)
+    assert r[4] == pytest.approx(50.0**3 * 4 / (area * w4), rel=1e-12)
+    assert r[0] == r[2] == r[3] == 0.0
+
+
+def test_report_level_is_the_last_half_and_the_verdict_follows_the_band():
+    # R_10_60 rises over the first half, then sits at 0.06 with a small scatter
+    rng = np.random.default_rng(3)
+    levels = np.concatenate([np.linspace(0.01, 0.06, 20), 0.06 + 0.002 * rng.standard_normal(20)])
+    series = [(i * 100, np.full(5, v), np.ones(5, int), i * 100) for i, v in enumerate(levels)]
+    rep = sinus_medii_report(series, [20.0] * 10, 1e6, 4000)
+    assert rep["R_10_60"] == pytest.approx(levels[20:].mean(), rel=1e-12)
+    assert rep["verdict"] == "within" and rep["band"] == pytest.approx([0.0574 * 0.7, 0.0574 * 1.3], rel=2e-3)
+    assert rep["settled"] is True
+    q = quarter_means(levels)
+    assert [x["num_tallies"] for x in q] == [10, 10, 10, 10]
+    assert q[3]["mean"] == pytest.approx(levels[30:].mean())
+    # a level still climbing is not settled
+    climbing = [(i, np.full(5, 0.004 * i), np.ones(5, int), i) for i in range(40)]
+    rep = sinus_medii_report(climbing, [20.0], 1e6, 40)
+    assert rep["settled"] is False and rep["verdict"] == "above"
+
+
+def test_validate_writes_a_run_directory_with_the_comparison(tmp_path):
+    cfg = sinus_medii_config(grid=48, num_impacts=3000, seed=2)
+    cfg = cfg.replace(tally=TallyConfig(cadence=300, min_cadence=300, adaptive=False))
+    rep = validate_sinus_medii(cfg, tmp_path / "v", progress=False)
+    on_disk = json.loads((tmp_path / "v" / "validation.json").read_text())
+    assert on_disk["R_10_60"] == pytest.approx(rep["R_10_60"])
+    assert rep["num_tallies"] == 9 and len(rep["quarters"]) == 4
+    assert json.loads((tmp_path / "v" / "run.json").read_text())["complete"] is True
+    assert (tmp_path / "v" / "validation.png").stat().st_size > 1000
+    with pytest.raises(UserError, match="^countability.mode"):
+        validate_sinus_medii(cfg.replace(countability=CountabilityConfig(mode="measure")), tmp_path / "m")
+
+
+def test_the_command_refuses_a_bad_grid_with_one_line(tmp_path, capsys):
+    assert main(["validate", "sinus-medii", "--grid", "3", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--grid" in err[0]
