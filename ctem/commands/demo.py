@@ -93,7 +93,7 @@ def run(args) -> int:
 
     from calibration.pipeline import calibrate
     from calibration.synthetic import count_package
-    from ctem.package import make_package
+    from ctem.packaging import make_package
     from ctem.config import CountabilityConfig
     from ctem.countability import PAPER, load_countability
     from ctem.errors import UserError

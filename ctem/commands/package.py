@@ -19,7 +19,7 @@ def register(subparsers):
 
 def run(args) -> int:
     """Write the package and name it."""
-    from ctem.package import make_package
+    from ctem.packaging import make_package
 
     pkg = make_package(args.run_dir, args.out)
     rows, cols = pkg["shape"]
