@@ -109,32 +109,36 @@ def _collapse_px(z, tolerance=1e-6):
     return big[:-1, :-1], num_iter
 
 
-# (D, d/D, bound on |new - Jacobi| [px], bound on the asymmetry [px]): the fresh bowls of
-# the crater form (wall slope 2d/R = 0.76, excess 0.06) come out as with the former scheme
-# to within the tolerance (measured 5e-7, 8e-7 px); on walls steeper than any fresh crater
-# (slope 1.0, excess 0.3) the sequential colours leave a trace of their order: measured
-# 0.023, 0.040 px from the Jacobi end state and 0.019, 0.037 px of asymmetry, 2-4 % of the
-# collapse's largest change (0.47, 1.0 px)
-BOWLS = [(32.0, 0.19, 3e-6, 1e-6), (64.0, 0.19, 3e-6, 1e-6), (32.0, 0.25, 0.035, 0.03), (64.0, 0.25, 0.06, 0.05)]
+# Bounds from the scheme, not from its output. Fresh bowls of the crater form (d/D = 0.19,
+# wall slope 0.76, excess 0.06) reach the Jacobi scheme's stable state: both stop when no link
+# keeps more than the tolerance of excess, and a pixel's 8 links may each leave half of that on
+# it, so the two end states (and the mirror images of a centred one) agree to 4 tolerances.
+# On walls steeper than any fresh crater (d/D = 0.25: slope 1.0, excess 0.3) the stable state
+# is not unique and the order of the colours leaves a trace; it must stay below a tenth of what
+# the collapse itself changes (measured 2-4 %), as for rough ground below.
+COLLAPSE_TOLERANCE_PX = 1e-6
+BOWLS = [(32.0, 0.19), (64.0, 0.19), (32.0, 0.25), (64.0, 0.25)]
 
 
-@pytest.mark.parametrize("diameter_px, depth, bound_jacobi, bound_asymmetry", BOWLS)
+@pytest.mark.parametrize("diameter_px, depth", BOWLS)
 def test_collapse_of_a_fresh_bowl_matches_the_former_jacobi_scheme_and_keeps_its_symmetry(
-        diameter_px, depth, bound_jacobi, bound_asymmetry):
+        diameter_px, depth):
     size = int(diameter_px) * 2 + 3
     z0 = _bowl_px(diameter_px, (size / 2 + 0.3, size / 2 - 0.2), size, depth)  # fractional centre
-    z, num_iter = _collapse_px(z0)
+    z, num_iter = _collapse_px(z0, COLLAPSE_TOLERANCE_PX)
     assert 0 < num_iter < 400
     assert z.sum() == pytest.approx(z0.sum(), abs=1e-9 * size * size)
-    assert collapse_reference_max_slope(z) <= 0.7 + 2e-6
-    jacobi = _jacobi_collapse(z0, 0.7, 1e-6)
-    assert np.abs(z0 - jacobi).max() > 0.01
-    assert np.abs(z - jacobi).max() < bound_jacobi
+    assert collapse_reference_max_slope(z) <= 0.7 + 2 * COLLAPSE_TOLERANCE_PX
+    jacobi = _jacobi_collapse(z0, 0.7, COLLAPSE_TOLERANCE_PX)
+    change_px = np.abs(z0 - jacobi).max()
+    assert change_px > 0.01
+    bound_px = 4 * COLLAPSE_TOLERANCE_PX if depth == 0.19 else 0.1 * change_px
+    assert np.abs(z - jacobi).max() < bound_px
     # centred on a pixel centre the bowl is symmetric under x -> -x, y -> -y, x <-> y: the
     # collapsed one must stay so (no preferred direction)
-    zs, _ = _collapse_px(_bowl_px(diameter_px, (size / 2, size / 2), size, depth))
+    zs, _ = _collapse_px(_bowl_px(diameter_px, (size / 2, size / 2), size, depth), COLLAPSE_TOLERANCE_PX)
     for image in (zs[::-1, :], zs[:, ::-1], zs.T):
-        assert np.abs(zs - image).max() < bound_asymmetry
+        assert np.abs(zs - image).max() < bound_px
 
 
 def collapse_reference_max_slope(z):
