@@ -45,10 +45,10 @@ from ctem.errors import UserError
 SAME_CRATER_OFFSET = 0.3
 SAME_CRATER_RATIO = 1.5
 
-#: Hough defaults (chosen offline, docs/calibration.md): sun azimuth [deg] and elevation
-#: [deg] of the shaded relief; a low sun (the counting plugin's range) sharpens the rim.
+#: Hough defaults: sun azimuth [deg] (the cartographic north-west) and elevation [deg] of
+#: the shaded relief; 45 deg was chosen offline over 30 deg (docs/calibration.md).
 HOUGH_AZIMUTH_DEG = 315.0
-HOUGH_SUN_ELEVATION_DEG = 30.0
+HOUGH_SUN_ELEVATION_DEG = 45.0
 
 
 def _check_range(ny, nx, min_diameter_px, max_diameter_px):
@@ -119,7 +119,8 @@ def suppress_duplicates(rows, cols, diameters_px, scores, shape):
             dy = (rows[i] - rows[k] + ny / 2) % ny - ny / 2
             dx = (cols[i] - cols[k] + nx / 2) % nx - nx / 2
             big = np.maximum(d[i], d[k])
-            if np.any((np.hypot(dy, dx) < SAME_CRATER_OFFSET * big) & (big / np.minimum(d[i], d[k]) < SAME_CRATER_RATIO)):
+            near = np.hypot(dy, dx) < SAME_CRATER_OFFSET * big
+            if np.any(near & (big / np.minimum(d[i], d[k]) < SAME_CRATER_RATIO)):
                 continue
         kept.append(int(i))
     return np.asarray(kept, dtype=int)
@@ -146,8 +147,8 @@ def _parabolic_shift(a, b, c):
 # ------------------------------------------------------------------- Hough circles
 def hough_counts(elevation_m, surface_meta, *, min_diameter_px=DEFAULT_MIN_DIAMETER_PX,
                  max_diameter_px=None, azimuth_deg=HOUGH_AZIMUTH_DEG,
-                 sun_elevation_deg=HOUGH_SUN_ELEVATION_DEG, upsample=2, canny_high=150.0,
-                 min_perfectness=0.85, counter="hough"):
+                 sun_elevation_deg=HOUGH_SUN_ELEVATION_DEG, upsample=2, canny_high=100.0,
+                 min_perfectness=0.9, counter="hough"):
     """Craters as circles of the Hough gradient transform on the shaded relief.
 
     The hillshade (:func:`ctem.hillshade.hillshade`, brightness in [0, 1] scaled to 0-255),
@@ -267,7 +268,7 @@ def log_sigma_per_diameter():
 
 
 def log_counts(elevation_m, surface_meta, *, min_diameter_px=DEFAULT_MIN_DIAMETER_PX,
-               max_diameter_px=None, min_response=0.04, counter="log"):
+               max_diameter_px=None, min_response=0.05, counter="log"):
     """Craters as Laplacian-of-Gaussian blobs in scale space (Lindeberg 1998; scikit-image peaks).
 
     The scale-space blob detector of ``skimage.feature.blob_log``, with three changes for
@@ -337,7 +338,7 @@ def _trial_diameters(min_diameter_px, max_diameter_px):
 
 # ------------------------------------------------------------------- template matching
 def template_counts(elevation_m, surface_meta, *, min_diameter_px=DEFAULT_MIN_DIAMETER_PX,
-                    max_diameter_px=None, min_correlation=0.5, counter="template"):
+                    max_diameter_px=None, min_correlation=0.4, counter="template"):
     """Craters as peaks of normalised cross-correlation with the fresh crater form (scikit-image).
 
     For trial diameters ``D`` 2^(1/8) apart (one step beyond the marked range each side),

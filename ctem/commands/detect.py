@@ -39,7 +39,8 @@ def run(args) -> int:
     from counting.session import validate_counter_name
     from ctem.errors import UserError
 
-    if args.min_diameter_m is not None and not (math.isfinite(args.min_diameter_m) and args.min_diameter_m > 0):
+    d = args.min_diameter_m
+    if d is not None and not (math.isfinite(d) and d > 0):
         raise UserError(f"--min-diameter-m: must be > 0 (got {args.min_diameter_m})")
     if args.counter is not None:
         try:
