@@ -276,9 +276,10 @@ def test_coverage_cadence_converges_and_one_percent_is_converged():
     # each crater), tallied in "remove" mode whenever new craters cover a fraction of the
     # grid. Because removal is permanent, the count depends on the cadence through craters
     # whose p-score dips below the threshold and recovers; the dependence vanishes as the
-    # step shrinks. Measured (seeds 7, 8): 0.25 % -> 73, 60; 1 % -> 74, 61; end only -> 86, 69.
-    # Tolerance: the 1 % cadence is within 5 % of the 0.25 % one; a single final tally
-    # overcounts (the paper's "artificial inflation" of degraded craters).
+    # step shrinks. Criterion: the count is a sample of ~N craters, uncertain by sqrt(N) (Poisson);
+    # a cadence is converged when its effect on the count is below that uncertainty, so the 1 %
+    # cadence must agree with the 4x finer one to sqrt(N). A single final tally overcounts (the
+    # paper's "artificial inflation" of degraded craters): more than the 0.25 % cadence counts.
     n, px, num = 64, 1.0, 400
     for seed in (7, 8):
         finals = {}
@@ -297,9 +298,9 @@ def test_coverage_cadence_converges_and_one_percent_is_converged():
                     tally(layers, z, mode="remove")
                     since_m2 = 0.0
             finals[coverage] = int(tally(layers, z, mode="remove").countable.sum())
-        assert finals[0.0025] >= 40
-        assert abs(finals[0.01] - finals[0.0025]) <= 0.05 * finals[0.0025]
-        assert finals[None] > finals[0.01]
+        assert finals[0.0025] >= 0.1 * num  # enough craters left for sqrt(N) to be a useful scale
+        assert abs(finals[0.01] - finals[0.0025]) <= np.sqrt(finals[0.0025])
+        assert finals[None] > max(finals[0.01], finals[0.0025])
 
 
 def test_figure_1_cookie_cutting_erases_the_covered_crater_and_keeps_the_partly_cut_one():
