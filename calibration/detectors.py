@@ -165,12 +165,10 @@ def hough_counts(elevation_m, surface_meta, *, min_diameter_px=DEFAULT_MIN_DIAME
 
     Parameters
     ----------
-    elevation_m : (n, n) array_like
-        Elevation [m] (periodic).
-    surface_meta : dict
-        ``surface.json`` contents: ``pixel_size_m``, ``shape``, ``surface_id``.
-    min_diameter_px, max_diameter_px : float
-        Range of marked diameters [px]; minimum >= 4, maximum defaults to a quarter grid.
+    elevation_m, surface_meta, min_diameter_px, max_diameter_px
+        As :func:`calibration.synthetic.image_counts`: elevation [m] (periodic),
+        ``surface.json`` contents, range of marked diameters [px] (minimum >= 4, maximum
+        by default a quarter of the grid).
     azimuth_deg, sun_elevation_deg : float
         Sun direction of the shaded relief [deg] (as the counting plugin's sliders).
     upsample : int

@@ -61,6 +61,19 @@ def slope_components(elevation_m, pixel_size_m, *, periodic=True):
     return dz_dx, dz_dy_north
 
 
+def check_lighting(azimuth_deg, elevation_deg, vertical_exaggeration) -> None:
+    """Raise :class:`UserError` (one line naming the parameter) for a sun or exaggeration out of range.
+
+    Ranges as :func:`hillshade`: any finite azimuth, elevation in (0, 90], exaggeration >= 0.
+    """
+    if not 0.0 < elevation_deg <= 90.0:
+        raise UserError(f"sun elevation_deg: must be in (0, 90] (got {elevation_deg!r})")
+    if not vertical_exaggeration >= 0.0 or not np.isfinite(vertical_exaggeration):
+        raise UserError(f"vertical_exaggeration: must be >= 0 (got {vertical_exaggeration!r})")
+    if not np.isfinite(azimuth_deg):
+        raise UserError(f"sun azimuth_deg: must be a finite number (got {azimuth_deg!r})")
+
+
 def hillshade(
     elevation_m,
     pixel_size_m,
@@ -117,12 +130,7 @@ def hillshade(
     >>> round(float(hillshade(np.zeros((4, 4)), 1.0, elevation_deg=30.0)[0, 0]), 12)
     0.5
     """
-    if not 0.0 < elevation_deg <= 90.0:
-        raise UserError(f"sun elevation_deg: must be in (0, 90] (got {elevation_deg!r})")
-    if not vertical_exaggeration >= 0.0 or not np.isfinite(vertical_exaggeration):
-        raise UserError(f"vertical_exaggeration: must be >= 0 (got {vertical_exaggeration!r})")
-    if not np.isfinite(azimuth_deg):
-        raise UserError(f"sun azimuth_deg: must be a finite number (got {azimuth_deg!r})")
+    check_lighting(azimuth_deg, elevation_deg, vertical_exaggeration)
     dz_dx, dz_dy_north = slope_components(elevation_m, pixel_size_m, periodic=periodic)
     p = vertical_exaggeration * dz_dx
     q = vertical_exaggeration * dz_dy_north
@@ -136,4 +144,4 @@ def hillshade(
     return np.clip(shade, 0.0, 1.0)
 
 
-__all__ = ["slope_components", "hillshade"]
+__all__ = ["slope_components", "check_lighting", "hillshade"]
