@@ -20,7 +20,7 @@ from ctem.errors import UserError
 
 #: Subcommands in the order ``ctem --help`` lists them (interfaces.md).
 COMMANDS = ("demo", "scale", "targets", "run", "sandbox", "ensemble", "package", "count",
-            "detect", "match", "fit", "rplot", "validate")
+            "detect", "match", "fit", "rplot", "study", "validate")
 
 
 #: Library parameters whose flag is not their name with dashes (command -> parameter -> flag).

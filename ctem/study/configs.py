@@ -1,0 +1,171 @@
+"""The configs of the lunar highlands study (MRF15 Sec. 3), each setting with its source.
+
+Three kinds of run (``ctem study {regional,global,ebelt}``):
+
+* ``regional`` (MRF15 Sec. 3.1): 2000^2 px at 2.24 km/px (about 2e7 km^2, the highlands
+  outside the maria and SPA); only craters below 628 km (the largest crater of that
+  catalog; "we deliberately restricted our cratering model to produce only craters less
+  than this maximum size"); levels 3.5e-6 to 6e-6 per km^2 (Fig. 13: 4, 4.5, 5, 5.5e-6).
+* ``global`` (Sec. 3.2): 2000^2 px at 3 km/px (3.6e7 km^2), levels 5e-7 to 6e-6; a run
+  ends when its second basin larger than 1200 km forms (the first is SPA, allowed).
+* ``ebelt`` (Sec. 3.3): the regional runs "similar to those of Sec. 3.1" with the speeds
+  shifted to a median of 21 km/s, for the Nectaris densities N(20) and N(64); their
+  basin constraint (no basin above 1200 km) is a global one and comes from the fast path
+  (:mod:`ctem.study.fastpath`) at the global geometry.
+
+Common to all (MRF15 Secs. 2.1, 2.5, 3): the Marchi et al. (2014) main-belt SFD shipped
+in ``datasets/`` (tabulated, 0.41-913 km; the bombardment set by N_pf(D_i > 10 km) per
+km^2, so its normalisation cancels), the lunar main-belt speeds (RMS 18.3 km/s), angles
+from Eq. 18 (``isotropic``), impactor density 2500 kg/m^3, the ``lunar-hard-rock`` target
+(K1 0.22, mu 0.55), the paper's countability (Eqs. 15-16) in ``remove`` mode, basin
+scaling above D_i = 35 km with TP1/TP2 drawn 50/50 (the engine's default: Eqs. 12-14 as
+printed; the engine has no config key for the as-coded variant).
+
+``grid_size`` other than 2000 keeps the paper's area and scales the pixel size (a
+reduced ensemble); the impacts drawn for a seed are then the same (same side, same
+chunks), so reduced and full runs of one seed are paired.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from ctem import datasets
+from ctem.production import EBELT_MEDIAN_VELOCITY_M_S, M2_PER_KM2
+from ctem.errors import UserError
+
+#: The three study kinds.
+KINDS = ("regional", "global", "ebelt")
+#: Grid of the paper's runs [px] (MRF15 Secs. 3.1, 3.2).
+PAPER_GRID_SIZE = 2000
+#: Largest crater of the regional runs [m] (MRF15 Sec. 3.1: the highlands catalog has "no
+#: craters larger than 628 km"; its largest is 628.68 km).
+REGIONAL_MAX_CRATER_M = 628e3
+#: Megabasin threshold [m] (MRF15 Sec. 3.2: Imbrium's size, 1200 km).
+MEGABASIN_DIAMETER_M = 1200e3
+#: Basins larger than MEGABASIN_DIAMETER_M allowed per run: global 1 (SPA), E-belt 0
+#: (MRF15 Secs. 3.2, 3.3).
+ALLOWED_MEGABASINS = {"global": 1, "ebelt": 0}
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyKind:
+    """The paper's geometry and levels of one study kind (sources in the module docstring)."""
+
+    name: str
+    pixel_size_m: float
+    """Pixel of the paper's 2000^2 grid [m]."""
+    levels_per_km2: tuple[float, ...]
+    """The paper's levels of N_pf(D_i > 10 km) [km^-2]."""
+    max_crater_m: float | None
+    """Craters above this final diameter are not formed [m] (None: no limit)."""
+    ebelt_speeds: bool
+    section: str
+
+    @property
+    def area_m2(self) -> float:
+        """Area of the paper's domain [m^2]."""
+        return (PAPER_GRID_SIZE * self.pixel_size_m) ** 2
+
+
+STUDY_KINDS = {
+    "regional": StudyKind("regional", 2240.0, (3.5e-6, 4e-6, 4.5e-6, 5e-6, 5.5e-6, 6e-6),
+                          REGIONAL_MAX_CRATER_M, False, "MRF15 Sec. 3.1"),
+    "global": StudyKind("global", 3000.0, (5e-7, 1e-6, 2e-6, 3e-6, 4e-6, 5e-6, 6e-6), None, False,
+                        "MRF15 Sec. 3.2"),
+    "ebelt": StudyKind("ebelt", 2240.0, (1e-6, 1.5e-6, 1.75e-6, 2e-6, 2.25e-6, 2.5e-6, 2.75e-6, 3e-6),
+                       REGIONAL_MAX_CRATER_M, True, "MRF15 Sec. 3.3 (regional-type runs)"),
+}
+#: Geometry of the E-belt basin constraint (a global one, MRF15 Sec. 3.3).
+EBELT_BASIN_GEOMETRY = "global"
+
+
+def study_kind(name: str) -> StudyKind:
+    """The :class:`StudyKind` named `name` (UserError naming ``kind`` otherwise)."""
+    if name not in STUDY_KINDS:
+        raise UserError(f"kind: must be one of {', '.join(KINDS)} (got {name!r})")
+    return STUDY_KINDS[name]
+
+
+def pixel_size_for_grid_m(kind: StudyKind, grid_size: int) -> float:
+    """Pixel [m] of a `grid_size`^2 grid with the paper's area (``2000 px * paper pixel / n``)."""
+    if not (isinstance(grid_size, (int, np.integer)) and 8 <= grid_size <= 20000):
+        raise UserError(f"grid_size: must be an integer in [8, 20000] (got {grid_size!r})")
+    return PAPER_GRID_SIZE * kind.pixel_size_m / int(grid_size)
+
+
+#: File names of the study's derived inputs (written by :func:`write_inputs`).
+SFD_FILE = "main_belt_sfd_m.txt"
+EBELT_VELOCITY_FILE = "ebelt_velocities.txt"
+
+
+def write_inputs(folder) -> dict:
+    """Write the derived input tables into `folder`; return their paths by name.
+
+    * ``main_belt_sfd_m.txt``: the Marchi et al. (2014) table of ``datasets/`` in the
+      engine's production-file units (diameter in m; N(>D) for the whole belt, a shape
+      only: N_pf sets the number);
+    * ``ebelt_velocities.txt``: the lunar main-belt speed histogram shifted by a constant
+      to a median of 21 km/s (:meth:`ctem.production.VelocityDistribution.with_median`).
+
+    Written atomically, byte-identical on every call.
+    """
+    from ctem import production
+    from ctem.io import atomic_write_text
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    sfd = datasets.marchi2014_sfd()
+    lines = ["# Marchi et al. (2014) main-belt SFD (datasets/Marchi2014_SFD.txt) in metres",
+             "# diameter_m  cumulative_number (whole belt; a shape: N_pf sets the number)"]
+    lines += [f"{float(d)!r} {float(n)!r}" for d, n in zip(sfd["asteroid_diameter_m"].to_numpy(float),
+                                              sfd["cumulative_number"].to_numpy(float))]
+    atomic_write_text(folder / SFD_FILE, "\n".join(lines) + "\n")
+    vel = production.VelocityDistribution.from_table().with_median(EBELT_MEDIAN_VELOCITY_M_S)
+    lines = [f"# lunar main-belt speeds shifted by {float(vel.shift_m_s)!r} m/s to a median of "
+             f"{EBELT_MEDIAN_VELOCITY_M_S:g} m/s (MRF15 Sec. 3.3)", "# velocity_m_s  weight"]
+    lines += [f"{float(v + vel.shift_m_s)!r} {float(w)!r}" for v, w in zip(vel.velocity_m_s, vel.weight)]
+    atomic_write_text(folder / EBELT_VELOCITY_FILE, "\n".join(lines) + "\n")
+    return {"sfd": folder / SFD_FILE, "ebelt_velocities": folder / EBELT_VELOCITY_FILE}
+
+
+def study_config_dict(kind: StudyKind, level_per_km2: float, *, inputs: dict, grid_size: int = PAPER_GRID_SIZE,
+                      seed: int = 1) -> dict:
+    """The TOML-ready config dict of one run (a :func:`ctem.config.parse_config` input).
+
+    `inputs` are the paths of :func:`write_inputs`. The crater cap ``kind.max_crater_m``
+    is not a config key (the engine has none); :mod:`ctem.study.driver` applies it.
+    """
+    if not (np.isfinite(level_per_km2) and level_per_km2 > 0):
+        raise UserError(f"level_per_km2: must be > 0 (got {level_per_km2!r})")
+    impactors = {"population": "tabulated", "file": str(inputs["sfd"]),
+                 "npf_per_m2": float(level_per_km2) / M2_PER_KM2, "angle": "isotropic"}
+    if kind.ebelt_speeds:
+        impactors.update(velocity="file", velocity_file=str(inputs["ebelt_velocities"]))
+    else:
+        impactors["velocity"] = "lunar-mba"
+    return {
+        "surface": {"grid_size": int(grid_size), "pixel_size_m": pixel_size_for_grid_m(kind, grid_size)},
+        "target": {"preset": "lunar-hard-rock", "impactor_density_kg_m3": 2500.0},
+        "impactors": impactors,
+        "countability": {"mode": "remove"},
+        "output": {"rplots": False},
+        "run": {"seed": int(seed), "progress": False},
+    }
+
+
+def study_config(kind: StudyKind, level_per_km2: float, *, inputs: dict, grid_size: int = PAPER_GRID_SIZE,
+                 seed: int = 1):
+    """The :class:`ctem.config.SimulationConfig` of one run (see :func:`study_config_dict`)."""
+    from ctem.config import parse_config
+
+    return parse_config(study_config_dict(kind, level_per_km2, inputs=inputs, grid_size=grid_size, seed=seed))
+
+
+__all__ = ["KINDS", "STUDY_KINDS", "StudyKind", "study_kind", "PAPER_GRID_SIZE", "REGIONAL_MAX_CRATER_M",
+           "MEGABASIN_DIAMETER_M", "ALLOWED_MEGABASINS", "EBELT_BASIN_GEOMETRY",
+           "pixel_size_for_grid_m", "write_inputs", "study_config_dict", "study_config", "SFD_FILE",
+           "EBELT_VELOCITY_FILE"]
