@@ -172,8 +172,9 @@ def compare(work_dir, figures_dir, *, num_bootstrap=50, seed=2015):
                            "params": fit["fit"].params, "fit": fit["fit"]}
     lines = [
         f"Surfaces: {', '.join(f'{n} s{s} ({g}^2)' for n, _, g, s, _ in COMPARISON_SURFACES)} at 1.25 mm/px; "
-        f"population: live craters >= {SMALLEST_COUNTED_PX} px; marks >= {SMALLEST_COUNTED_PX} px scored; "
-        "paper's matching tolerances; fit `binned`.",
+        f"population: live craters >= {SMALLEST_COUNTED_PX} px; scored marks: those matched to it and the "
+        f"false positives >= {SMALLEST_COUNTED_PX}/sqrt(2) px (see `score`); paper's matching tolerances; "
+        "fit `binned` of all the population's craters (counted or not).",
         "",
         "| detector | marks | false positives | precision | recall (all) | recall p >= 0.5 | recall p < 0.5 | "
         "median \\|ln(D_mark/D)\\| | within 10 % | fitted p_d 0 / 1 at R_d | fitted p_sigma 1 / 0 at R_sigma | "
