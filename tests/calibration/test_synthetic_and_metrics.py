@@ -113,11 +113,13 @@ def test_completeness_and_false_positive_rate_by_diameter():
 def test_image_counter_on_an_engine_surface_is_precise_and_follows_degradation(tmp_path, terrain, seed):
     """A real Gault sandbox surface (200^2, 1.16 mm/px; seeds apart from the demo's 11-13).
 
-    The counter sees only dem.tif + surface.json; the truth is read here, to score it.
-    Measured when the floors were set (docs/calibration.md): TA s31 69 marks, 0 false
-    positives, median |ln(D_mark/D)| 0.049; MN s34 93 marks, 4 false positives (4.3 %),
-    0.057. The counter before this change made 27-41 % false positives on such surfaces.
+    The counter sees only dem.tif + surface.json; the truth is read here, to score it. Each
+    bound comes from outside the counter: a person's diameter scatter (Robbins et al. 2014:
+    5-10 %), the Poisson uncertainty of the count, and the paper's p-score as the model of
+    which craters are countable (MRF15 Eqs. 15-16).
     """
+    from scipy import stats
+
     from ctem.io import read_dem, read_surface_json
     from ctem.run import run_config
     from ctem.sandbox import sandbox_config
@@ -127,20 +129,24 @@ def test_image_counter_on_an_engine_surface_is_precise_and_follows_degradation(t
     meta = read_surface_json(out / "surface.json")
     c = image_counts(read_dem(out / "dem.tif"), meta)
     m = match.match_all([match.load_surface(out)], c)
-    num_fp = int((m.status == "false_positive").sum())
-    assert len(c) >= 50
-    assert num_fp / len(c) <= 0.06  # a careful person: the paper's had 4 of 744 (0.5 %)
     ok = m[m.status == "matched"]
+    assert len(ok) >= 30  # enough matches for the statistics below
+    # false marks inflate the count by less than its own Poisson uncertainty sqrt(N)
+    assert (m.status == "false_positive").sum() <= np.sqrt(len(c))
+    # diameters: no more scattered than a person's (sigma of ln(D_mark/D) at most 10 %; the
+    # median of |x| of a normal error is 0.674 sigma) and unbiased to their standard error (3 s.e.)
     ln_ratio = np.log(ok.mark_diameter_m / ok.diameter_m)
-    assert np.median(np.abs(ln_ratio)) < np.log(1.08)
-    assert np.mean(np.abs(ln_ratio) < np.log(1.10)) >= 0.8  # diameters within 10 % for most
-    # Completeness falls with degradation: fresh-looking craters (p >= 0.5) large enough
-    # to be marked are found far more often than degraded ones.
+    assert np.std(ln_ratio) <= 0.10
+    assert np.median(np.abs(ln_ratio)) <= 0.674 * 0.10
+    assert abs(np.mean(ln_ratio)) <= 3 * np.std(ln_ratio) / np.sqrt(len(ln_ratio))
+    # Completeness follows degradation: among live craters the counter can see (D >= 8 px), the
+    # counted ones have higher p-scores than the missed ones (one-sided Mann-Whitney, p < 1e-3).
     px = meta["pixel_size_m"]
-    live = m[m.status.isin(["matched", "missed"]) & (m.diameter_m >= 12 * px)]
-    fresh, degraded = live[live.p_score >= 0.5], live[live.p_score < 0.25]
-    assert fresh.counted.mean() >= 0.75
-    assert fresh.counted.mean() - degraded.counted.mean() >= 0.3
+    live = m[m.status.isin(["matched", "missed"]) & (m.diameter_m >= 8 * px)]
+    counted = live.counted.to_numpy(bool)
+    assert counted.sum() >= 10 and (~counted).sum() >= 10
+    test = stats.mannwhitneyu(live.p_score[counted], live.p_score[~counted], alternative="greater")
+    assert test.pvalue < 1e-3
     assert set(c.diameter_m / px >= 8.0) == {True}  # nothing below min_diameter_px
 
 
