@@ -16,14 +16,16 @@ Owns three off-the-shelf detection methods beside the matched-filter image count
 
 Each sees only the elevation grid and ``surface.json`` (a counting package), never the
 truth, and returns interfaces.md "Counts" columns, so ``ctem match`` and ``ctem fit`` give
-its countability curves exactly as for a person. Their settings (the module constants
-``*_DEFAULT*`` and the keyword defaults) were chosen offline on engine sandbox surfaces
-with seeds that neither the demo (11-13) nor the comparison script use; how, and with
-what numbers, is in ``docs/calibration.md`` ("Automatic detectors as counters").
+its countability curves exactly as for a person. Their settings (the ``HOUGH_*``
+constants and the keyword defaults) were chosen offline on engine sandbox surfaces with
+seeds 51-53, which neither the demo (11-13) nor the comparison script (41-43) uses, by
+``scripts/detector_comparison.py --tune``; the rule and the numbers are in
+``docs/calibration.md`` ("Automatic detectors as counters").
 
-Conventions: the surface is periodic, so every detector works on the grid padded
-periodically by the largest crater's reach and keeps the detections whose centre falls in
-the original grid (a crater across a border is found once, at its true position). Pixel
+Conventions: the surface is periodic: Hough works on the shaded relief padded periodically
+by the largest crater's reach and keeps the circles whose centre falls in the original grid;
+LoG and the template correlate periodically (FFT, ``mode="wrap"``); duplicates are found with
+minimum-image distances, so a crater across a border is marked once, at its position. Pixel
 (row, col) has its centre at ``x_m = col * pixel_size_m``, ``y_m = row * pixel_size_m``
 (interfaces.md). Diameters are rim-to-rim, in pixels inside and metres in the table.
 This module does not own matching, fitting or the image counter's method.
