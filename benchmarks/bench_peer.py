@@ -8,20 +8,42 @@ the time of one tally of every tracked crater, beside the peer's figures from th
 README (Cratermaker 2026.5.0a0 on a 2-core machine of the same kind).
 
 Usage: ``.venv/bin/python benchmarks/bench_peer.py [--csv PATH] [--num N]``
+
+With ``--peer-python PATH`` (the Python of a virtual environment holding Cratermaker, see
+``benchmarks/README.md``) it measures the peer in the same run instead of quoting it: for
+``--repeat K`` rounds it runs our engine and ``peer_cratermaker.py`` (under the peer's
+Python) one after the other on the first ``--num N`` craters of the list with ejecta cut at
+4 R, each in its own process (which goes first alternates from round to round), and prints
+per-crater milliseconds for each, their ratio per round and the median ratio, one tally,
+the peer's grid set-up, the peak memory of each process (``os.wait4``'s rusage of the
+child) and the machine::
+
+    .venv/bin/python benchmarks/bench_peer.py --peer-python /work/peer-venv/bin/python \
+        --num 200 --repeat 2 --append docs/performance.md
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 DEFAULT_CSV = ROOT.parent / "shared" / "bench" / "peer-2000-craters.csv"
+PEER_SCRIPT = Path(__file__).resolve().parent / "peer_cratermaker.py"
+#: Where the peer keeps its grid between runs (outside the repository).
+DEFAULT_PEER_SIMDIR = Path(tempfile.gettempdir()) / "ctem-bench-peer-cratermaker"
+#: Start of the ``###`` part of the peer section that ``--peer-python`` writes.
+SAME_RUN_TITLE = "### Cratermaker measured in the same run"
 #: The peer's figures (README of the list): ms per crater, tally seconds.
 PEER = {"truncated at 4 R": "105.6 ms (77 ms without tallies)", "default reach": "852 ms (first 200 craters)",
         "tally": "29.2 s for 1118 observed craters", "setup": "85 s (43 s reloaded)"}
@@ -34,8 +56,10 @@ def config(craters, truncation):
     return SimulationConfig(
         surface=SurfaceConfig(grid_size=1000, pixel_size_m=1.0),
         target=TargetConfig(preset="ctem-lunar"),
-        craters=tuple(CraterSpec(x_m=float(500.0 + x), y_m=float(500.0 + y), diameter_m=float(d))
-                      for x, y, d in craters),
+        # centred on the grid; the list's disk (radius 564 m) reaches past the square, so
+        # centres beyond an edge wrap onto the periodic grid
+        craters=tuple(CraterSpec(x_m=float((500.0 + x) % 1000.0), y_m=float((500.0 + y) % 1000.0),
+                                 diameter_m=float(d)) for x, y, d in craters),
         ejecta=EjectaConfig(truncation_radii=truncation),
         tally=TallyConfig(cadence=10**9, adaptive=False),
         countability=CountabilityConfig(mode="remove"),
@@ -43,18 +67,28 @@ def config(craters, truncation):
 
 
 def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--csv", default=str(DEFAULT_CSV))
+    p.add_argument("--num", type=int, default=None, help="replay only the first N craters")
+    p.add_argument("--append", metavar="FILE.md",
+                   help="write the tables as this file's peer section (other sections are kept)")
+    p.add_argument("--peer-python", metavar="PATH",
+                   help="measure Cratermaker under this Python in the same run (see benchmarks/README.md)")
+    p.add_argument("--repeat", type=int, default=2, help="with --peer-python: rounds of ours + peer")
+    p.add_argument("--peer-simdir", default=str(DEFAULT_PEER_SIMDIR),
+                   help="with --peer-python: the peer's simulation folder, its grid kept between runs")
+    p.add_argument("--child", choices=("ours",), help=argparse.SUPPRESS)
+    a = p.parse_args(argv)
+    if a.child:
+        return ours_child(a.csv, a.num)
+    if a.peer_python:
+        return same_run(a)
     import pandas as pd
 
     from bench_runs import machine
     from ctem import tally
     from ctem.run import simulate
 
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--csv", default=str(DEFAULT_CSV))
-    p.add_argument("--num", type=int, default=None, help="replay only the first N craters")
-    p.add_argument("--append", metavar="FILE.md",
-                   help="write the tables as this file's peer section (other sections are kept)")
-    a = p.parse_args(argv)
     t = pd.read_csv(a.csv)
     rows = list(zip(t["x_px"], t["y_px"], t["d_px"]))[: a.num]
     print(f"machine: {machine()}")
@@ -113,9 +147,133 @@ def main(argv=None):
               "(the parabola's rim slope 2d/R = 0.76 > 0.7), so slope collapse works on every crater of more "
               "than about 20 px (`ctem/_kernels/collapse.py` says how many passes it needs).", ""]
     if a.append:
-        from bench_runs import replace_sections
+        write_peer_section(a.append, ours="\n".join(lines) + "\n")
+    return 0
 
-        replace_sections(a.append, "\n".join(lines) + "\n")
+
+def write_peer_section(path, ours=None, same_run=None):
+    """Write the peer section of `path`: `ours` (the ``## `` title and our tables) and/or
+    `same_run` (the ``### `` part with Cratermaker measured in the same run); the part not
+    given is kept from the file, and so are all other sections."""
+    from bench_runs import replace_sections
+
+    doc = Path(path).read_text() if Path(path).exists() else ""
+    old = next(("## " + c for c in ("\n" + doc).split("\n## ")[1:] if c.startswith("Side by side with the peer")), "")
+    old_ours, _, old_same = old.partition(SAME_RUN_TITLE)
+    ours = (ours if ours is not None else old_ours).rstrip("\n")
+    same_run = same_run if same_run is not None else (SAME_RUN_TITLE + old_same if old_same else "")
+    if not ours:
+        ours = "## Side by side with the peer (Cratermaker) on ../shared/bench/peer-2000-craters.csv"
+    replace_sections(path, ours + "\n\n" + same_run.rstrip("\n") + "\n" if same_run else ours + "\n")
+
+
+def ours_child(csv, num):
+    """Our side of a same-run round (in its own process): ejecta at 4 R, prints ``RESULT {json}``."""
+    import pandas as pd
+
+    from ctem import tally
+    from ctem.run import simulate
+
+    t = pd.read_csv(csv)
+    rows = list(zip(t["x_px"], t["y_px"], t["d_px"]))[:num]
+    simulate(config(rows[:5], 4.0))  # compile / load the numba cache
+    w, c = time.perf_counter(), time.process_time()
+    res = simulate(config(rows, 4.0))
+    wall_s, cpu_s = time.perf_counter() - w, time.process_time() - c
+    w, c = time.perf_counter(), time.process_time()
+    again = tally.tally(res.state.layers, res.state.surface.elevation_m, mode="measure")
+    tally_wall_s, tally_cpu_s = time.perf_counter() - w, time.process_time() - c
+    n = len(rows)
+    out = {"engine": "ctem", "num_craters": n, "ms_per_crater_loop": 1e3 * res.timings_s["form_tag"] / n,
+           "ms_per_crater_run": {"wall": 1e3 * wall_s / n, "cpu": 1e3 * cpu_s / n},
+           "one_tally_s": {"wall": tally_wall_s, "cpu": tally_cpu_s}, "num_countable": int(again.countable.sum()),
+           "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+    print("RESULT " + json.dumps(out), flush=True)
+    return 0
+
+
+def run_child(cmd, log_path):
+    """Run `cmd` in its own process; its ``RESULT`` dict with the child's own rusage
+    (``os.wait4``: peak resident set, CPU seconds) and wall seconds added."""
+    with tempfile.TemporaryFile("w+") as out, open(log_path, "a") as err:
+        err.write(f"\n$ {' '.join(map(str, cmd))}\n")
+        err.flush()
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=err, env={**os.environ, "PYTHONPATH": str(ROOT)})
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        wall_s = time.perf_counter() - t0
+        out.seek(0)
+        text = out.read()
+    for line in text.splitlines():
+        if line.startswith("RESULT "):
+            r = json.loads(line[7:])
+            r["process"] = {"wall_s": wall_s, "cpu_s": usage.ru_utime + usage.ru_stime,
+                            "peak_rss_mb": usage.ru_maxrss / 1024.0}
+            return r
+    raise SystemExit(f"{cmd[1]} exited {proc.returncode} without a result; its output is in {log_path}")
+
+
+def same_run(a):
+    """``--peer-python``: alternate ours and the peer on the same list; print and write the table."""
+    from bench_runs import machine
+
+    if a.repeat < 1 or (a.num is not None and a.num < 2):
+        raise SystemExit("bench_peer: --repeat must be >= 1 and --num >= 2")
+    log = Path(tempfile.gettempdir()) / "ctem-bench-peer.log"
+    ours_cmd = [sys.executable, __file__, "--child", "ours", "--csv", a.csv] + (["--num", str(a.num)] if a.num else [])
+    peer_cmd = [a.peer_python, str(PEER_SCRIPT), "--csv", a.csv, "--truncation", "4", "--simdir", a.peer_simdir] + (
+        ["--num", str(a.num)] if a.num else [])
+    mach = machine()
+    print(f"machine: {mach}\nchildren's output: {log}")
+    rounds = []
+    for k in range(a.repeat):
+        order = (("ours", ours_cmd), ("peer", peer_cmd)) if k % 2 == 0 else (("peer", peer_cmd), ("ours", ours_cmd))
+        got = {}
+        for name, cmd in order:
+            got[name] = run_child(cmd, log)
+            print(f"round {k + 1}: {name} done in {got[name]['process']['wall_s']:.0f} s", flush=True)
+        rounds.append(got)
+    rows, ratios = [], []
+    for k, r in enumerate(rounds, 1):
+        o, q = r["ours"], r["peer"]
+        ratio = q["ms_per_crater"]["wall"] / o["ms_per_crater_loop"]
+        ratio_run = q["ms_per_crater"]["wall"] / o["ms_per_crater_run"]["wall"]
+        ratio_cpu = q["ms_per_crater"]["cpu"] / o["ms_per_crater_run"]["cpu"]
+        ratios.append((ratio, ratio_run, ratio_cpu))
+        first = "ours" if k % 2 else "peer"
+        rows.append(f"| {k} ({first} first) | {o['ms_per_crater_loop']:.3f} | {o['ms_per_crater_run']['wall']:.3f} | "
+                    f"{q['ms_per_crater']['wall']:.1f} | {q['ms_per_crater_incl_tallies']['wall']:.1f} | "
+                    f"{ratio:.0f}x | {ratio_run:.0f}x | {ratio_cpu:.0f}x | {o['one_tally_s']['wall']:.3f} | "
+                    f"{q['one_tally_s']['wall']:.1f} | {q['setup_s']['wall']:.0f} "
+                    f"({'reloaded' if q['grid_reused'] else 'built'}) | {o['process']['peak_rss_mb']:.0f} | "
+                    f"{q['process']['peak_rss_mb']:.0f} |")
+    med = [statistics.median(x[i] for x in ratios) for i in range(3)]
+    q0 = rounds[0]["peer"]
+    n = q0["num_craters"]
+    lines = [SAME_RUN_TITLE + f" (first {n} craters, ejecta cut at 4 R, {a.repeat} rounds)", "",
+             f"Machine: {mach}. Generated by `benchmarks/bench_peer.py --peer-python PATH --num {n} --repeat "
+             f"{a.repeat}`: each round runs our engine and Cratermaker {q0['version']} (Python {q0['python']}, "
+             f"`benchmarks/peer_cratermaker.py`; hireslocal surface of {q0['n_face']} faces, "
+             f"{q0['n_face_local']} of 1 m inside the patch; basicmoon morphology, ejecta_truncation 4, counting "
+             "on) one after the other, each in its own process, the first to go alternating. Ours: the compiled "
+             f"loop ('loop') and the whole simulate() call ('run': scaling, ejecta tables, final tally) over all "
+             f"{n} craters, numba compilation excluded. Peer: one Simulation.emplace() of craters 2-{n}, the tallies "
+             "it runs inside timed apart ('excl. tallies') or not; crater 1 is emplaced before as the warm-up. "
+             "Ratios: peer excl. tallies over ours, wall clock (and CPU time for 'run'). Peak memory: the "
+             "process's maximum resident set (os.wait4). Wall times are upper bounds: the machine's cores were "
+             "shared with other work.", "",
+             "| round | ours ms/crater (loop) | ours ms/crater (run) | peer ms/crater (excl. tallies) | "
+             "peer ms/crater (incl. tallies) | ratio (loop) | ratio (run) | ratio (run, CPU) | ours one tally [s] | "
+             "peer one tally [s] | peer grid set-up [s] | ours peak [MB] | peer peak [MB] |",
+             "|" + "---|" * 13] + rows + [
+             "", f"Median ratio over {a.repeat} rounds: {med[0]:.0f}x against our loop, {med[1]:.0f}x against our "
+             f"whole run ({med[2]:.0f}x in CPU time). Peer tallies: {q0['num_observed']} observed craters after "
+             f"{n}; ours counts {rounds[0]['ours']['num_countable']} countable.", ""]
+    print("\n".join(lines))
+    (Path(tempfile.gettempdir()) / "ctem-bench-peer.json").write_text(json.dumps(rounds, indent=1))
+    if a.append:
+        write_peer_section(a.append, same_run="\n".join(lines))
     return 0
 
 
