@@ -58,6 +58,7 @@ of tallies per unit of cratering then does not grow with the grid.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,7 +80,7 @@ TALLY_TARGET_PER_PX2 = 1e-4
 TALLY_COVERAGE = 0.01
 MODES = ("remove", "measure")
 #: Side of the tiles of the incremental tally's changed-tile grid [px].
-DIRTY_TILE_PX = 32
+DIRTY_TILE_PX = 8
 
 STATUS_MEASURED = _kernel.STATUS_MEASURED
 STATUS_TOO_FEW_PIXELS = _kernel.STATUS_TOO_FEW_PIXELS
@@ -150,8 +151,10 @@ class TallyResult:
 
 
 def _check_measure(layers: TagLayers, elevation_m: np.ndarray, bowl_fraction, min_pixels,
-                   sigma_ddof) -> None:
-    """The argument checks shared by :func:`measure` and :func:`measure_changed`."""
+                   sigma_ddof, *, check_ids: bool = True) -> None:
+    """The argument checks shared by :func:`measure` and :func:`measure_changed` (with
+    `check_ids`, that every stored id is below ``num_ids``: a pass over the whole grid,
+    which the incremental kernels do not need, since they index no array by a stored id)."""
     if not 0.0 < bowl_fraction <= 1.0:
         raise UserError(f"bowl_fraction: must be in (0, 1] (got {bowl_fraction!r})")
     if not (int(min_pixels) == min_pixels and min_pixels >= 0):
@@ -161,7 +164,7 @@ def _check_measure(layers: TagLayers, elevation_m: np.ndarray, bowl_fraction, mi
     if elevation_m.shape != layers.tag_id.shape[:2]:
         raise ValueError(f"elevation_m shape {elevation_m.shape} != tag grid {layers.tag_id.shape[:2]}")
     num_ids = layers.crater_diameter_m.shape[0]
-    if layers.tag_id.size and int(layers.tag_id.max()) >= num_ids:
+    if check_ids and layers.tag_id.size and int(layers.tag_id.max()) >= num_ids:
         raise ValueError("tag_id holds an id beyond crater_diameter_m; call ensure_capacity")
 
 
@@ -294,7 +297,7 @@ def measure_changed(layers: TagLayers, elevation_m: np.ndarray, cache: TallyCach
     num_measured : int
         Craters measured afresh.
     """
-    _check_measure(layers, elevation_m, bowl_fraction, min_pixels, sigma_ddof)
+    _check_measure(layers, elevation_m, bowl_fraction, min_pixels, sigma_ddof, check_ids=False)
     num_ids = layers.crater_diameter_m.shape[0]
     cache.ensure_capacity(num_ids)
     measures, counts = cache.measures[:num_ids], cache.counts[:num_ids]
@@ -369,32 +372,35 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
         measures, counts = measure(layers, elevation_m, bowl_fraction=bowl_fraction,
                                    min_pixels=min_pixels, sigma_ddof=sigma_ddof)
         num_measured = int(ids.size)
+        live = np.ones(ids.shape, dtype=bool)
     else:
         if crater_x_m is None or crater_y_m is None:
             raise ValueError("tally with a cache needs crater_x_m and crater_y_m")
         measures, counts, num_measured = measure_changed(
             layers, elevation_m, cache, crater_x_m=crater_x_m, crater_y_m=crater_y_m,
             bowl_fraction=bowl_fraction, min_pixels=min_pixels, sigma_ddof=sigma_ddof)
-    m, c = measures[ids], counts[ids]
-    status = c[:, 2]
-    measured = status == STATUS_MEASURED
-    r_d, r_sigma = m[:, 0], m[:, 1]
-    p_d = np.where(measured, p_depth(np.where(measured, r_d, 0.0), params), 0.0)
-    p_sigma = np.where(measured, p_shape(np.where(measured, r_sigma, 0.0), params), 0.0)
+        # Craters erased before have no tag and never get one again: their outcome is an
+        # empty crater's (the fills of _spread), so only the others are scored.
+        live = ~layers.erased[ids]
+    sub = ids[live]
+    m, c = measures[sub], counts[sub]
+    measured = c[:, 2] == STATUS_MEASURED
+    p_d = np.where(measured, p_depth(np.where(measured, m[:, 0], 0.0), params), 0.0)
+    p_sigma = np.where(measured, p_shape(np.where(measured, m[:, 1], 0.0), params), 0.0)
     p = np.minimum(p_d, p_sigma)
     threshold = np.full(ids.shape, params.threshold)
     if transition_diameter_m is not None:
         threshold *= np.minimum(2.0 * transition_diameter_m / layers.crater_diameter_m[ids], 1.0)
-    countable = measured & (p >= threshold)
+    countable = measured & (p >= threshold[live])
     n_pixels = c[:, 0] + c[:, 1]
-    erased_before = layers.erased[ids] | (n_pixels == 0)
-    layers.erased[ids] = erased_before
-    erased_now = np.zeros(ids.shape, dtype=bool)
+    erased_before = layers.erased[sub] | (n_pixels == 0)
+    layers.erased[sub] = erased_before
+    erased_now = np.zeros(sub.shape, dtype=bool)
     num_slots = 0
     if mode == "remove":
         erased_now = ~countable & ~erased_before
         if erased_now.any():
-            gone = ids[erased_now].astype(np.int64)
+            gone = sub[erased_now].astype(np.int64)
             if cache is None:
                 flag = np.zeros(layers.crater_diameter_m.shape[0], dtype=np.uint8)
                 flag[gone] = 1
@@ -411,13 +417,25 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
                 cache.measures[gone] = np.nan
                 cache.counts[gone] = (0, 0, STATUS_TOO_FEW_PIXELS)
             layers.erased[gone] = True
+    spread = functools.partial(_spread, live)
     return TallyResult(
-        crater_id=ids.astype(np.int64), n_pixels=n_pixels, n_rim=c[:, 0], n_bowl=c[:, 1],
-        status=status, r_d=r_d, r_sigma=r_sigma, sigma_m=m[:, 2], current_depth_m=m[:, 3],
-        original_depth_m=m[:, 4], p_d=p_d, p_sigma=p_sigma, p_score=p, threshold=threshold,
-        countable=countable, erased=erased_before, erased_now=erased_now,
-        num_slots_erased=num_slots, num_measured=num_measured,
+        crater_id=ids.astype(np.int64), n_pixels=spread(n_pixels, 0), n_rim=spread(c[:, 0], 0),
+        n_bowl=spread(c[:, 1], 0), status=spread(c[:, 2], STATUS_TOO_FEW_PIXELS),
+        r_d=spread(m[:, 0], np.nan), r_sigma=spread(m[:, 1], np.nan), sigma_m=spread(m[:, 2], np.nan),
+        current_depth_m=spread(m[:, 3], np.nan), original_depth_m=spread(m[:, 4], np.nan),
+        p_d=spread(p_d, 0.0), p_sigma=spread(p_sigma, 0.0), p_score=spread(p, 0.0), threshold=threshold,
+        countable=spread(countable, False), erased=spread(erased_before, True),
+        erased_now=spread(erased_now, False), num_slots_erased=num_slots, num_measured=num_measured,
     )
+
+
+def _spread(live: np.ndarray, values: np.ndarray, fill) -> np.ndarray:
+    """`values` (one per True of `live`) at the True entries of `live`, `fill` elsewhere."""
+    if live.all():
+        return values
+    out = np.full(live.shape, fill, dtype=values.dtype)
+    out[live] = values
+    return out
 
 
 def next_tally_after(cadence: int, num_erased: int, grid_size: int, *,
