@@ -75,13 +75,33 @@ def test_package_has_no_truth_and_a_neutral_id(tmp_path, config):
 
 
 def test_sandbox_small_grid(tmp_path):
+    from tests.reference.tags import footprint_radius_m, min_image_offsets_m
+
     out = tmp_path / "sb"
     assert main(["sandbox", "mare-nostrum", "--grid", "48", "--out", str(out), "--seed", "2", "--no-progress"]) == 0
-    t = io.read_truth(out)
-    classes = np.unique(np.round(t["diameter_m"], 6))
-    assert set(classes) <= {0.005, 0.010122, 0.020491, 0.041482, 0.083976, 0.17}
     assert 'mode = "measure"' in (out / "config.toml").read_text()
-    assert not t["erased"].all()
+    t = io.read_truth(out).sort_values("formed_index")
+    n, px = 48, json.loads((out / "surface.json").read_text())["pixel_size_m"]
+    assert px == 1.1e-3  # below the paper's 100^2 grid the pixel size stays the 100^2 one (1.1 mm)
+    # MRF15 Sec. 2.4: 1e5 craters per m^2, Poisson (4 standard deviations) ...
+    mean = 1e5 * (n * px) ** 2
+    assert abs(len(t) - mean) < 4 * np.sqrt(mean)
+    # ... in the six classes 0.50-17 cm, each 16 times as numerous as the next larger (binomial)
+    classes = np.round(t["diameter_m"].to_numpy(), 6)
+    assert set(classes) <= {0.005, 0.010122, 0.020491, 0.041482, 0.083976, 0.17}
+    share = 16.0 ** np.arange(5, -1, -1) / np.sum(16.0 ** np.arange(6))
+    for size, q in zip((0.005, 0.010122), share):
+        assert abs(np.sum(classes == size) - q * len(t)) < 4 * np.sqrt(q * (1 - q) * len(t)), size
+    # Erased exactly when every pixel of the crater's footprint (max(1.05 R, R + 1 px), MRF15 Sec.
+    # 2.3.1) lies in the footprint of a later, strictly larger crater (cookie cutting at ratio 1,
+    # or a full tag layer giving way to the larger crater), on the periodic grid
+    diameter_m = t["diameter_m"].to_numpy()
+    foot = np.array([np.hypot(*min_image_offsets_m((n, n), px, x, y)) <= footprint_radius_m(d, px)
+                     for x, y, d in zip(t["x_m"], t["y_m"], diameter_m)])
+    covered = [bool(np.all(~foot[i] | np.any(foot[i + 1:][diameter_m[i + 1:] > diameter_m[i]], axis=0)))
+               for i in range(len(t))]
+    np.testing.assert_array_equal(t["erased"].to_numpy(), covered)
+    assert 0 < sum(covered) < len(t)
 
 
 def test_bad_input_is_one_line_exit_2(tmp_path, config, capsys):
