@@ -1,16 +1,111 @@
 """Numbers that are the same on every CPU.
 
-numpy chooses SIMD code paths for ``exp``, ``log`` and ``power`` when it starts (AVX-512,
-AVX2 or none), and the C library chooses FMA or plain variants of its own; the results
-may differ in the last bit between machines. A value that is written into a shipped file
-(a preset's class diameters, an interpolated pixel size) or compared with one must not
-carry that last bit: :func:`decimal_round` rounds it to a fixed number of significant
-decimal digits, so that every machine writes, and reads back, the same literal.
+numpy chooses SIMD code paths for ``exp``, ``log`` and ``power`` when it starts (its
+AVX-512 code uses SVML), and the C library chooses FMA or plain variants of its own
+(glibc's ``exp``, ``log``, ``pow``, ``sin`` ... differ in the last bit with and without
+FMA); numba's ``np.log`` & co. inside compiled code are calls into that C library. The
+results may therefore differ in the last bit between two machines, e.g. two nodes of one
+Dask cluster, and a run's draws and craters with them (issue 13).
+
+This module gives the transcendental functions that a run's data pass through as numpy
+ufuncs compiled by numba from :mod:`ctem._kernels.fastmath`: IEEE-754 basic operations
+only (``+ - * /``, ``sqrt``, exact bit manipulation), compiled with ``fastmath`` off, so
+that LLVM neither fuses multiply-adds nor reorders; the bits are the same on every x86-64
+and ARM CPU, whatever its vector width. They broadcast like numpy's functions and give a
+float for a scalar. Accuracy against numpy (``tests/ctem/test_portable.py``): ``log``,
+``exp``, ``sin``, ``cos``, ``arcsin``, ``arctan2`` within 1-2 ulp, ``log10``, ``exp10``,
+``power``, ``cbrt`` within 2-3 ulp; special values as C99 Annex F, except that results
+below ``e^-708`` (2.2e-308: subnormals) are 0, and ``sin``/``cos`` are nan for
+``|x| >= 2^20 pi/2`` (1.6e6 rad).
+
+:func:`decimal_round` rounds a value that is written into a shipped file (a preset's class
+diameters, an interpolated pixel size) to a fixed number of decimal digits, so that every
+machine writes, and reads back, the same literal.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
+
+from ctem._kernels import fastmath
+
+#: ``numba.vectorize`` of every function here: eager float64 signatures, cached on disk, fastmath off.
+_UNARY = numba.vectorize(["float64(float64)"], cache=True, nopython=True)
+_BINARY = numba.vectorize(["float64(float64, float64)"], cache=True, nopython=True)
+
+
+@_UNARY
+def log(x):
+    """Natural logarithm ``ln x`` (:func:`ctem._kernels.fastmath.log`)."""
+    return fastmath.log(x)
+
+
+@_UNARY
+def log10(x):
+    """Base-10 logarithm (:func:`ctem._kernels.fastmath.log10`)."""
+    return fastmath.log10(x)
+
+
+@_UNARY
+def exp(x):
+    """``e^x`` (:func:`ctem._kernels.fastmath.exp`)."""
+    return fastmath.exp(x)
+
+
+@_UNARY
+def exp10(x):
+    """``10^x`` (:func:`ctem._kernels.fastmath.exp10`)."""
+    return fastmath.exp10(x)
+
+
+@_BINARY
+def power(x, p):
+    """``x ** p`` (:func:`ctem._kernels.fastmath.power`)."""
+    return fastmath.power(x, p)
+
+
+@_UNARY
+def cbrt(x):
+    """Cube root (:func:`ctem._kernels.fastmath.cbrt`)."""
+    return fastmath.cbrt(x)
+
+
+@_UNARY
+def sin(x):
+    """Sine of `x` [rad] (:func:`ctem._kernels.fastmath.sin`)."""
+    return fastmath.sin(x)
+
+
+@_UNARY
+def cos(x):
+    """Cosine of `x` [rad] (:func:`ctem._kernels.fastmath.cos`)."""
+    return fastmath.cos(x)
+
+
+@_UNARY
+def arcsin(x):
+    """Arc sine [rad] (:func:`ctem._kernels.fastmath.arcsin`)."""
+    return fastmath.arcsin(x)
+
+
+@_BINARY
+def arctan2(y, x):
+    """``atan2(y, x)`` [rad] in ``[-pi, pi]`` (:func:`ctem._kernels.fastmath.arctan2`)."""
+    return fastmath.arctan2(y, x)
+
+
+def geomspace(start, stop, num: int) -> np.ndarray:
+    """`num` numbers from `start` to `stop` (both > 0), evenly spaced in log, as
+    ``np.geomspace`` but through :func:`log` and :func:`exp`; the ends are exactly
+    `start` and `stop`."""
+    out = exp(np.linspace(float(log(start)), float(log(stop)), num))
+    if num > 0:
+        out[0] = start
+    if num > 1:
+        out[-1] = stop
+    return out
+
 
 #: Significant decimal digits kept by :func:`decimal_round`: 12 keeps every size to
 #: 1e-12 relative (far below a pixel) while a last-bit difference (2e-16) only changes
@@ -36,4 +131,5 @@ def decimal_round(values, digits: int = PORTABLE_DIGITS):
     return float(out) if arr.ndim == 0 else out
 
 
-__all__ = ["decimal_round", "PORTABLE_DIGITS"]
+__all__ = ["log", "log10", "exp", "exp10", "power", "cbrt", "sin", "cos", "arcsin", "arctan2", "geomspace",
+           "decimal_round", "PORTABLE_DIGITS"]

@@ -45,6 +45,7 @@ craters use their single deepest bowl pixel, which is the definition applied to 
 
 import numpy as np
 
+from ctem._kernels.fastmath import log10
 from ctem._kernels.tags import footprint_radius_m, wrapped_window
 from ctem._numba import jit
 
@@ -201,7 +202,7 @@ def _measure_one(cid, slot, lo, hi, n, num_layers, tag_is_rim, tag_baseline_m, t
     elif sigma_m == 0.0:
         measures[cid, 1] = -np.inf
     else:
-        measures[cid, 1] = np.log10(sigma_m / current_depth_m)
+        measures[cid, 1] = log10(sigma_m / current_depth_m)  # fastmath: the same bits on every CPU
     measures[cid, 2] = sigma_m
     measures[cid, 3] = current_depth_m
     measures[cid, 4] = original_depth_m
