@@ -46,6 +46,8 @@ import numpy as np
 
 from ctem.catalog import MATCHES_COLUMNS
 from ctem.errors import UserError
+from ctem.io import SurfaceMeta, read_surface_json, read_truth
+from ctem.surface import minimum_image_m
 
 #: The paper's tolerances (Minton et al. 2015, Section 2.4).
 PAPER_POSITION_TOLERANCE = 0.3
@@ -59,35 +61,46 @@ EXTRA_COLUMNS = ("counter", "erased", "status", "in_range", "mark_x_m", "mark_y_
 
 @dataclass(frozen=True, kw_only=True)
 class Surface:
-    """What matching needs to know about one engine run: its truth and its geometry.
+    """What matching needs to know about one engine run: its truth and its surface.
 
     Attributes
     ----------
-    surface_id : str
-        The ``surface_id`` of ``surface.json`` (counts refer to it).
     truth : pandas.DataFrame
         The run's ``truth.csv`` (interfaces.md columns).
-    pixel_size_m : float
-        Grid spacing [m].
-    shape : tuple of int
-        ``(n_rows, n_cols)`` of the grid.
-    periodic : bool
-        Whether distances wrap around (minimum image).
-    smallest_counted_diameter_m : float or None
-        From ``surface.json`` when the engine recorded it [m].
+    meta : ctem.io.SurfaceMeta
+        The run's ``surface.json`` (id, pixel size, shape, periodicity, smallest counted
+        size); its geometry is read through the properties below.
     """
 
-    surface_id: str
     truth: object
-    pixel_size_m: float
-    shape: tuple[int, int]
-    periodic: bool = True
-    smallest_counted_diameter_m: float | None = None
+    meta: SurfaceMeta
+
+    @property
+    def surface_id(self) -> str:
+        """The ``surface_id`` of ``surface.json`` (counts refer to it)."""
+        return self.meta.surface_id
+
+    @property
+    def pixel_size_m(self) -> float:
+        return self.meta.pixel_size_m
+
+    @property
+    def shape(self) -> tuple:
+        """``(n_rows, n_cols)`` of the grid."""
+        return self.meta.shape
+
+    @property
+    def periodic(self) -> bool:
+        return self.meta.periodic
+
+    @property
+    def smallest_counted_diameter_m(self):
+        return self.meta.smallest_counted_diameter_m
 
     @property
     def side_m(self) -> tuple[float, float]:
         """Domain size ``(x_side_m, y_side_m)`` [m]: columns and rows times the pixel size."""
-        return (self.shape[1] * self.pixel_size_m, self.shape[0] * self.pixel_size_m)
+        return self.meta.side_m
 
 
 def load_surface(run_dir) -> Surface:
@@ -96,28 +109,18 @@ def load_surface(run_dir) -> Surface:
     Parameters
     ----------
     run_dir : path
-        A run directory written by ``ctem run`` or ``ctem sandbox``.
+        A complete run directory written by ``ctem run`` or ``ctem sandbox``.
 
     Raises
     ------
     UserError
-        If either file is missing or invalid (the message names it).
+        If either file is missing or invalid, or the run is incomplete (the message names it).
     """
-    from ctem.io import read_surface_json, read_truth
-
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise UserError(f"run_dir: {run_dir} is not a run directory")
     meta = read_surface_json(run_dir / "surface.json")
-    truth = read_truth(run_dir)
-    return Surface(
-        surface_id=str(meta["surface_id"]),
-        truth=truth,
-        pixel_size_m=float(meta["pixel_size_m"]),
-        shape=(int(meta["shape"][0]), int(meta["shape"][1])),
-        periodic=bool(meta["periodic"]),
-        smallest_counted_diameter_m=meta.get("smallest_counted_diameter_m"),
-    )
+    return Surface(truth=read_truth(run_dir), meta=meta)
 
 
 def periodic_offset_m(x1_m, y1_m, x2_m, y2_m, side_m, *, periodic=True):
@@ -145,8 +148,7 @@ def periodic_offset_m(x1_m, y1_m, x2_m, y2_m, side_m, *, periodic=True):
     dx = np.asarray(x1_m, float) - np.asarray(x2_m, float)
     dy = np.asarray(y1_m, float) - np.asarray(y2_m, float)
     if periodic:
-        dx = dx - side_m[0] * np.round(dx / side_m[0])
-        dy = dy - side_m[1] * np.round(dy / side_m[1])
+        dx, dy = minimum_image_m(dx, side_m[0]), minimum_image_m(dy, side_m[1])
     return np.hypot(dx, dy)
 
 

@@ -136,8 +136,7 @@ class Surface:
 
     def minimum_image_m(self, dx_m):
         """Minimum-image (periodic) offset [m]: the representative of ``dx_m`` in ``[-S/2, S/2)``."""
-        side_m = self.side_m
-        return np.mod(np.asarray(dx_m, dtype=float) + 0.5 * side_m, side_m) - 0.5 * side_m
+        return minimum_image_m(dx_m, self.side_m)
 
     def distance_m(self, x1_m, y1_m, x2_m, y2_m):
         """Minimum-image distance between two positions [m]."""
@@ -151,4 +150,16 @@ class Surface:
         return np.hypot(dx_m[None, :], dy_m[:, None])
 
 
-__all__ = ["Surface"]
+def minimum_image_m(offset_m, side_m):
+    """Minimum-image offset on a periodic axis of length `side_m` [m]: the representative
+    of `offset_m` in ``[-side_m/2, side_m/2)``.
+
+    Examples
+    --------
+    >>> float(minimum_image_m(99.0, 100.0)), float(minimum_image_m(-50.0, 100.0))
+    (-1.0, -50.0)
+    """
+    return np.mod(np.asarray(offset_m, dtype=float) + 0.5 * side_m, side_m) - 0.5 * side_m
+
+
+__all__ = ["Surface", "minimum_image_m"]

@@ -196,11 +196,11 @@ def base_config(cfg: SimulationConfig) -> SimulationConfig:
     return cfg.replace(provenance=type(cfg.provenance)())
 
 
-def surface_meta(cfg: SimulationConfig) -> dict:
+def surface_meta(cfg: SimulationConfig) -> io.SurfaceMeta:
     """The ``surface.json`` of a run (interfaces.md): geometry and id, no truth."""
-    return {"pixel_size_m": cfg.surface.pixel_size_m, "shape": [cfg.surface.grid_size] * 2,
-            "periodic": True, "surface_id": surface_id_for(base_config(cfg)),
-            "smallest_counted_diameter_m": smallest_counted_m(cfg)}
+    return io.SurfaceMeta(pixel_size_m=cfg.surface.pixel_size_m, shape=(cfg.surface.grid_size,) * 2,
+                          periodic=True, surface_id=surface_id_for(base_config(cfg)),
+                          smallest_counted_diameter_m=smallest_counted_m(cfg))
 
 
 def run_summary(cfg: SimulationConfig, result) -> dict:
@@ -243,7 +243,7 @@ def write_run_directory(out_dir, cfg: SimulationConfig, result, *, command="ctem
             io.atomic_write_text(out / f"rplot_{name}.csv",
                                  rplot_table(d, area).to_csv(index=False, float_format="%.9g"))
         plot_rplot({k: (v, area) for k, v in sets.items() if v.size}, out / "rplot.png",
-                   title=f"{meta['surface_id']}: {truth.shape[0]} craters")
+                   title=f"{meta.surface_id}: {truth.shape[0]} craters")
     summary = run_summary(cfg, result)
     summary["timings_s"]["outputs"] = round(t1 - t0, 4)
     summary["timings_s"]["plots"] = round(time.perf_counter() - t1, 4)

@@ -37,7 +37,7 @@ class RunResult:
         The final surface [m]; row ``i``, column ``j`` is at ``y_m = i px``, ``x_m = j px``.
     truth : pandas.DataFrame
         One row per tracked crater, interfaces.md's ``truth.csv`` columns.
-    meta : dict
+    meta : ctem.io.SurfaceMeta
         ``surface.json``: ``pixel_size_m``, ``shape``, ``periodic``, ``surface_id``, ...
     info : dict
         ``run.json``: ``num_impacts``, ``num_craters``, ``num_countable``, ``timings_s``, ...
@@ -50,7 +50,7 @@ class RunResult:
     config: SimulationConfig
     elevation_m: np.ndarray
     truth: pd.DataFrame
-    meta: dict
+    meta: io.SurfaceMeta
     info: dict
     path: Path | None = None
     state: RunState | None = None
@@ -64,7 +64,7 @@ class RunResult:
 
     @property
     def pixel_size_m(self) -> float:
-        return float(self.meta["pixel_size_m"])
+        return self.meta.pixel_size_m
 
     @property
     def area_m2(self) -> float:
@@ -80,7 +80,8 @@ class RunResult:
 
         ny, nx = self.elevation_m.shape
         px = self.pixel_size_m
-        attrs = {"units": "m", "long_name": "elevation", **{k: v for k, v in self.meta.items() if k != "shape"}}
+        attrs = {"units": "m", "long_name": "elevation",
+                 **{k: v for k, v in self.meta.to_dict().items() if k != "shape"}}
         attrs["periodic"] = int(bool(attrs.get("periodic", True)))  # netCDF has no booleans
         return xr.DataArray(self.elevation_m, dims=("y_m", "x_m"),
                             coords={"y_m": ("y_m", np.arange(ny) * px, {"units": "m"}),
@@ -109,7 +110,7 @@ class RunResult:
 
     def __repr__(self) -> str:
         n = self.elevation_m.shape
-        return (f"RunResult({self.meta.get('surface_id')}, {n[0]}x{n[1]} px of "
+        return (f"RunResult({self.meta.surface_id}, {n[1]}x{n[0]} px of "
                 f"{self.pixel_size_m:g} m, {len(self.truth)} craters, "
                 f"{int(self.truth['countable'].sum())} countable"
                 + (f", {self.path}" if self.path else "") + ")")

@@ -66,7 +66,7 @@ def section() -> str:
         truth = _truth(5000, rng)
         counts = oracle_counts(truth, {"pixel_size_m": 1.0, "shape": [1000, 1000], "surface_id": "v"}, params,
                                rng=rng)
-        m = match.match_all([match.Surface(surface_id="v", truth=truth, pixel_size_m=1.0, shape=(1000, 1000))],
+        m = match.match_all([match.Surface(truth=truth, meta=SurfaceMeta(surface_id="v", pixel_size_m=1.0, shape=(1000, 1000)))],
                             counts)
         r_d, r_sigma, counted, _ = curves.fit_inputs(m)
         fit = curves.fit_countability(r_d, r_sigma, counted, rng=rng, method="binned",

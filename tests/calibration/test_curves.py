@@ -11,6 +11,7 @@ from ctem.countability import PAPER, is_countable, load_countability, p_depth, p
 from ctem.errors import UserError
 from tests.calibration.planted import curves as planted_curves
 from tests.calibration.planted import truth_table
+from ctem.io import SurfaceMeta
 
 #: Planted curve sets: the paper's Eqs. 15-16 and two others, stricter and more lenient.
 PLANTED = {
@@ -27,7 +28,7 @@ def _planted_fit_inputs(params, seed, num=5000):
     truth = truth_table(num, rng)
     meta = {"pixel_size_m": 1.0, "shape": [1000, 1000], "surface_id": "s"}
     counts = oracle_counts(truth, meta, params, rng=rng)
-    surface = match.Surface(surface_id="s", truth=truth, pixel_size_m=1.0, shape=(1000, 1000))
+    surface = match.Surface(truth=truth, meta=SurfaceMeta(surface_id="s", pixel_size_m=1.0, shape=(1000, 1000)))
     m = match.match_all([surface], counts)
     return curves.fit_inputs(m)
 

@@ -12,6 +12,7 @@ from calibration.pipeline import read_counts_files
 from ctem.catalog import MATCHES_COLUMNS
 from ctem.errors import UserError
 from ctem.io import write_counts
+from ctem.io import SurfaceMeta
 
 SIDE = (100.0, 100.0)
 
@@ -23,7 +24,7 @@ def _surface(craters, erased=None, n=100, px=1.0):
         "crater_id": np.arange(1, k + 1), "x_m": craters[:, 0], "y_m": craters[:, 1],
         "diameter_m": craters[:, 2], "r_d": np.linspace(0.2, 0.9, k), "r_sigma": -1.0,
         "p_score": 0.5, "erased": np.zeros(k, bool) if erased is None else np.asarray(erased, bool)})
-    return match.Surface(surface_id="s", truth=truth, pixel_size_m=px, shape=(n, n))
+    return match.Surface(truth=truth, meta=SurfaceMeta(surface_id="s", pixel_size_m=px, shape=(n, n)))
 
 
 def _counts(marks, counter="a", surface_id="s"):
@@ -136,7 +137,7 @@ def test_random_marks_of_true_craters_all_match(rng):
 
 def test_several_counters_and_surfaces_and_agreement(rng):
     s1 = _surface([[20, 20, 8], [60, 60, 8], [80, 20, 8]])
-    s2 = match.Surface(surface_id="t", truth=s1.truth.copy(), pixel_size_m=1.0, shape=(100, 100))
+    s2 = match.Surface(truth=s1.truth.copy(), meta=SurfaceMeta(surface_id="t", pixel_size_m=1.0, shape=(100, 100)))
     counts = pd.concat([
         _counts([[20, 20, 8], [60, 60, 8]], counter="a"),
         _counts([[20, 20, 8], [60, 60, 8]], counter="b"),

@@ -9,6 +9,7 @@ from calibration.synthetic import count_package, image_counts, oracle_counts
 from ctem.countability import PAPER, p_score
 from ctem.io import read_counts, write_dem, write_surface_json
 from tests.calibration.planted import truth_table
+from ctem.io import SurfaceMeta
 
 META = {"pixel_size_m": 1.0, "shape": [1000, 1000], "surface_id": "s"}
 
@@ -17,7 +18,7 @@ def test_oracle_counts_with_the_planted_probability_and_robbins_errors(rng):
     truth = truth_table(4000, rng)
     truth.loc[:199, "erased"] = True
     c = oracle_counts(truth, META, PAPER, rng=rng, false_positive_fraction=0.0)
-    m = match.match_all([match.Surface(surface_id="s", truth=truth, pixel_size_m=1.0, shape=(1000, 1000))], c)
+    m = match.match_all([match.Surface(truth=truth, meta=SurfaceMeta(surface_id="s", pixel_size_m=1.0, shape=(1000, 1000)))], c)
     live = m[m.status.isin(["matched", "missed"])]
     # Expected number counted = sum of p over live craters; binomial 5-sigma tolerance.
     p = p_score(live.r_d, live.r_sigma)
@@ -34,7 +35,7 @@ def test_oracle_false_positives_and_determinism(rng):
     a = oracle_counts(truth, META, PAPER, rng=np.random.default_rng(4), false_positive_fraction=0.05)
     b = oracle_counts(truth, META, PAPER, rng=np.random.default_rng(4), false_positive_fraction=0.05)
     pd.testing.assert_frame_equal(a, b)
-    m = match.match_all([match.Surface(surface_id="s", truth=truth, pixel_size_m=1.0, shape=(1000, 1000))], a)
+    m = match.match_all([match.Surface(truth=truth, meta=SurfaceMeta(surface_id="s", pixel_size_m=1.0, shape=(1000, 1000)))], a)
     num_fp = (m.status == "false_positive").sum()
     num_true = len(a) - num_fp
     assert abs(num_fp - 0.05 * num_true) < 5 * np.sqrt(0.05 * num_true)
