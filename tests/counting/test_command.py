@@ -57,7 +57,7 @@ def test_a_bare_dem_needs_pixel_size(tmp_path, capsys):
     dem = tmp_path / "site.tif"
     ctem_io.write_dem(dem, np.zeros((8, 8)))
     assert main(["count", str(dem), "--counter", "ann"]) == 2
-    assert "pixel_size_m: site.tif has no surface.json" in capsys.readouterr().err
+    assert "--pixel-size-m: site.tif has no surface.json" in capsys.readouterr().err
 
 
 @pytest.mark.gui
