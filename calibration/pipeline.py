@@ -69,7 +69,9 @@ def read_matches_files(paths):
         A file is missing, not UTF-8, not a CSV, lacks a column of interfaces.md's
         Matches, or has a non-boolean ``counted``, a non-numeric value, or an infinite
         one (NaN is allowed in ``r_d``/``r_sigma``: unmeasured craters are ignored and
-        reported; ``r_sigma = -inf`` is sigma = 0, :func:`ctem.tally.measure_craters`).
+        reported; the tally's two defined infinities are allowed, ``r_sigma = -inf`` for
+        sigma = 0 and ``r_sigma = +inf`` for a crater filled to its rim, which has
+        ``r_d <= 0``: :mod:`ctem._kernels.tally`).
         The message names the file, the column and the data row.
     """
     import pandas as pd
@@ -98,7 +100,9 @@ def read_matches_files(paths):
                 raise UserError(f"matches: {p} column {col} must be a number (row {row + 1}: {cell_text(t[col].iloc[row])})")
             inf = np.isinf(vals.to_numpy(float))
             if col == "r_sigma":
-                inf &= vals.to_numpy(float) > 0  # -inf: sigma = 0, a perfect profile
+                # -inf: sigma = 0, a perfect profile; +inf: filled to the rim (then r_d <= 0)
+                filled = (vals.to_numpy(float) > 0) & (t["r_d"].to_numpy(float) <= 0)
+                inf &= ~((vals.to_numpy(float) < 0) | filled)
             if inf.any():
                 row = int(np.flatnonzero(inf)[0])
                 raise UserError(f"matches: {p} column {col} must be finite or empty (row {row + 1}: {vals.iloc[row]})")

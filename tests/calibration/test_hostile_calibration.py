@@ -1,7 +1,7 @@
 """Hostile matches files and fit options (issue 13): exit 2 and one line naming the file,
 the column and the row; nothing is fitted from a row the reader could not vouch for.
 
-Count: 10 hostile inputs in 9 test items, all 10 pass.
+Count: 10 hostile inputs in 9 test items, all 10 pass; and the two infinities the tally defines are taken.
 """
 
 import numpy as np
@@ -69,3 +69,16 @@ def test_fit_options_are_named_as_flags(matches_csv, capsys):
                                                                                       "--threshold", "2")
     assert "ctem fit: error: --threshold: must be paper, total or a number" in _fit_error(
         matches_csv, capsys, "--threshold", "most")
+
+
+def test_fit_takes_the_tallys_own_infinities(matches_csv, capsys):
+    """The engine writes r_sigma = +inf for a crater filled to its rim (r_d <= 0) and -inf
+    for sigma = 0: real matches files hold them, and ctem fit takes them as unmeasured."""
+    m = pd.read_csv(matches_csv)
+    rows = m.index[m.crater_id.notna()][:2]
+    m.loc[rows[0], ["r_d", "r_sigma"]] = [-0.2, np.inf]
+    m.loc[rows[1], ["r_sigma"]] = [-np.inf]
+    m.to_csv(matches_csv, index=False)
+    out = matches_csv.parent / "fit.toml"
+    assert main(["fit", str(matches_csv), "--out", str(out), "--bootstrap", "0"]) == 0, capsys.readouterr().err
+    assert out.is_file()
