@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ctem.config import CountabilityConfig, RunSection, SimulationConfig, load_config, parse_config
+from ctem.config import (CountabilityConfig, RunSection, SimulationConfig, check_memory, load_config,
+                         parse_config)
 from ctem.errors import UserError
 from ctem.packaging import make_package
 from ctem.run import RunResult, open_run, run_config
@@ -81,6 +82,7 @@ def simulate(config, out_dir=None, *, seed=None, countability=None, resume: bool
     if out_dir is None:
         if resume or overwrite:
             raise UserError("resume/overwrite: need out_dir")
+        check_memory(cfg)
         return RunResult.from_loop(cfg, _loop(cfg, progress=progress))
     return run_config(cfg, out_dir, resume=resume, overwrite=overwrite, progress=progress,
                       command="ctem.simulate")

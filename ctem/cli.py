@@ -28,8 +28,11 @@ PARAMETER_FLAGS = {
     "fit": {"num_bootstrap": "--bootstrap"},
     "match": {"run_dir": "--truth", "surfaces": "--truth", "counts_files": "--counts"},
     "scale": {"final_diameter_m": "--crater-diameter", "crater_diameter_m": "--crater-diameter"},
-    "ensemble": {"num_workers": "--workers"},
     "package": {"out_dir": "--out", "run_dir": "RUN_DIR"},
+    "run": {"out_dir": "--out"},
+    "sandbox": {"out_dir": "--out", "crater_density_per_m2": "--crater-density"},
+    "ensemble": {"num_workers": "--workers", "out_dir": "--out"},
+    "validate": {"out_dir": "--out"},
 }
 #: Unit suffixes a parameter carries and its flag may not (``velocity_m_s`` -> ``--velocity``).
 _UNIT_SUFFIX = re.compile(r"_(m|m_s|m_s2|m2|kg_m3|deg|pa|s)$")

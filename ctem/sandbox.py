@@ -153,11 +153,11 @@ def sandbox_config(terrain: str, grid: int, *, seed: int = 1, crater_density_per
     """
     pop = population(terrain)
     if not (isinstance(grid, (int, np.integer)) and 8 <= grid <= 20000):
-        raise UserError(f"--grid: must be an integer in [8, 20000] (got {grid!r})")
+        raise UserError(f"grid: must be an integer in [8, 20000] (got {grid!r})")
     density = DEFAULT_DENSITY_PER_M2[terrain] if crater_density_per_m2 is None \
         else float(crater_density_per_m2)
     if not (math.isfinite(density) and density >= 0):
-        raise UserError(f"--crater-density: must be >= 0 (got {crater_density_per_m2!r})")
+        raise UserError(f"crater_density_per_m2: must be >= 0 (got {crater_density_per_m2!r})")
     px = sandbox_pixel_size_m(terrain, int(grid)) if pixel_size_m is None else float(pixel_size_m)
     imp = {"population": "gault-steps", "class_diameters_m": list(pop.diameters_m[::-1]),
            "class_ratio": pop.k, "density_per_m2": density, "velocity": "fixed", "angle": "vertical"}

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ctem import io
-from ctem.config import SimulationConfig, load_config
+from ctem.config import SimulationConfig, check_memory, load_config
 from ctem.errors import UserError
 from ctem.rplot import rplot_table
 from ctem.run.loop import LoopResult, simulate
@@ -123,8 +123,10 @@ def run_config(cfg: SimulationConfig, out_dir, *, resume: bool = False, overwrit
     The directory is held for the whole run (:class:`ctem.run.RunDirectory`): it must be
     new or empty unless `resume` (continue its checkpoint) or `overwrite` (replace it);
     it is complete only once ``run.json`` is written, last. `on_tally` is passed to
-    :func:`ctem.run.simulate`.
+    :func:`ctem.run.simulate`. A config whose grids cannot fit in memory is refused first
+    (:func:`ctem.config.check_memory`), before the directory is touched.
     """
+    check_memory(cfg)
     with RunDirectory(out_dir, resume=resume, overwrite=overwrite):
         loop = simulate(cfg, out_dir=out_dir, resume=resume, progress=progress, on_tally=on_tally)
         info = write_run_directory(out_dir, cfg, loop, command=command)

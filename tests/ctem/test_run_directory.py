@@ -219,3 +219,11 @@ def test_a_truncated_or_text_checkpoint_gives_one_line(tmp_path):
 def test_resume_and_overwrite_exclude_each_other(tmp_path):
     with pytest.raises(UserError, match="exclude"):
         RunDirectory(tmp_path, resume=True, overwrite=True)
+
+
+def test_a_config_that_cannot_fit_in_memory_is_refused_before_the_folder_is_touched(tmp_path):
+    huge = parse_config({**SMALL, "surface": {"grid_size": 20000, "pixel_size_m": 1.0},
+                         "tally": {"num_layers": 10}})
+    with pytest.raises(UserError, match=r"^surface.grid_size, tally.num_layers: .* needs at least"):
+        run_config(huge, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
