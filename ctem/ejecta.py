@@ -35,12 +35,11 @@ Melosh 1989 Eq. 6.3.1, v1.1 ``ejecta_emplace``), then 20 rays of random reach in
 """
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ctem import scaling
+from ctem import portable, scaling
 from ctem._kernels import diffusion as _diffusion
 from ctem._kernels import ejecta as _ejecta
 from ctem._kernels import stamp as _stamp
@@ -67,8 +66,8 @@ SOFTEN_FACTOR_AS_CODED = 2.0
 NORMALISATIONS = ("excavated", "as-coded")
 
 #: Landing bins of the dimensionless table: ``ln(l / R_t)`` from ln(0.5) to ln(128).
-_TABLE_LOG_MIN = math.log(0.5)
-_TABLE_LOG_MAX = math.log(128.0)
+_TABLE_LOG_MIN = float(portable.log(0.5))
+_TABLE_LOG_MAX = float(portable.log(128.0))
 _TABLE_NUM_BINS = 640
 _TABLE_NUM_LAUNCH = 20000
 
@@ -88,7 +87,8 @@ class EjectaTable:
 
     def fraction_between(self, inner_ratio, outer_ratio):
         """Fraction of the launched volume landing in ``[inner, outer] * R_t``."""
-        beyond = np.interp(np.log([inner_ratio, outer_ratio]), self.log_edges, self.beyond_fraction)
+        beyond = np.interp(portable.log(np.array([inner_ratio, outer_ratio], dtype=float)), self.log_edges,
+                           self.beyond_fraction)
         return float(beyond[0] - beyond[1])
 
 
@@ -105,9 +105,9 @@ def landing_ratio(launch_ratio, mu, *, c_tg=scaling.C_TG, strength_term=0.0, con
     """
     x = np.asarray(launch_ratio, dtype=float)
     n = scaling.EJECTION_EXPONENTS[convention]
-    c2 = scaling.c_vpg(mu, c_tg=c_tg) ** 2
-    v2 = np.maximum(c2 * (x ** (-n / mu) - x) - strength_term, 0.0)
-    return x + v2 * np.sin(np.deg2rad(2.0 * ejection_angle_deg(x)))
+    c1 = scaling.c_vpg(mu, c_tg=c_tg)
+    v2 = np.maximum(c1 * c1 * (portable.power(x, -n / mu) - x) - strength_term, 0.0)
+    return x + v2 * portable.sin(np.deg2rad(2.0 * ejection_angle_deg(x)))
 
 
 @functools.lru_cache(maxsize=256)
@@ -133,14 +133,14 @@ def ejecta_table(mu, *, c_tg=scaling.C_TG, strength_term=0.0, transient_to_gravi
     rho = float(transient_to_gravity_ratio)
     # launch radii in units of R_t, log-spaced toward the centre (volume ~ r^3: the
     # innermost 1e-4 R_t holds 1e-12 of it)
-    q = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, _TABLE_NUM_LAUNCH)])
+    q = np.concatenate([[0.0], portable.geomspace(1e-4, 1.0, _TABLE_NUM_LAUNCH)])
     lhat = landing_ratio(np.maximum(q, 1e-12) * rho, mu, c_tg=c_tg, strength_term=strength_term,
                          convention=convention) / rho
-    dv = np.diff(q**3)  # fraction of V_L launched from each segment
+    dv = np.diff(q * q * q)  # fraction of V_L launched from each segment
     la = np.minimum(lhat[:-1], lhat[1:])
     lb = np.maximum(lhat[:-1], lhat[1:])
     log_edges = np.linspace(_TABLE_LOG_MIN, _TABLE_LOG_MAX, _TABLE_NUM_BINS + 1)
-    e2 = np.exp(2.0 * log_edges)
+    e2 = portable.exp(2.0 * log_edges)
     # volume of each segment landing inside each edge, uniform per area over [la, lb]
     area = np.maximum(lb**2 - la**2, 1e-300)
     inside = np.zeros(e2.shape)
@@ -148,7 +148,8 @@ def ejecta_table(mu, *, c_tg=scaling.C_TG, strength_term=0.0, transient_to_gravi
         s = slice(start, start + 2000)
         frac = np.clip((e2[None, :] - la[s, None] ** 2) / area[s, None], 0.0, 1.0)
         frac = np.where((lb[s, None] ** 2 - la[s, None] ** 2) > 0, frac, (e2[None, :] >= la[s, None] ** 2))
-        inside += dv[s] @ frac
+        # a sum of rows in a fixed order, not ``dv[s] @ frac``: BLAS picks its kernel (and FMA) by CPU
+        inside += np.add.reduce(dv[s, None] * frac, axis=0)
     beyond = 1.0 - inside
     thickness = np.diff(inside) / (np.pi * np.diff(e2))
     centres = 0.5 * (log_edges[:-1] + log_edges[1:])
@@ -158,7 +159,7 @@ def ejecta_table(mu, *, c_tg=scaling.C_TG, strength_term=0.0, transient_to_gravi
 
 def continuous_radius_m(radius_m):
     """Outer radius of the continuous blanket ``2.3 R^1.006`` [m] (R in m; v1.1, Melosh 1989)."""
-    return CONTINUOUS_COEFF * np.asarray(radius_m, dtype=float) ** CONTINUOUS_EXPONENT
+    return CONTINUOUS_COEFF * portable.power(np.asarray(radius_m, dtype=float), CONTINUOUS_EXPONENT)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -183,7 +184,7 @@ class EjectaBlanket:
     @property
     def thickness_scale_m(self) -> float:
         """``V_L / R_t^2`` [m]."""
-        return self.launched_volume_m3 / self.transient_radius_m**2
+        return self.launched_volume_m3 / (self.transient_radius_m * self.transient_radius_m)
 
     @property
     def deposited_volume_m3(self) -> float:
@@ -199,7 +200,7 @@ class EjectaBlanket:
     def thickness_m(self, distance_m):
         """Continuous-blanket thickness at distance ``distance_m`` [m] (0 inside R, beyond l_max)."""
         d = np.asarray(distance_m, dtype=float)
-        logs = np.log(np.maximum(d, 1e-300) / self.transient_radius_m)
+        logs = portable.log(np.maximum(d, 1e-300) / self.transient_radius_m)
         centres = 0.5 * (self.table.log_edges[:-1] + self.table.log_edges[1:])
         t = self.thickness_scale_m * np.interp(logs, centres, self.table.thickness)
         return np.where((d >= self.radius_m) & (d <= self.max_radius_m), t, 0.0)
@@ -248,8 +249,9 @@ def ejecta_blanket(form, transient_radius_m, table: EjectaTable, *, normalisatio
             raise UserError("ejecta: no ejecta lands between the rim and the truncation radius")
         launched = excavated / frac
     elif normalisation == "as-coded":
-        launched = (AS_CODED_VOLUME_COEFF * form.diameter_m**AS_CODED_VOLUME_EXPONENT
-                    * 0.5 * scaling.c_vpg(mu, c_tg=c_tg) ** 2 * np.pi * transient_radius_m**3)
+        c1, rt = scaling.c_vpg(mu, c_tg=c_tg), transient_radius_m
+        launched = (AS_CODED_VOLUME_COEFF * portable.power(form.diameter_m, AS_CODED_VOLUME_EXPONENT)
+                    * 0.5 * c1 * c1 * np.pi * rt * rt * rt)
     else:
         raise UserError(f"normalisation: must be one of {', '.join(NORMALISATIONS)} (got {normalisation!r})")
     return EjectaBlanket(table=table, transient_radius_m=float(transient_radius_m), radius_m=radius_m,
@@ -322,7 +324,7 @@ def emplace_ejecta(surface: Surface, x_m, y_m, blanket: EjectaBlanket, *, rng: n
         kappa_px2 = soften_factor * window / pix
         num_substeps = _diffusion.diffuse_window(surface.elevation_m, spec, kappa_px2, np.empty((2, height, width)))
     _ejecta.add_window(surface.elevation_m, surface.ejecta_thickness_m, spec, window)
-    return EmplacementReport(float(window.sum()) * pix**2, int(num_pixels), int(num_substeps))
+    return EmplacementReport(float(window.sum()) * pix * pix, int(num_pixels), int(num_substeps))
 
 
 __all__ = [

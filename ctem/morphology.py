@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctem import scaling
+from ctem import portable, scaling
 from ctem._kernels import stamp as _stamp
 from ctem.errors import UserError
 from ctem.surface import Surface
@@ -78,11 +78,11 @@ def rim_height_m(diameter_m, transition_diameter_m, *, model="continuous"):
     dtr = float(transition_diameter_m)
     simple = RIM_TO_DIAMETER * d
     if model == "continuous":
-        cx = RIM_TO_DIAMETER * dtr * (np.maximum(d, dtr) / dtr) ** PIKE_RIM_EXPONENT
+        cx = RIM_TO_DIAMETER * dtr * portable.power(np.maximum(d, dtr) / dtr, PIKE_RIM_EXPONENT)
     elif model == "pike1977":
-        cx = 1e3 * PIKE_RIM_COEFF_KM * (d / 1e3) ** PIKE_RIM_EXPONENT
+        cx = 1e3 * PIKE_RIM_COEFF_KM * portable.power(d / 1e3, PIKE_RIM_EXPONENT)
     elif model == "as-coded":
-        cx = RIM_TO_DIAMETER * dtr + RIM_TO_DIAMETER * np.maximum(d - dtr, 0.0) ** PIKE_RIM_EXPONENT
+        cx = RIM_TO_DIAMETER * dtr + RIM_TO_DIAMETER * portable.power(np.maximum(d - dtr, 0.0), PIKE_RIM_EXPONENT)
     else:
         raise UserError(f"rim_height_model: must be one of {', '.join(RIM_HEIGHT_MODELS)} (got {model!r})")
     return np.where(d <= dtr, simple, cx)
@@ -137,7 +137,8 @@ class CraterForm:
         radius_m = self.radius_m
         bowl = np.maximum(-(self.depth_m - self.rim_height_m) + self.depth_m * (r / radius_m) ** 2, self.floor_m)
         with np.errstate(divide="ignore"):
-            rim = np.where(r <= self.reach_m, self.rim_height_m * (radius_m / np.maximum(r, radius_m)) ** self.rim_drop, 0.0)
+            rim = np.where(r <= self.reach_m,
+                           self.rim_height_m * portable.power(radius_m / np.maximum(r, radius_m), self.rim_drop), 0.0)
         return np.where(r < radius_m, bowl, rim)
 
     def cavity_volume_m3(self) -> float:
@@ -190,7 +191,7 @@ def crater_dimensions(diameter_m, *, transition_diameter_m, pixel_size_m, side_m
         floor_m = -h_max
     radius_m = 0.5 * d
     cutoff_m = RIM_CUTOFF_PX * pixel_size_m
-    reach_m = radius_m * max(rim_m / cutoff_m, 1.0) ** (1.0 / RIM_DROP)
+    reach_m = radius_m * float(portable.power(max(rim_m / cutoff_m, 1.0), 1.0 / RIM_DROP))
     reach_m = min(max(reach_m, RIM_BLEND_FACTOR * radius_m), max(side_m, RIM_BLEND_FACTOR * radius_m))
     return CraterForm(diameter_m=d, depth_m=depth_m, rim_height_m=rim_m, floor_m=floor_m, reach_m=reach_m)
 

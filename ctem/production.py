@@ -12,7 +12,9 @@
 * :func:`sample_impact_angles_deg`: angles from ``P = sin^2(angle)`` (MRF15 Eq. 18).
 
 Every sampler takes a keyword-only ``rng`` (:class:`numpy.random.Generator`);
-the same seed gives the same result, bit for bit. Diameters are in metres.
+the same seed gives the same result, bit for bit, on every CPU: the powers, logarithms,
+exponentials and angles go through :mod:`ctem.portable` (issue 13; docs/architecture.md,
+"Same bits on every CPU"). Diameters are in metres.
 """
 
 import math
@@ -21,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ctem.errors import UserError
+from ctem import portable
 from ctem.portable import decimal_round
 
 #: Reference impactor diameter of ``N_pf`` [m] (MRF15 Section 3: ``N_pf(D_i > 10 km)``).
@@ -68,8 +71,8 @@ class PowerLawSFD:
         """Fraction of the population with diameter > `diameter_m` (1 below Dmin, 0 above Dmax)."""
         d = np.clip(np.asarray(diameter_m, dtype=float), self.d_min_m, self.d_max_m)
         p = self.exponent
-        top = 0.0 if math.isinf(self.d_max_m) else self.d_max_m**-p
-        return (d**-p - top) / (self.d_min_m**-p - top)
+        top = 0.0 if math.isinf(self.d_max_m) else portable.power(self.d_max_m, -p)
+        return (portable.power(d, -p) - top) / (portable.power(self.d_min_m, -p) - top)
 
     def cdf(self, diameter_m):
         """Cumulative distribution ``P(D <= diameter_m)``."""
@@ -80,9 +83,9 @@ class PowerLawSFD:
         n = _count("n", n)
         u = rng.random(n)
         p = self.exponent
-        top = 0.0 if math.isinf(self.d_max_m) else self.d_max_m**-p
+        top = 0.0 if math.isinf(self.d_max_m) else portable.power(self.d_max_m, -p)
         # fraction larger = 1 - u keeps d_min_m reachable and d_max_m excluded
-        return (top + (1.0 - u) * (self.d_min_m**-p - top)) ** (-1.0 / p)
+        return portable.power(top + (1.0 - u) * (portable.power(self.d_min_m, -p) - top), -1.0 / p)
 
 
 #: Gault (1970) sandbox terrains: (k, number of projectile classes, extra large class [m]).
@@ -118,7 +121,7 @@ class GaultStepPopulation:
     @property
     def equivalent_exponent(self):
         """``p = log(k + 1) / log 2``, the cumulative power law quoted by MRF15 Section 2.4."""
-        return math.log(self.k + 1.0) / math.log(2.0)
+        return float(portable.log(self.k + 1.0) / portable.log(2.0))
 
     def cumulative_fraction_at_least(self, diameter_m):
         """Fraction of craters with diameter >= `diameter_m`."""
@@ -130,6 +133,15 @@ class GaultStepPopulation:
         """Draw `n` crater diameters [m] from the classes (independent draws)."""
         n = _count("n", n)
         return self.diameters_m[rng.choice(self.diameters_m.size, size=n, p=self.fractions)]
+
+
+def integer_powers(k, n: int) -> np.ndarray:
+    """``[k^(n-1), ..., k^1, k^0]`` by repeated multiplication (exact for an integer `k` while
+    below 2^53, and the same bits on every CPU, unlike ``k ** np.arange(...)``, which calls ``pow``)."""
+    out = np.ones(int(n))
+    for i in range(int(n) - 2, -1, -1):
+        out[i] = out[i + 1] * float(k)
+    return out
 
 
 def gault_step_population(name_or_k, *, n_classes=None, d_min_m=5e-3, d_max_m=0.17,
@@ -171,15 +183,15 @@ def gault_step_population(name_or_k, *, n_classes=None, d_min_m=5e-3, d_max_m=0.
     _positive("d_min_m", d_min_m)
     if n_classes > 1 and not d_max_m > d_min_m:
         raise UserError(f"d_max_m: must be > d_min_m = {d_min_m:g} (got {d_max_m!r})")
-    # rounded to 12 significant digits: np.geomspace's last bit depends on the CPU's SIMD
-    # path, and the shipped presets hold these values as literals (ctem.portable)
-    diameters = decimal_round(np.geomspace(d_min_m, d_max_m, n_classes)) if n_classes > 1 \
+    # rounded to 12 significant digits: the shipped presets hold these values as literals
+    # (written before ctem.portable.geomspace; np.geomspace's last bit depended on the CPU)
+    diameters = decimal_round(portable.geomspace(d_min_m, d_max_m, n_classes)) if n_classes > 1 \
         else np.array([float(d_min_m)])
     if extra_class_m is not None:
         if not extra_class_m > diameters[-1]:
             raise UserError(f"extra_class_m: must be > {diameters[-1]:g} m (got {extra_class_m!r})")
         diameters = np.append(diameters, float(extra_class_m))
-    relative = float(k) ** np.arange(diameters.size - 1, -1, -1, dtype=float)
+    relative = integer_powers(k, diameters.size)
     return GaultStepPopulation(name=name, k=float(k), diameters_m=diameters, relative_numbers=relative)
 
 
@@ -211,19 +223,19 @@ class TabulatedSFD:
 
     def number_larger(self, diameter_m):
         """``N(>D)`` at `diameter_m` [m], interpolated linearly in ``log D`` vs ``log N``."""
-        x = np.log(np.asarray(diameter_m, dtype=float))
-        lx, ly = np.log(self.diameters_m), np.log(self.cumulative_number)
+        x = portable.log(np.asarray(diameter_m, dtype=float))
+        lx, ly = portable.log(self.diameters_m), portable.log(self.cumulative_number)
         i = np.clip(np.searchsorted(lx, x) - 1, 0, lx.size - 2)
         slope = (ly[i + 1] - ly[i]) / (lx[i + 1] - lx[i])
-        return np.exp(ly[i] + slope * (x - lx[i]))
+        return portable.exp(ly[i] + slope * (x - lx[i]))
 
     def diameter_at_number(self, cumulative_number):
         """Inverse of :meth:`number_larger`: the diameter [m] where ``N(>D)`` equals the value."""
-        y = np.log(np.asarray(cumulative_number, dtype=float))
-        lx, ly = np.log(self.diameters_m)[::-1], np.log(self.cumulative_number)[::-1]
+        y = portable.log(np.asarray(cumulative_number, dtype=float))
+        lx, ly = portable.log(self.diameters_m)[::-1], portable.log(self.cumulative_number)[::-1]
         i = np.clip(np.searchsorted(ly, y) - 1, 0, ly.size - 2)
         slope = (lx[i + 1] - lx[i]) / (ly[i + 1] - ly[i])
-        return np.exp(lx[i] + slope * (y - ly[i]))
+        return portable.exp(lx[i] + slope * (y - ly[i]))
 
     def sample(self, n, *, rng, d_min_m=None, d_max_m=None):
         """Draw `n` diameters [m] between `d_min_m` and `d_max_m` (default: the table's range).
@@ -396,7 +408,8 @@ class VelocityDistribution:
 
 def impact_angle_cdf(angle_deg):
     """``P(angle' <= angle) = sin^2(angle)`` (MRF15 Eq. 18; Pierazzo & Melosh 2000)."""
-    return np.sin(np.radians(np.asarray(angle_deg, dtype=float))) ** 2
+    s = portable.sin(np.radians(np.asarray(angle_deg, dtype=float)))
+    return s * s
 
 
 def sample_impact_angles_deg(n, *, rng):
@@ -406,12 +419,12 @@ def sample_impact_angles_deg(n, *, rng):
     """
     n = _count("n", n)
     # 1 - u lies in (0, 1], so the angle lies in (0, 90] as the scaling requires
-    return np.degrees(np.arcsin(np.sqrt(1.0 - rng.random(n))))
+    return np.degrees(portable.arcsin(np.sqrt(1.0 - rng.random(n))))
 
 
 __all__ = [
     "NPF_REFERENCE_DIAMETER_M", "M2_PER_KM2", "EBELT_MEDIAN_VELOCITY_M_S", "PowerLawSFD",
     "GAULT_TERRAINS", "GaultStepPopulation", "gault_step_population", "TabulatedSFD",
     "lunar_production_sfd", "main_belt_sfd", "expected_impactor_count", "draw_impactor_count",
-    "VelocityDistribution", "impact_angle_cdf", "sample_impact_angles_deg",
+    "VelocityDistribution", "impact_angle_cdf", "sample_impact_angles_deg", "integer_powers",
 ]

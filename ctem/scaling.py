@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ctem import portable
 from ctem.errors import UserError
 
 #: Lunar surface gravity [m s^-2] (MRF15 Fig. 1 caption).
@@ -149,17 +150,18 @@ def _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_densit
         if np.any(bad):
             raise UserError(f"{name}: must be {rng_text} (got {arr[bad].flat[0]!r})")
     _check_range("impactor_density_kg_m3", float(impactor_density_kg_m3), 0.0, 3e4, low_open=True)
-    vertical_m_s = v * np.sin(np.radians(ang))
+    vertical_m_s = v * portable.sin(np.radians(ang))
     return d / 2.0, vertical_m_s, float(impactor_density_kg_m3)
 
 
 def _volume_m3(radius_m, vertical_m_s, rho_i, target, strength_pa):
     """MRF15 Eq. 6 with a given strength (Holsapple 1993, Eq. 19)."""
     rho_t, mu = target.density_kg_m3, target.mu
-    mass_kg = rho_i * (4.0 / 3.0) * np.pi * radius_m**3
-    gravity_term = (target.gravity_m_s2 * radius_m / vertical_m_s**2) * (rho_t / rho_i) ** (-1.0 / 3.0)
-    strength_term = (strength_pa / (rho_t * vertical_m_s**2)) ** ((2.0 + mu) / 2.0)
-    return target.k1 * (mass_kg / rho_t) * (gravity_term + strength_term) ** (-3.0 * mu / (2.0 + mu))
+    mass_kg = rho_i * (4.0 / 3.0) * np.pi * (radius_m * radius_m * radius_m)
+    u2 = vertical_m_s * vertical_m_s
+    gravity_term = (target.gravity_m_s2 * radius_m / u2) * portable.power(rho_t / rho_i, -1.0 / 3.0)
+    strength_term = portable.power(strength_pa / (rho_t * u2), (2.0 + mu) / 2.0)
+    return target.k1 * (mass_kg / rho_t) * portable.power(gravity_term + strength_term, -3.0 * mu / (2.0 + mu))
 
 
 def transient_volume_m3(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
@@ -204,7 +206,7 @@ def transient_volume_m3(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
 
 def _radius_from_volume_m(volume_m3):
     """MRF15 Eq. 7: ``V = pi R_t^3 / 3`` (transient depth ~ D_t / 3)."""
-    return np.cbrt(3.0 * volume_m3 / np.pi)
+    return portable.cbrt(3.0 * volume_m3 / np.pi)
 
 
 def transient_radius_m(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
@@ -243,7 +245,7 @@ def transition_diameter_m(gravity_m_s2):
     g = np.asarray(gravity_m_s2, dtype=float)
     if np.any(~(g > 0)):
         raise UserError(f"gravity_m_s2: must be > 0 (got {g[~(g > 0)].flat[0]!r})")
-    return TRANSITION_COEFFICIENT_M * g**TRANSITION_EXPONENT
+    return TRANSITION_COEFFICIENT_M * portable.power(g, TRANSITION_EXPONENT)
 
 
 def simple_diameter_m(transient_diameter_m):
@@ -261,7 +263,7 @@ def final_diameter_m(simple_diameter_m, gravity_m_s2, *, complex_exponent=COMPLE
     ds = np.asarray(simple_diameter_m, dtype=float)
     dtr = transition_diameter_m(gravity_m_s2)
     ratio = np.maximum(ds / dtr, 1.0)
-    return ds * ratio**complex_exponent
+    return ds * portable.power(ratio, complex_exponent)
 
 
 def pike_floor_depth_m(final_diameter_m):
@@ -276,7 +278,7 @@ def pike_floor_depth_m(final_diameter_m):
     4175.4
     """
     d_km = np.asarray(final_diameter_m, dtype=float) / 1e3
-    return 1e3 * 1.044 * d_km**0.301
+    return 1e3 * 1.044 * portable.power(d_km, 0.301)
 
 
 def _profile_codes(thermal_profile, shape):
@@ -309,7 +311,7 @@ def crustal_annulus_diameter_m(transient_diameter_m, thermal_profile):
     codes = _profile_codes(thermal_profile, dt_km.shape)
     a = np.where(codes == 1, POTTER_BASIN_CONSTANTS[1][0], POTTER_BASIN_CONSTANTS[2][0])
     b = np.where(codes == 1, POTTER_BASIN_CONSTANTS[1][1], POTTER_BASIN_CONSTANTS[2][1])
-    return 1e3 * a * dt_km**b
+    return 1e3 * a * portable.power(dt_km, b)
 
 
 def basin_final_diameter_m(transient_diameter_m, thermal_profile, *, variant="paper"):
@@ -343,7 +345,7 @@ def basin_final_diameter_m(transient_diameter_m, thermal_profile, *, variant="pa
     radius_km = 0.5 * SIMPLE_TO_TRANSIENT_RATIO * dt_m / 1e3
     coefficient_m = np.where(codes == 1, 71.8, 135.4)
     exponent = np.where(codes == 1, POTTER_BASIN_CONSTANTS[1][1], POTTER_BASIN_CONSTANTS[2][1])
-    return 2.0 * factor * coefficient_m * radius_km**exponent
+    return 2.0 * factor * coefficient_m * portable.power(radius_km, exponent)
 
 
 def scale_impactors(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
@@ -471,12 +473,12 @@ def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, ta
                                **kw)["final_diameter_m"]
 
     def bisect(low_m, high_m, profile):
-        lo, hi = np.full(dc.shape, math.log(low_m)), np.full(dc.shape, math.log(high_m))
+        lo, hi = np.full(dc.shape, portable.log(low_m)), np.full(dc.shape, portable.log(high_m))
         for _ in range(100):
             mid = 0.5 * (lo + hi)
-            above = crater(np.exp(mid), profile) > dc
+            above = crater(portable.exp(mid), profile) > dc
             hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
-        return np.exp(0.5 * (lo + hi))
+        return portable.exp(0.5 * (lo + hi))
 
     too_small = crater(np.full(dc.shape, lo_m), None) > dc
     if np.any(too_small):
@@ -522,8 +524,8 @@ def transition_strength_pa(impactor_diameter_m, velocity_m_s, angle_deg, target,
     """
     a, u, rho_i = _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_density_kg_m3)
     rho_t, mu = target.density_kg_m3, target.mu
-    pi2 = target.gravity_m_s2 * a / u**2 * (rho_i / rho_t) ** (1.0 / 3.0)
-    return rho_t * u**2 * pi2 ** (2.0 / (2.0 + mu))
+    pi2 = target.gravity_m_s2 * a / (u * u) * portable.power(rho_i / rho_t, 1.0 / 3.0)
+    return rho_t * (u * u) * portable.power(pi2, 2.0 / (2.0 + mu))
 
 
 def c_vps(target, *, gravity_transient_radius_m, transient_radius_m, transition_strength_pa,
@@ -538,7 +540,7 @@ def c_vps(target, *, gravity_transient_radius_m, transient_radius_m, transition_
     rg = np.asarray(gravity_transient_radius_m, dtype=float)
     rs = np.asarray(transient_radius_m, dtype=float)
     bracket = target.density_kg_m3 * target.gravity_m_s2 * rg / (target.strength_pa + transition_strength_pa)
-    return c_vpg(target.mu, c_tg=c_tg) * np.sqrt(bracket) * (rg / rs) ** (n / (2.0 * target.mu))
+    return c_vpg(target.mu, c_tg=c_tg) * np.sqrt(bracket) * portable.power(rg / rs, n / (2.0 * target.mu))
 
 
 def _exponent(convention):
@@ -593,8 +595,8 @@ def ejection_velocity_m_s(launch_radius_m, *, gravity_transient_radius_m, transi
     c1 = c_vpg(target.mu, c_tg=c_tg)
     c2 = c_vps(target, gravity_transient_radius_m=rg, transient_radius_m=transient_radius_m,
                transition_strength_pa=transition_strength_pa, c_tg=c_tg, convention=convention)
-    ve2 = c1**2 * g * rg * (rg / r) ** (n / target.mu)
-    bracket = ve2 - c1**2 * g * r - c2**2 * target.strength_pa / target.density_kg_m3
+    ve2 = c1 * c1 * g * rg * portable.power(rg / r, n / target.mu)
+    bracket = ve2 - c1 * c1 * g * r - c2 * c2 * target.strength_pa / target.density_kg_m3
     return np.sqrt(np.maximum(bracket, 0.0))
 
 

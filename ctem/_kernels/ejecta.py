@@ -34,13 +34,17 @@ are deposited whole, with vectorised loops and :func:`ctem._kernels.fastmath.log
 (the ray coverage of a run from the spans sorted once per crater, :func:`_run_coverage`).
 Short or undecided pieces are classified pixel by pixel (branch-free, with the sector's
 span) as before. Which pixels receive ejecta is unchanged (each is the v1.1 test, with
-``np.arctan2`` wherever the estimate is not decisive); the thickness is the same to
+``atan2`` wherever the estimate is not decisive); the thickness is the same to
 rounding.
+
+Same bits on every CPU (issue 13): no C-library call is left. ``atan2``, ``sin``, ``cos``
+are :mod:`ctem._kernels.fastmath`'s (fdlibm's algorithms in plain arithmetic, within
+1-2 ulp of the library), every logarithm is :func:`~ctem._kernels.fastmath.log_pos`.
 """
 
 import numpy as np
 
-from ctem._kernels.fastmath import horner, log_pos
+from ctem._kernels.fastmath import arctan2, cos, horner, log_pos, sin
 from ctem._kernels.stamp import disk_columns, offset_range, window_fields
 from ctem._numba import jit
 
@@ -122,8 +126,8 @@ def _in_ray(dy, dx, l_m, cont_m, ray_reach_m, sector):
     The sector is ``j = int(phi / sector)`` of the azimuth ``phi = arctan2(dy, dx) + pi``;
     the pixel is outside when ``l_m > l_c + (L_j - l_c)(1 - u)``, ``u`` its angular
     distance from the sector's centre line in half-sectors. The answer is exactly that of
-    this formula with ``np.arctan2``: the azimuth is first estimated
-    (:func:`_azimuth_estimate`), and the formula with ``np.arctan2`` is evaluated only for
+    this formula with ``arctan2``: the azimuth is first estimated
+    (:func:`_azimuth_estimate`), and the formula with ``arctan2`` is evaluated only for
     the few pixels within ``2 AZIMUTH_TOLERANCE`` of a sector edge or so close to the
     ray's edge that the estimate's error could change the answer.
     """
@@ -146,7 +150,7 @@ def _in_ray(dy, dx, l_m, cont_m, ray_reach_m, sector):
                 return False
             if l_m < limit_m - margin_m:
                 return True
-    phi = np.arctan2(dy, dx) + np.pi
+    phi = arctan2(dy, dx) + np.pi
     j = min(int(phi / sector), num_rays - 1)
     u = abs(phi - (j + 0.5) * sector) / half_sector
     return not l_m > cont_m + (ray_reach_m[j] - cont_m) * (1.0 - u)
@@ -170,7 +174,7 @@ def _classify_run(lm_run, code_run, count, col_first, col_fr, dy, pixel_size_m, 
     it. Returns the number of undecided pixels.
     The arithmetic is the scalar path's (``dx = col - frac``, ``r^2 = dx^2 + dy^2``,
     ``l = sqrt(r^2) * pixel``, :func:`_azimuth_estimate` and the decided branches of
-    :func:`_in_ray`, which answer as ``np.arctan2`` would), written with selects and with
+    :func:`_in_ray`, which answer as ``arctan2`` would), written with selects and with
     one span per call so that the loop vectorises.
     """
     half_sector = 0.5 * sector
@@ -389,8 +393,8 @@ def _sector_edges(num_rays):
     cot = np.empty(num_rays + 1)
     for j in range(num_rays + 1):
         a = -np.pi + j * (2.0 * np.pi / num_rays)
-        s = np.sin(a)
-        cot[j] = np.cos(a) / s if (2 * j != num_rays and j != 0 and j != num_rays) else np.inf
+        s = sin(a)
+        cot[j] = cos(a) / s if (2 * j != num_rays and j != 0 and j != num_rays) else np.inf
     return cot
 
 
@@ -528,7 +532,7 @@ def _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, row_c, col_c, par
     cont_m = params[EJ_CONTINUOUS_RADIUS_M]
     num_rays = ray_reach_m.shape[0]
     sector = 2.0 * np.pi / num_rays
-    log_rt = np.log(rt_m)
+    log_rt = log_pos(rt_m)
     max_span_m = 0.0
     for j in range(num_rays):
         max_span_m = max(max_span_m, ray_reach_m[j] - cont_m)
@@ -564,7 +568,7 @@ def _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, row_c, col_c, par
                     else:
                         coverage = ray_coverage(ray_reach_m, cont_m, l_m)
                 if land:
-                    thick_m = scale_m * profile_thickness(profile, np.log(l_m) - log_rt)
+                    thick_m = scale_m * profile_thickness(profile, log_pos(l_m) - log_rt)
                     window[i, jc] += thick_m / coverage
                     num_updates += 1
             jc += 1
@@ -649,7 +653,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     max_m = params[EJ_MAX_RADIUS_M]
     num_rays = ray_reach_m.shape[0]
     sector = 2.0 * np.pi / num_rays
-    log_rt = np.log(rt_m)
+    log_rt = log_pos(rt_m)
     row_c = y_m / pixel_size_m
     col_c = x_m / pixel_size_m
     row_f = int(np.floor(row_c))
@@ -683,8 +687,8 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
             inv_spans[num_spans] = 1.0 / span_m
             num_spans += 1
         centre = -np.pi + (j + 0.5) * sector  # the sector's centre line, as an atan2 angle
-        s = np.sin(centre)
-        centre_cot[j] = np.cos(centre) / s if abs(s) > 1e-9 else 0.0
+        s = sin(centre)
+        centre_cot[j] = cos(centre) / s if abs(s) > 1e-9 else 0.0
     ray_limit_m = cont_m + max_span_m  # beyond: outside every ray
     cot = _sector_edges(num_rays)
     half_rays = num_rays // 2  # sector containing azimuth a = 0+ (the row's first for dy < 0: last)

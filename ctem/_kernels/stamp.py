@@ -269,9 +269,8 @@ def _mixed_run(erow, jrow, tid_row, tb_row, c0, m, l0, col_fr, dy2, r2_reach, r2
     """A short piece of a row, each pixel tested on its own (outside the reach, interior,
     blending or exterior); returns the pixels changed. Rows narrower than
     :data:`ROW_RUNS_MIN_WIDTH` go this way: for them the run bounds cost more than they
-    save. The formulas are those of the runs; the powers are the C library's (faster one
-    value at a time than :mod:`ctem._kernels.fastmath`), so the two paths agree to a few
-    1e-16 relative rather than bit for bit."""
+    save. The formulas and the powers (:func:`ctem._kernels.fastmath.pow_pos`, no C-library
+    call: the same bits on every CPU) are those of the runs, so the two paths agree bit for bit."""
     num_layers = tid_row.shape[1]
     num_updates = 0
     for t in range(m):
@@ -288,10 +287,10 @@ def _mixed_run(erow, jrow, tid_row, tb_row, c0, m, l0, col_fr, dy2, r2_reach, r2
             jrow[j] = max(jrow[j] + z_new - erow[j], 0.0)
             erow[j] = z_new
         else:
-            up = rim_height_m * np.exp(half_drop * np.log(r2_crater / r2))
+            up = _uplift_value(r2, r2_crater, rim_height_m, half_drop)
             z_old = erow[j]
             if r2 < r2_blend:
-                weight = _blend_weight(r2, blend_px, blend_width_px) ** blend_exponent
+                weight = fastmath.pow_pos(_blend_weight(r2, blend_px, blend_width_px), blend_exponent)
                 z_old = _blended_m(z_old, l, plane_row_m, plane_step_m, dcol0, weight)
             erow[j] = z_old + up
             for layer in range(num_layers):

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ctem import ejecta, morphology, production, scaling
+from ctem import ejecta, morphology, portable, production, scaling
 from ctem._kernels import ejecta as ek
 from ctem._kernels import stamp
 from ctem.config import SimulationConfig
@@ -54,7 +54,7 @@ def num_random_impacts(cfg: SimulationConfig) -> int:
         return 0
     if imp.num_impacts is not None:
         return int(imp.num_impacts)
-    area = cfg.surface.side_m**2
+    area = cfg.surface.side_m * cfg.surface.side_m
     if imp.density_per_m2 is not None:
         mean = imp.density_per_m2 * area
     elif imp.npf_per_m2 is not None:
@@ -97,7 +97,7 @@ class Sampler:
         else:
 
             d = np.asarray(imp.class_diameters_m[::-1])
-            rel = float(imp.class_ratio) ** np.arange(d.size - 1, -1, -1, dtype=float)
+            rel = production.integer_powers(imp.class_ratio, d.size)
             self.sfd = production.GaultStepPopulation(name="config", k=imp.class_ratio, diameters_m=d,
                                            relative_numbers=rel)
         self.velocities = None
@@ -125,11 +125,11 @@ class Sampler:
                 lo, hi = self.sfd.diameters_m[0], self.sfd.diameters_m[-1]
             else:
                 lo, hi = self.imp.min_diameter_m, self.imp.max_diameter_m
-            grid = np.unique(np.concatenate([np.geomspace(lo, hi, 48), [lo, hi]]))
+            grid = np.unique(np.concatenate([portable.geomspace(lo, hi, 48), [lo, hi]]))
             di = scaling.impactor_diameter_for_crater_m(grid, self.imp.velocity_m_s, 90.0, self.target,
                                                         impactor_density_kg_m3=self.cfg.target.impactor_density_kg_m3)
-            self._inverse = (np.log(grid), np.log(di))
-        return np.exp(np.interp(np.log(d), *self._inverse))
+            self._inverse = (portable.log(grid), portable.log(di))
+        return portable.exp(np.interp(portable.log(d), *self._inverse))
 
     def chunk(self, j: int, n: int) -> dict:
         """Draw and scale chunk `j` of `n` impacts (module docstring)."""
@@ -213,7 +213,7 @@ def form_vectors(diameter_m, *, transition_diameter_m: float, pixel_size_m: floa
     radius = 0.5 * d
     floor = np.where(d > transition_diameter_m, rim - np.asarray(scaling.pike_floor_depth_m(d), float), -np.inf)
     cutoff = morphology.RIM_CUTOFF_PX * pixel_size_m
-    reach = radius * np.maximum(rim / cutoff, 1.0) ** (1.0 / morphology.RIM_DROP)
+    reach = radius * portable.power(np.maximum(rim / cutoff, 1.0), 1.0 / morphology.RIM_DROP)
     blend = morphology.RIM_BLEND_FACTOR * radius
     reach = np.minimum(np.maximum(reach, blend), np.maximum(side_m, blend))
     out[:, stamp.FORM_RADIUS_M] = radius
@@ -316,9 +316,9 @@ class EjectaModel:
                                                 impactor_density_kg_m3=self.cfg.target.impactor_density_kg_m3)
             cvps = scaling.c_vps(t, gravity_transient_radius_m=rg, transient_radius_m=rt, transition_strength_pa=yt)
             s_term = cvps**2 * t.strength_pa / (t.density_kg_m3 * t.gravity_m_s2 * rg)
-            log_s = np.round(np.log10(np.maximum(s_term, 1e-30)) * 4.0) / 4.0
+            log_s = np.round(portable.log10(np.maximum(s_term, 1e-30)) * 4.0) / 4.0
             ratio = np.clip(np.round(rt / rg * 20.0) / 20.0, 0.05, 1.0)
-            keys = [(0.0, 1.0) if ls < -3 else (float(10.0**ls), float(r)) for ls, r in zip(log_s, ratio)]
+            keys = [(0.0, 1.0) if ls < -3 else (float(portable.exp10(ls)), float(r)) for ls, r in zip(log_s, ratio)]
         else:
             keys = [(0.0, 1.0)] * m
         uniq = {k: self._table(k) for k in dict.fromkeys(keys)}
@@ -332,7 +332,7 @@ class EjectaModel:
         for k, ti in uniq.items():
             w = index == ti
             tb = self.tables[ti]
-            beyond = np.interp(np.log(np.stack([radius[w] / rt[w], lmax[w] / rt[w]])), tb.log_edges,
+            beyond = np.interp(portable.log(np.stack([radius[w] / rt[w], lmax[w] / rt[w]])), tb.log_edges,
                                tb.beyond_fraction)
             frac[w] = beyond[0] - beyond[1]
         ok = frac > 0
