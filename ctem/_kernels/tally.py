@@ -275,6 +275,29 @@ def crater_window(x_m, y_m, diameter_m, pixel_size_m, n):
 
 
 @jit
+def _visit_tiles(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n, mark):
+    """Visit the tiles that meet a wrapped pixel window: set each to 1 (`mark`), or else
+    return True at the first one already set (False if none is)."""
+    r = axis_runs(row0, num_rows, n)
+    c = axis_runs(col0, num_cols, n)
+    for ra in range(2):
+        r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
+        if r_hi <= r_lo:
+            continue
+        for ca in range(2):
+            c_lo, c_hi = (c[0], c[1]) if ca == 0 else (c[2], c[3])
+            if c_hi <= c_lo:
+                continue
+            for a in range(r_lo // tile_px, (r_hi - 1) // tile_px + 1):
+                for b in range(c_lo // tile_px, (c_hi - 1) // tile_px + 1):
+                    if mark:
+                        dirty_tiles[a, b] = 1
+                    elif dirty_tiles[a, b] != 0:
+                        return True
+    return False
+
+
+@jit
 def mark_window(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n):
     """Set to 1, in place, every tile of `dirty_tiles` that meets a wrapped pixel window.
 
@@ -291,39 +314,7 @@ def mark_window(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n):
     n : int
         Grid size [px].
     """
-    r = axis_runs(row0, num_rows, n)
-    c = axis_runs(col0, num_cols, n)
-    for ra in range(2):
-        r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
-        if r_hi <= r_lo:
-            continue
-        for ca in range(2):
-            c_lo, c_hi = (c[0], c[1]) if ca == 0 else (c[2], c[3])
-            if c_hi <= c_lo:
-                continue
-            for a in range(r_lo // tile_px, (r_hi - 1) // tile_px + 1):
-                for b in range(c_lo // tile_px, (c_hi - 1) // tile_px + 1):
-                    dirty_tiles[a, b] = 1
-
-
-@jit
-def _window_is_dirty(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n):
-    """True if a tile that meets the wrapped window is marked (:func:`mark_window`'s window)."""
-    r = axis_runs(row0, num_rows, n)
-    c = axis_runs(col0, num_cols, n)
-    for ra in range(2):
-        r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
-        if r_hi <= r_lo:
-            continue
-        for ca in range(2):
-            c_lo, c_hi = (c[0], c[1]) if ca == 0 else (c[2], c[3])
-            if c_hi <= c_lo:
-                continue
-            for a in range(r_lo // tile_px, (r_hi - 1) // tile_px + 1):
-                for b in range(c_lo // tile_px, (c_hi - 1) // tile_px + 1):
-                    if dirty_tiles[a, b] != 0:
-                        return True
-    return False
+    _visit_tiles(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n, True)
 
 
 @jit
@@ -361,7 +352,7 @@ def stale_craters(crater_x_m, crater_y_m, crater_diameter_m, erased, pixel_size_
         if crater_diameter_m[cid] > 0.0 and not erased[cid]:
             row0, num_rows, col0, num_cols = crater_window(crater_x_m[cid], crater_y_m[cid],
                                                            crater_diameter_m[cid], pixel_size_m, n)
-            if _window_is_dirty(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n):
+            if _visit_tiles(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n, False):
                 stale[cid] = 1
                 num_stale += 1
     return num_stale
@@ -446,24 +437,21 @@ def erase_listed(ids, crater_x_m, crater_y_m, crater_diameter_m, pixel_size_m, t
     ids flagged (arguments as :func:`measure_listed`; the tag arrays are modified)."""
     n = tag_id.shape[0]
     num_layers = tag_id.shape[2]
+    slot = np.empty(1024, dtype=np.int64)
     num_slots = 0
     for i in range(ids.shape[0]):
         cid = ids[i]
         row0, num_rows, col0, num_cols = crater_window(crater_x_m[cid], crater_y_m[cid],
                                                        crater_diameter_m[cid], pixel_size_m, n)
-        r = axis_runs(row0, num_rows, n)
-        c = axis_runs(col0, num_cols, n)
-        for ra in range(2):
-            r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
-            for row in range(r_lo, r_hi):
-                for ca in range(2):
-                    c_lo, c_hi = (c[0], c[1]) if ca == 0 else (c[2], c[3])
-                    for col in range(c_lo, c_hi):
-                        for k in range(num_layers):
-                            if tag_id[row, col, k] == cid:
-                                tag_id[row, col, k] = 0
-                                tag_is_rim[row, col, k] = 0
-                                tag_baseline_m[row, col, k] = 0.0
-                                tag_original_depth_m[row, col, k] = 0.0
-                                num_slots += 1
+        slot, count = _gather_tags(tag_id, cid, row0, num_rows, col0, num_cols, slot)
+        for e in range(count):
+            k = slot[e] % num_layers
+            pix = slot[e] // num_layers
+            row = pix // n
+            col = pix % n
+            tag_id[row, col, k] = 0
+            tag_is_rim[row, col, k] = 0
+            tag_baseline_m[row, col, k] = 0.0
+            tag_original_depth_m[row, col, k] = 0.0
+        num_slots += count
     return num_slots
