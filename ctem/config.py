@@ -484,6 +484,9 @@ class OutputConfig(Section):
     rplots: bool = param(True, doc="write R-plot tables and PNGs of produced, tracked and "
                          "countable craters")
     checkpoint_every: int = param(0, doc="impacts between checkpoints (0: none)", ge=0)
+    truth_format: str | None = param(None, doc="'csv' (truth.csv) or 'parquet' (truth.parquet); empty: "
+                                     "CSV up to 200,000 craters, Parquet above (ctem.io.TRUTH_CSV_MAX_ROWS)",
+                                     choices=("csv", "parquet"))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -8,6 +8,7 @@ dropped silently. Owns no physics.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import math
@@ -62,15 +63,21 @@ def write_error(path, exc: OSError) -> UserError:
                                                   (errno.ENOSPC, errno.EDQUOT) else ""))
 
 
-def atomic_write_bytes(path, data: bytes) -> None:
-    """Write `data` to `path` atomically: temporary file in the same folder, flush,
-    fsync, then ``os.replace``. A reader sees the old file or the new one, never a
-    partial one, even if the process is killed mid-write.
+@contextlib.contextmanager
+def atomic_writer(path):
+    """Open `path` for writing atomically; yields a binary file object.
+
+    What is written goes to a temporary file in the same folder (``.NAME.XXXX.tmp``),
+    which is flushed, fsynced and renamed over `path` (``os.replace``) when the block
+    ends without an error; otherwise it is removed and an earlier `path` is left as it
+    was. A reader sees the old file or the new one, never a partial one, even if the
+    process is killed mid-write; a killed writer's temporary is removed by the next
+    writer of a run directory. Large tables are streamed through it in chunks, so the
+    whole file never sits in memory.
 
     The file gets the mode a plain ``open`` would give (``0o666`` less the umask), not
     the ``0o600`` of a temporary file. A full disk, a read-only or forbidden folder
-    raise a one-line :class:`UserError` naming `path` (:func:`write_error`); the
-    temporary file is removed and an earlier `path` is left as it was.
+    raise a one-line :class:`UserError` naming `path` (:func:`write_error`).
     """
     path = Path(path)
     tmp = None
@@ -78,7 +85,7 @@ def atomic_write_bytes(path, data: bytes) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+            yield fh
             fh.flush()
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o666 & ~current_umask())
@@ -100,6 +107,12 @@ def atomic_write_bytes(path, data: bytes) -> None:
             os.close(dfd)
     except OSError:
         pass
+
+
+def atomic_write_bytes(path, data: bytes) -> None:
+    """Write `data` to `path` atomically (:func:`atomic_writer`)."""
+    with atomic_writer(path) as fh:
+        fh.write(data)
 
 
 def atomic_write_text(path, text: str) -> None:
@@ -387,7 +400,7 @@ def _same_file(a: Path, b: Path) -> bool:
 def _inside_run(path: Path):
     """The run directory that holds `path` (its folder or any folder above), else None."""
     for folder in path.resolve().parents:
-        if (folder / "truth.csv").is_file() or (folder / "config.toml").is_file() and (
+        if any((folder / t).is_file() for t in TRUTH_FILES) or (folder / "config.toml").is_file() and (
                 (folder / "surface.json").is_file() or (folder / "run.json").is_file()):
             return folder
     return None
@@ -449,14 +462,14 @@ def check_output_dir(path, *, what: str = "out") -> Path:
 
 
 def looks_like_run_directory(path) -> bool:
-    """True if `path` is an engine run directory (it holds truth.csv or config.toml).
+    """True if `path` is an engine run directory (it holds a truth file or config.toml).
 
     A counting package must not be one: a counter must never see the truth.
     """
     path = Path(path)
     if path.is_file():
         path = path.parent
-    return (path / "truth.csv").exists() or (path / "config.toml").exists()
+    return any((path / t).exists() for t in TRUTH_FILES) or (path / "config.toml").exists()
 
 
 # ---------------------------------------------------------------------- tables
@@ -565,19 +578,56 @@ def write_counts(path, table) -> None:
     atomic_write_text(path, ordered.to_csv(index=False, float_format="%.6f"))
 
 
+#: The truth files a run directory may hold: the CSV of interfaces.md, or its Parquet twin.
+TRUTH_FILES = ("truth.csv", "truth.parquet")
+#: A run with more craters than this writes ``truth.parquet`` unless asked for CSV
+#: (``[output] truth_format``): the CSV of 6 million craters is 580 MB of text and takes
+#: minutes to write; the Parquet file is a third of it, written at disk speed.
+TRUTH_CSV_MAX_ROWS = 200_000
+#: Rows per chunk when a truth table is streamed to its file.
+TRUTH_CHUNK_ROWS = 100_000
+
+
+def truth_file(run_dir) -> Path:
+    """The truth file of a run directory: ``truth.csv`` or ``truth.parquet``.
+
+    Raises
+    ------
+    UserError
+        If it holds neither (or both, which no writer makes).
+    """
+    run_dir = Path(run_dir)
+    found = [run_dir / name for name in TRUTH_FILES if (run_dir / name).is_file()]
+    if len(found) != 1:
+        raise UserError(f"truth: {run_dir} holds " + ("no truth.csv or truth.parquet" if not found
+                                                      else "both truth.csv and truth.parquet"))
+    return found[0]
+
+
 def read_truth(path):
-    """Read a run's ``truth.csv`` (interfaces.md) into a DataFrame.
+    """Read a run's truth table (interfaces.md ``truth.csv``, or ``truth.parquet``) into a
+    DataFrame.
 
     `path` may be the file or the run directory. A truth in an engine run directory (its
     folder holds ``config.toml``) is read only from a complete run
     (:func:`require_complete_run`).
     """
+    import pandas as pd
+
     path = Path(path)
+    if (path if path.is_dir() else path.parent).joinpath("config.toml").is_file():
+        require_complete_run(path if path.is_dir() else path.parent)
     if path.is_dir():
-        path = path / "truth.csv"
-    if (path.parent / "config.toml").is_file():
-        require_complete_run(path.parent)
-    table = read_csv_table(path, "truth")
+        path = truth_file(path)
+    if path.suffix == ".parquet":
+        if not path.is_file():
+            raise UserError(f"truth: {path} does not exist")
+        try:
+            table = pd.read_parquet(path)
+        except Exception as exc:  # pyarrow raises several types for a damaged file
+            raise UserError(f"truth: {path} is not a readable Parquet file ({exc.__class__.__name__})") from None
+    else:
+        table = read_csv_table(path, "truth")
     _require_columns(table, TRUTH_COLUMNS, path, "truth")
     _require_numeric(table, ["x_m", "y_m", "diameter_m"], path, "truth", positive=("diameter_m",))
     for col in ("countable", "erased"):
@@ -619,14 +669,37 @@ def read_number_columns(path, *, names, what: str) -> np.ndarray:
 
 
 def write_truth(path, table) -> None:
-    """Write a truth table atomically, interfaces.md columns first, with fixed formatting
-    so that the same run gives a byte-identical file."""
+    """Write a truth table atomically, interfaces.md columns first; ``.parquet`` paths as
+    Parquet (full float64 values), others as CSV (9 significant digits).
+
+    Both are streamed in chunks of :data:`TRUTH_CHUNK_ROWS` rows, so the memory does not
+    grow with the number of craters, and both give byte-identical files for the same run
+    (with the same pyarrow for Parquet).
+    """
     cols = list(TRUTH_COLUMNS)
     missing = [c for c in cols if c not in table.columns]
     if missing:
         raise UserError(f"truth: table lacks column(s) {', '.join(missing)}")
-    extra = [c for c in table.columns if c not in cols]
-    atomic_write_text(path, table[cols + extra].to_csv(index=False, float_format="%.9g"))
+    ordered = table[cols + [c for c in table.columns if c not in cols]]
+    path = Path(path)
+    with atomic_writer(path) as fh:
+        if path.suffix == ".parquet":
+            _write_parquet_chunks(fh, ordered)
+        else:
+            for start in range(0, max(len(ordered), 1), TRUTH_CHUNK_ROWS):
+                part = ordered.iloc[start:start + TRUTH_CHUNK_ROWS]
+                fh.write(part.to_csv(index=False, header=start == 0, float_format="%.9g").encode("utf-8"))
+
+
+def _write_parquet_chunks(fh, table) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schema = pa.Schema.from_pandas(table.iloc[:0], preserve_index=False)
+    with pq.ParquetWriter(fh, schema, compression="zstd") as writer:
+        for start in range(0, max(len(table), 1), TRUTH_CHUNK_ROWS):
+            part = table.iloc[start:start + TRUTH_CHUNK_ROWS]
+            writer.write_table(pa.Table.from_pandas(part, schema=schema, preserve_index=False))
 
 
 __all__ = [
@@ -634,5 +707,6 @@ __all__ = [
     "check_output_dir", "require_complete_run", "read_csv_table", "check_confidence",
     "read_number_columns", "cell_text", "write_dem", "read_dem", "write_surface_json",
     "read_surface_json", "validate_surface_meta", "SurfaceMeta", "looks_like_run_directory", "read_counts",
-    "write_counts", "read_truth", "write_truth", "COUNTS", "COUNTS_OPTIONAL",
+    "write_counts", "read_truth", "write_truth", "truth_file", "atomic_writer", "TRUTH_FILES",
+    "TRUTH_CSV_MAX_ROWS", "COUNTS", "COUNTS_OPTIONAL",
 ]

@@ -199,11 +199,12 @@ def plot_rplot(series, path, *, title: str = "", reference=None, bin_centre: boo
         c = colours[i % len(colours)]
         t = rplot_table(diameter_m, area_m2, bin_centre=bin_centre)
         if len(t):
+            # both panels from the binned table: a figure of 6 million craters costs as
+            # much as one of a hundred
             err = t["r"] / np.sqrt(t["n"])
             ax_r.errorbar(t["diameter_mean_m"], t["r"], yerr=err, marker="o", ms=4, color=c,
                           label=f"{label} ({int(t['n'].sum())})", capsize=2)
-            d, n = cumulative_sfd(diameter_m, area_m2)
-            ax_c.step(d, n, where="post", color=c, label=label)
+            ax_c.plot(t["bin_low_m"], t["n_cumulative"] / area_m2, marker=".", color=c, label=label)
     for label, table in (reference or {}).items():
         ax_r.plot(table["diameter_m"], table["r"], "ko", mfc="none", label=label)
         area = table.attrs.get("area_m2")
@@ -216,9 +217,9 @@ def plot_rplot(series, path, *, title: str = "", reference=None, bin_centre: boo
         ax.set_yscale("log")
         ax.set_xlabel("crater diameter D [m]")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="lower left")  # a fixed place: "best" searches every point
     ax_r.set_ylabel("R = D^3 dN / (A dD)")
-    ax_c.set_ylabel("N(>=D) per m^2")
+    ax_c.set_ylabel("N(>=D) per m^2 (at the bin edges)")
     ax_r.set_title("R-plot (CATWG 1979)")
     ax_c.set_title("cumulative SFD")
     if title:

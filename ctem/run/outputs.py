@@ -214,6 +214,13 @@ def run_summary(cfg: SimulationConfig, result) -> dict:
             "crater_inversion": result.inversion_note}
 
 
+def truth_name(cfg: SimulationConfig, num_craters: int) -> str:
+    """``truth.csv`` or ``truth.parquet``: as ``[output] truth_format`` asks, else CSV up to
+    :data:`ctem.io.TRUTH_CSV_MAX_ROWS` craters and Parquet above."""
+    fmt = cfg.output.truth_format or ("csv" if num_craters <= io.TRUTH_CSV_MAX_ROWS else "parquet")
+    return f"truth.{fmt}"
+
+
 def crater_sets(truth) -> dict:
     """Diameters [m] of the produced, tracked (not erased) and countable craters."""
     return {"produced": truth["diameter_m"].to_numpy(),
@@ -233,7 +240,7 @@ def write_run_directory(out_dir, cfg: SimulationConfig, result, *, command="ctem
                                                                       command).to_dict()))
     io.write_dem(out / "dem.tif", result.state.surface.elevation_m)
     io.write_surface_json(out / "surface.json", meta)
-    io.write_truth(out / "truth.csv", result.truth)
+    io.write_truth(out / truth_name(cfg, len(result.truth)), result.truth)
     t1 = time.perf_counter()
     truth = result.truth
     area = cfg.surface.side_m**2
@@ -256,4 +263,4 @@ def write_run_directory(out_dir, cfg: SimulationConfig, result, *, command="ctem
 
 
 __all__ = ["RunDirectory", "LOCK_NAME", "RUN_JSON", "RUN_FILES", "write_run_directory", "surface_id_for",
-           "resolved_config", "smallest_counted_m", "surface_meta", "run_summary", "crater_sets", "base_config"]
+           "resolved_config", "smallest_counted_m", "surface_meta", "run_summary", "crater_sets", "base_config", "truth_name"]

@@ -5,6 +5,7 @@ folder, stale files after an overwrite, two writers at once, a kill during the f
 writes, orphan temporaries, and readers of an incomplete directory.
 """
 
+import contextlib
 import json
 import os
 import signal
@@ -12,6 +13,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import pytest
 
@@ -133,33 +135,36 @@ class Killed(BaseException):
     """Stands for the process dying at a write (not an Exception: nothing may catch it)."""
 
 
-@pytest.mark.parametrize("die_at", [0, 1, 2, 3, 5])
+@pytest.mark.parametrize("die_at", [0, 1, 2, 3, 5, 7, 8])
 def test_a_kill_during_the_final_writes_leaves_a_visibly_incomplete_run_never_a_mix(tmp_path, monkeypatch,
                                                                                     die_at):
     out = tmp_path / "run"
     run_config(small(seed=1), out)
     old_truth = (out / "truth.csv").read_bytes()
-    real = io.atomic_write_bytes
+    real = io.atomic_writer
     calls = []
 
-    def dying(path, data):
+    @contextlib.contextmanager
+    def dying(path):
+        path = Path(path)
         if len(calls) == die_at:
-            # the temporary is written, the rename never happens
-            (path.parent / f".{path.name}.dead.tmp").write_bytes(data[: len(data) // 2])
+            # the temporary is half written, the rename never happens
+            (path.parent / f".{path.name}.dead.tmp").write_bytes(b"half")
             raise Killed
         calls.append(path.name)
-        real(path, data)
+        with real(path) as fh:
+            yield fh
 
-    monkeypatch.setattr(io, "atomic_write_bytes", dying)
+    monkeypatch.setattr(io, "atomic_writer", dying)
     with pytest.raises(Killed):
         run_config(small(seed=2), out, overwrite=True)
-    monkeypatch.setattr(io, "atomic_write_bytes", real)
+    monkeypatch.setattr(io, "atomic_writer", real)
     assert not (out / "run.json").exists()
     assert (out / "truth.csv").read_bytes() != old_truth if (out / "truth.csv").exists() else True
     # every reader refuses it with one line (killed before its truth: there is none to read)
     from ctem.packaging import make_package
 
-    refusal = "incomplete" if (out / "config.toml").exists() else "incomplete|does not exist|not a run"
+    refusal = "incomplete" if (out / "config.toml").exists() else "incomplete|no truth|not a run"
     for read in (open_run, io.read_truth, lambda d: make_package(d, tmp_path / "pkg")):
         with pytest.raises(UserError, match=refusal) as err:
             read(out)
