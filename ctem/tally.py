@@ -354,7 +354,8 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
     cache : TallyCache, optional
         Tally incrementally (module docstring, :func:`measure_changed`): the same result,
         bit for bit, measuring only the craters whose footprint changed. Without it every
-        crater is measured and erasure scans the whole grid.
+        crater is measured and erasure scans the whole grid. With it, craters flagged in
+        ``layers.erased`` are taken to have no tag left (as tallies leave them).
     crater_x_m, crater_y_m : arrays by crater id [m], optional
         Crater centres; needed with `cache`.
 

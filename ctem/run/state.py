@@ -104,9 +104,12 @@ class RunState:
         )
         cache = self.tally_cache
         if cache is not None and cache.settings is not None:
+            # only the rows of craters not erased: an erased crater's row is an empty
+            # crater's (TallyCache), and in remove mode most craters are erased
             bowl_fraction, min_pixels, sigma_ddof = cache.settings
             cache.ensure_capacity(n)
-            arrays.update(tally_measures=cache.measures[:n], tally_counts=cache.counts[:n],
+            kept = np.flatnonzero(~self.layers.erased[:n])
+            arrays.update(tally_ids=kept, tally_measures=cache.measures[kept], tally_counts=cache.counts[kept],
                           tally_dirty_tiles=cache.dirty_tiles,
                           tally_settings=np.array([bowl_fraction, min_pixels, sigma_ddof, cache.tile_px],
                                                   dtype=np.float64))
@@ -170,10 +173,11 @@ class RunState:
             return TallyCache.empty(n, px, num_ids=num_ids)
         bowl_fraction, min_pixels, sigma_ddof, tile_px = z["tally_settings"]
         cache = TallyCache.empty(n, px, tile_px=int(tile_px), num_ids=num_ids)
-        if z["tally_dirty_tiles"].shape != cache.dirty_tiles.shape or z["tally_measures"].shape[0] != num_ids:
+        kept = z["tally_ids"]
+        if z["tally_dirty_tiles"].shape != cache.dirty_tiles.shape or (kept.size and kept.max() >= num_ids):
             raise ValueError("tally cache of another shape")
-        cache.measures[:num_ids] = z["tally_measures"]
-        cache.counts[:num_ids] = z["tally_counts"]
+        cache.measures[kept] = z["tally_measures"]
+        cache.counts[kept] = z["tally_counts"]
         cache.dirty_tiles[:] = z["tally_dirty_tiles"]
         cache.settings = (float(bowl_fraction), int(min_pixels), int(sigma_ddof))
         return cache

@@ -93,7 +93,8 @@ def test_resume_from_checkpoints_equals_the_uninterrupted_run(tmp_path):
     # stop between tallies, in the middle of a batch; the checkpoint holds the cache
     part = simulate(cfg, out_dir=tmp_path / "a", stop_after=777, progress=False)
     with np.load(tmp_path / "a" / "checkpoint.npz") as z:
-        assert {"tally_measures", "tally_counts", "tally_dirty_tiles", "tally_settings"} <= set(z.files)
+        assert {"tally_ids", "tally_measures", "tally_counts", "tally_dirty_tiles", "tally_settings"} <= set(z.files)
+        assert 0 < z["tally_ids"].size < 0.5 * part.state.num_craters  # the erased rows are not stored
         assert z["tally_dirty_tiles"].any()
     assert part.state.num_tallies == 19
     resumed, resumed_tallies = tallies_of(cfg, out_dir=tmp_path / "a", resume=True)
