@@ -87,5 +87,11 @@ def test_a_loop_of_pow_vectorises():
     body = _vector_body(_pow_loop)
     assert body is not None
     assert re.search(r"= (fmul|fadd|fsub|call [^\n]*@llvm\.fmuladd)[^\n]*<\d+ x double>", body)
+    # and no library function in it: LLVM also "vectorises" calls to exp, log or pow, which the
+    # back end then splits into one C library call per element; only one-instruction intrinsics
+    calls = set(re.findall(r"call [^@\n]*@([\w.]+)", body))
+    single = ("floor", "ceil", "trunc", "rint", "round", "fabs", "copysign", "fmuladd", "fma",
+              "minnum", "maxnum")
+    assert all(re.fullmatch(rf"llvm\.({'|'.join(single)})\.v\d+f64", c) for c in calls), calls
     # the check can fail: a recurrence has no vector body
     assert _vector_body(_recurrence_loop) is None
