@@ -46,7 +46,7 @@ class Surface:
     >>> s.side_m, s.shape
     (40.0, (4, 4))
     >>> s.xy_to_rowcol(15.0, 35.0)
-    (3.5, 1.5)
+    (np.float64(3.5), np.float64(1.5))
     """
 
     elevation_m: np.ndarray

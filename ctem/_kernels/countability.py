@@ -2,8 +2,9 @@
 
 ``packed`` is :meth:`ctem.countability.CountabilityParams.as_array`:
 ``[c0_d, c1_d, c2_d, zero_below, one_above, c0_s, c1_s, one_below, zero_above, threshold]``.
-The NumPy reference is :mod:`ctem.countability` itself (``tests/reference/countability.py``
-re-exports it).
+The NumPy twin is :func:`ctem.countability.p_score` itself (there is no separate file in
+``tests/reference/``); ``tests/ctem/test_countability.py`` compares the two on random
+``R_d, R_sigma`` and the paper's parameters.
 """
 
 import numpy as np
