@@ -228,10 +228,19 @@ def crater_sets(truth) -> dict:
             "countable": truth.loc[truth["countable"], "diameter_m"].to_numpy()}
 
 
-def write_run_directory(out_dir, cfg: SimulationConfig, result, *, command="ctem run") -> dict:
-    """Write config.toml, dem.tif, surface.json, truth.csv, the R-plots and, last, run.json.
+def write_run_directory(out_dir, cfg: SimulationConfig, result, *, command="ctem run",
+                        started_s: float | None = None, compile_s: float = 0.0) -> dict:
+    """Write config.toml, dem.tif, surface.json, the truth, the R-plots and, last, run.json.
 
     The caller holds the directory (:class:`RunDirectory`). Returns the ``run.json`` dict.
+
+    ``run.json``'s ``timings_s`` add up to the run's wall time: the loop's stages
+    (``draw_scale, form_tag, tally, diffusion, io``: snapshots and checkpoints), ``outputs``
+    (config, DEM, surface, truth), ``plots`` (R-plot tables and figure) and ``other`` (set
+    up and the rest, the wall time less all of them) sum to ``wall`` (from `started_s`, a
+    ``time.perf_counter()`` reading, to run.json). ``compile`` is the part of the stages
+    spent compiling kernels (`compile_s`; 0 when numba's cache is warm), and ``total``
+    the loop's own time.
     """
     t0 = time.perf_counter()
     out = Path(out_dir)
@@ -252,8 +261,12 @@ def write_run_directory(out_dir, cfg: SimulationConfig, result, *, command="ctem
         plot_rplot({k: (v, area) for k, v in sets.items() if v.size}, out / "rplot.png",
                    title=f"{meta.surface_id}: {truth.shape[0]} craters")
     summary = run_summary(cfg, result)
-    summary["timings_s"]["outputs"] = round(t1 - t0, 4)
-    summary["timings_s"]["plots"] = round(time.perf_counter() - t1, 4)
+    t2 = time.perf_counter()
+    timings = summary["timings_s"]
+    stages = sum(result.timings_s.get(k, 0.0) for k in ("draw_scale", "form_tag", "tally", "diffusion", "io"))
+    wall = t2 - (started_s if started_s is not None else t0 - result.timings_s.get("total", 0.0))
+    timings.update(outputs=round(t1 - t0, 4), plots=round(t2 - t1, 4), compile=round(compile_s, 4),
+                   wall=round(wall, 4), other=round(max(wall - stages - (t2 - t0), 0.0), 4))
     summary["complete"] = True
     io.atomic_write_text(out / RUN_JSON, json.dumps(summary, indent=2, sort_keys=True) + "\n")
     ck = out / CHECKPOINT_NAME

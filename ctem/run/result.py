@@ -9,8 +9,10 @@ into a run directory, :func:`open_run` by reading one back.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -126,11 +128,30 @@ def run_config(cfg: SimulationConfig, out_dir, *, resume: bool = False, overwrit
     :func:`ctem.run.simulate`. A config whose grids cannot fit in memory is refused first
     (:func:`ctem.config.check_memory`), before the directory is touched.
     """
+    started = time.perf_counter()
     check_memory(cfg)
     with RunDirectory(out_dir, resume=resume, overwrite=overwrite):
-        loop = simulate(cfg, out_dir=out_dir, resume=resume, progress=progress, on_tally=on_tally)
-        info = write_run_directory(out_dir, cfg, loop, command=command)
+        with compile_timer() as compiled:
+            loop = simulate(cfg, out_dir=out_dir, resume=resume, progress=progress, on_tally=on_tally)
+        info = write_run_directory(out_dir, cfg, loop, command=command, started_s=started,
+                                   compile_s=compiled["s"])
     return RunResult.from_loop(cfg, loop, path=out_dir, info=info)
+
+
+@contextlib.contextmanager
+def compile_timer():
+    """Time numba's compilations inside the block: yields a dict whose ``"s"`` holds the
+    seconds the compiler lock was held (numba's ``numba:compiler_lock`` event; loading
+    kernels from the on-disk cache takes it only briefly)."""
+    from numba.core import event
+
+    total = {"s": 0.0}
+
+    def add(seconds):
+        total["s"] += seconds
+
+    with event.install_timer("numba:compiler_lock", add):
+        yield total
 
 
 def open_run(path) -> RunResult:

@@ -232,3 +232,10 @@ def test_a_config_that_cannot_fit_in_memory_is_refused_before_the_folder_is_touc
     with pytest.raises(UserError, match=r"^surface.grid_size, tally.num_layers: .* needs at least"):
         run_config(huge, tmp_path / "run")
     assert not (tmp_path / "run").exists()
+
+
+def test_run_json_timings_add_up_to_the_wall_time(tmp_path):
+    t = run_config(small(), tmp_path / "run").info["timings_s"]
+    parts = ("draw_scale", "form_tag", "tally", "diffusion", "io", "outputs", "plots", "other")
+    assert sum(t[k] for k in parts) == pytest.approx(t["wall"], abs=1e-3 * len(parts))
+    assert 0.0 <= t["compile"] <= t["wall"] and t["outputs"] > 0 and t["plots"] > 0
