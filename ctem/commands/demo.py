@@ -236,6 +236,11 @@ def _report(out, surfaces, cal, fitted, paper, loop, timings, total_s):
         f"The fitted file is `{Path(cal['countability']).relative_to(out)}`; any run reads it with "
         "`ctem run CONFIG.toml --countability FILE` or `[countability] file = ...`.",
         "",
+        "Check it against real counts with the Sinus Medii equilibrium test (MRF15 Fig. 8; Gault 1970): "
+        f"`ctem validate sinus-medii --countability {Path(cal['countability']).relative_to(out)} --out validate` "
+        "writes `validate/validation.json` with our R of 11-62.5 m craters beside Gault's and a verdict "
+        "(minutes on 2 cores at the default 1000^2; `--grid 256` for a quick look).",
+        "",
         "## How a person counts instead",
         "",
         "1. `ctem package runs/terra-alta --out packages/terra-alta` (already done here).",
