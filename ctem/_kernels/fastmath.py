@@ -28,6 +28,31 @@ Algorithms (the textbook ones, e.g. Muller 2016, *Elementary Functions*, 3rd ed.
   split in two parts (Cody and Waite 1980) so that ``f`` is exact to rounding;
   ``e^f`` from its Taylor series to ``f^13/13!`` (truncation below 2e-16); the factor
   ``2^k`` is built in the exponent bits.
+
+The same bits on every CPU (issue 13; docs/architecture.md, "Same bits on every CPU"): the
+C library picks FMA or SSE2 variants of its functions at run time and numpy picks SIMD ones,
+so their last bits differ between machines. Everything here is IEEE-754 basic arithmetic
+(correctly rounded ``+ - * /`` and ``sqrt``), bit casts and integer operations, compiled
+with fastmath off, so that LLVM neither contracts ``a * b + c`` into an FMA nor reorders:
+one result on every x86-64 and ARM CPU. Besides the fast forms above (for pixel loops):
+
+* exact blocks: :func:`two_product` (Dekker 1971, Veltkamp's split, no FMA) and
+  :func:`two_sum` (Knuth);
+* :func:`log_dd`, ``ln x`` as a double-double (2^-56 relative), and from it :func:`log`,
+  :func:`log10` (1-2 ulp), :func:`pow_acc` / :func:`power` (``e^(p ln x)`` with ``p ln x``
+  carried in double-double: 2-3 ulp whatever ``p ln x``), :func:`exp`, :func:`exp10`,
+  :func:`cbrt` (a Newton step with an exact residual, 1 ulp);
+* :func:`sin`, :func:`cos` (fdlibm's reduction by pi/2 in three parts and its kernels),
+  :func:`arcsin`, :func:`arctan2` (fdlibm's e_asin.c, s_atan.c, e_atan2.c), 1-2 ulp; the
+  coefficients are fdlibm's (Sun Microsystems 1993, as in musl's src/math/), whose licence
+  asks that its notice be kept: "Copyright (C) 1993 by Sun Microsystems, Inc. All rights
+  reserved. Developed at SunSoft, a Sun Microsystems, Inc. business. Permission to use,
+  copy, modify, and distribute this software is freely granted, provided that this notice
+  is preserved."
+
+The whole-domain forms (:func:`log`, :func:`power`, ... with C99's special values) are what
+:mod:`ctem.portable` vectorises for the Python side; ``tests/ctem/test_portable.py`` and
+``tests/ctem/test_fastmath.py`` hold their accuracy against numpy and decimal references.
 """
 
 import math
@@ -90,14 +115,20 @@ def horner(x, coeffs):
 
 
 @jit(inline="always")
-def log_pos(x):
-    """``ln x`` [dimensionless] of a positive, normal, finite float64, as plain arithmetic."""
+def _reduce_log(x):
+    """``(m, e)`` with ``x = m 2^e``, ``m`` in ``[1/sqrt(2), sqrt(2))`` (``e`` an int64), from the
+    exponent and mantissa bits of a positive, normal, finite float64."""
     bits = _float_bits(x)
     e = (bits >> 52) - 1023
     m = _bits_float((bits & _MANTISSA_MASK) | _EXPONENT_ONE)  # in [1, 2)
     big = m > _SQRT2
-    m = 0.5 * m if big else m
-    e = e + 1 if big else e
+    return (0.5 * m if big else m), (e + 1 if big else e)
+
+
+@jit(inline="always")
+def log_pos(x):
+    """``ln x`` [dimensionless] of a positive, normal, finite float64, as plain arithmetic."""
+    m, e = _reduce_log(x)
     s = (m - 1.0) / (m + 1.0)
     return e * _LN2 + 2.0 * s * horner(s * s, _ATANH_SERIES)
 
@@ -177,12 +208,7 @@ def log_dd(x):
     ``hi + lo`` is within 2^-56 relative of ``ln x`` (1/16 ulp; the rounding of the tail dominates;
     Muller 2016, ch. 11 and 14).
     """
-    bits = _float_bits(x)
-    e = (bits >> 52) - 1023
-    m = _bits_float((bits & _MANTISSA_MASK) | _EXPONENT_ONE)  # in [1, 2)
-    big = m > _SQRT2
-    m = 0.5 * m if big else m
-    e = e + 1 if big else e
+    m, e = _reduce_log(x)
     f = m - 1.0
     a, a_err = two_sum(m, 1.0)
     s = f / a
