@@ -152,6 +152,10 @@ def study_config_dict(kind: StudyKind, level_per_km2: float, *, inputs: dict, gr
         "target": {"preset": "lunar-hard-rock", "impactor_density_kg_m3": 2500.0},
         "impactors": impactors,
         "countability": {"mode": "remove"},
+        # the adaptive cadence aims at a number of kills per px^2 (CTEM TALLYTARGET); a reduced
+        # grid of the same area keeps the paper grid's kills per tally, so its tallies fall
+        # at about the same impacts (the default 1e-4 on 2000^2 px is unchanged)
+        "tally": {"target_kills_per_px2": 1e-4 * (PAPER_GRID_SIZE / int(grid_size)) ** 2},
         "output": {"rplots": False},
         "run": {"seed": int(seed), "progress": False},
     }

@@ -82,13 +82,10 @@ def draw_runs(level_per_km2: float, num_runs: int, *, kind_name: str, area_m2: f
     mean = production.expected_impactor_count(level_per_km2, area_m2, sfd, d_min_m=d_cut)
     counts = rng.poisson(mean, size=int(num_runs))
     total = int(counts.sum())
-    di = sfd.sample(total, rng=rng, d_min_m=d_cut)
-    v = vel.sample(total, rng=rng)
-    ang = production.sample_impact_angles_deg(total, rng=rng)
+    dc, di = _draw_candidates(total, sfd=sfd, vel=vel, d_cut=d_cut, target=target, rng=rng,
+                              basin_variant=basin_variant, impactor_density_kg_m3=impactor_density_kg_m3)
     times = rng.random(total) * level_per_km2
-    sc = scaling.scale_impactors(di, v, ang, target, impactor_density_kg_m3=impactor_density_kg_m3,
-                                 basin_variant=basin_variant, rng=rng)
-    mega = sc["final_diameter_m"] > megabasin_m
+    mega = dc > megabasin_m
     run_of = np.repeat(np.arange(int(num_runs)), counts)
     num_mega = np.bincount(run_of[mega], minlength=int(num_runs))
     first = np.full(int(num_runs), np.nan)
@@ -100,19 +97,64 @@ def draw_runs(level_per_km2: float, num_runs: int, *, kind_name: str, area_m2: f
     first[has1] = t_sorted[start[has1]]
     second[has2] = t_sorted[start[has2] + 1]
     return {"num_megabasins": num_mega, "first_npf": first, "second_npf": second, "num_candidates": counts,
-            "megabasin_impactor_m": di[mega], "megabasin_diameter_m": sc["final_diameter_m"][mega],
+            "megabasin_impactor_m": di[mega], "megabasin_diameter_m": dc[mega],
             "candidate_impactor_min_m": d_cut}
 
 
+def _draw_candidates(n: int, *, sfd, vel, d_cut, target, rng, basin_variant, impactor_density_kg_m3):
+    """Final diameters [m] and impactor diameters [m] of `n` megabasin-capable impactors."""
+    di = sfd.sample(n, rng=rng, d_min_m=d_cut)
+    v = vel.sample(n, rng=rng)
+    ang = production.sample_impact_angles_deg(n, rng=rng)
+    sc = scaling.scale_impactors(di, v, ang, target, impactor_density_kg_m3=impactor_density_kg_m3,
+                                 basin_variant=basin_variant, rng=rng)
+    return sc["final_diameter_m"], di
+
+
+def megabasin_npf(num_runs: int, *, kind_name: str, area_m2: float, rng, megabasin_m: float,
+                  basin_variant: str = "paper", block: int = 32, impactor_density_kg_m3: float = 2500.0,
+                  target=None) -> dict:
+    """N_pf [km^-2] of the first and second megabasin of `num_runs` unbounded runs.
+
+    Candidates arrive as a Poisson process in N_pf with rate ``A N(>D_cut)/N(>10 km)``
+    per km^-2 (exponential gaps); each run draws blocks of `block` candidates until it has
+    two megabasins, so nothing is censored.
+    """
+    target = target or scaling.get_target("lunar-hard-rock")
+    sfd, vel = population(kind_name)
+    d_cut = candidate_impactor_min_m(target, vel, megabasin_m=megabasin_m,
+                                     impactor_density_kg_m3=impactor_density_kg_m3)
+    rate = production.expected_impactor_count(1.0, area_m2, sfd, d_min_m=d_cut)
+    n = int(num_runs)
+    found = [np.full(n, np.nan), np.full(n, np.nan)]
+    clock = np.zeros(n)
+    todo = np.arange(n)
+    while todo.size:
+        m = todo.size
+        times = clock[todo, None] + np.cumsum(rng.exponential(1.0 / rate, size=(m, block)), axis=1)
+        dc, _ = _draw_candidates(m * block, sfd=sfd, vel=vel, d_cut=d_cut, target=target, rng=rng,
+                                 basin_variant=basin_variant, impactor_density_kg_m3=impactor_density_kg_m3)
+        mega = dc.reshape(m, block) > megabasin_m
+        for j in range(block):
+            hit = mega[:, j]
+            for slot in (0, 1):
+                take = hit & np.isnan(found[slot][todo])
+                found[slot][todo[take]] = times[take, j]
+                hit = hit & ~take
+        clock[todo] = times[:, -1]
+        todo = todo[np.isnan(found[1][todo])]
+    return {"first_npf": found[0], "second_npf": found[1], "candidate_impactor_min_m": d_cut,
+            "candidates_per_npf_km2": rate}
+
+
 def basin_statistics(levels_per_km2, num_runs: int, *, kind_name: str, area_m2: float, allowed: int,
-                     megabasin_m: float, seed: int = 1, basin_variant: str = "paper",
-                     horizon_per_km2: float | None = None) -> dict:
-    """Fraction of runs with at most `allowed` megabasins at each level, and the mean N_pf of
-    the first and second megabasin (uncensored: drawn up to `horizon_per_km2`, default 10x the
-    largest level, and runs that reach the horizon without one are counted and reported).
+                     megabasin_m: float, seed: int = 1, basin_variant: str = "paper") -> dict:
+    """Fraction of runs with at most `allowed` megabasins at each level (`num_runs` runs per
+    level), and the mean N_pf of the first and second megabasin (:func:`megabasin_npf`,
+    `num_runs` unbounded runs).
 
     Each level has its own stream ``default_rng(SeedSequence([seed, 7, i]))``; the
-    horizon draw uses ``[seed, 8]``.
+    unbounded runs use ``[seed, 8]``.
     """
     from ctem.study.stats import binomial_fraction
 
@@ -126,21 +168,18 @@ def basin_statistics(levels_per_km2, num_runs: int, *, kind_name: str, area_m2: 
         rows.append({"level_per_km2": level, "runs": int(num_runs), "satisfied": ok,
                      **binomial_fraction(ok, int(num_runs)),
                      "mean_megabasins": float(d["num_megabasins"].mean())})
-    horizon = horizon_per_km2 or 10.0 * max(levels)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 8]))
-    d = draw_runs(horizon, num_runs, kind_name=kind_name, area_m2=area_m2, rng=rng,
-                  megabasin_m=megabasin_m, basin_variant=basin_variant)
-    out = {"levels": rows, "horizon_per_km2": horizon, "basin_variant": basin_variant,
-           "candidate_impactor_min_m": d["candidate_impactor_min_m"]}
+    t = megabasin_npf(num_runs, kind_name=kind_name, area_m2=area_m2, rng=rng, megabasin_m=megabasin_m,
+                      basin_variant=basin_variant)
+    out = {"levels": rows, "basin_variant": basin_variant, "runs": int(num_runs),
+           "candidate_impactor_min_m": t["candidate_impactor_min_m"],
+           "candidates_per_npf_km2": t["candidates_per_npf_km2"]}
     for key in ("first_npf", "second_npf"):
-        t = d[key]
-        ok = np.isfinite(t)
-        out[f"mean_{key}_per_km2"] = float(t[ok].mean()) if ok.any() else float("nan")
-        out[f"sem_{key}_per_km2"] = float(t[ok].std(ddof=1) / np.sqrt(ok.sum())) if ok.sum() > 1 else float("nan")
-        out[f"censored_{key}"] = int((~ok).sum())
-    out["megabasin_impactor_m"] = d["megabasin_impactor_m"]
-    out["megabasin_diameter_m"] = d["megabasin_diameter_m"]
+        v = t[key]
+        out[f"mean_{key}_per_km2"] = float(v.mean())
+        out[f"median_{key}_per_km2"] = float(np.median(v))
+        out[f"sem_{key}_per_km2"] = float(v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
     return out
 
 
-__all__ = ["population", "candidate_impactor_min_m", "draw_runs", "basin_statistics"]
+__all__ = ["population", "candidate_impactor_min_m", "draw_runs", "megabasin_npf", "basin_statistics"]
