@@ -30,6 +30,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ctem.errors import UserError
+from ctem.io import atomic_write_text
 from ctem.schema import check_value, read_toml, suggest
 
 
@@ -201,7 +202,6 @@ def load_countability(path) -> CountabilityParams:
 
 def write_countability(path, params: CountabilityParams) -> None:
     """Write `params` to `path` atomically as countability TOML."""
-    from ctem.io import atomic_write_text
 
     atomic_write_text(path, params.to_toml())
 

@@ -16,6 +16,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from ctem.errors import UserError
 
@@ -71,8 +72,6 @@ def lola_catalog():
     ``diameter_m``; 5185 craters with D >= 20 km over the whole Moon
     (:data:`MOON_AREA_M2`).
     """
-    import pandas as pd
-
     t = pd.read_csv(path("LolaLargeLunarCraterCatalog.csv"))
     return pd.DataFrame({"longitude_deg": t["Lon"], "latitude_deg": t["Lat"],
                          "diameter_m": t["Diam_km"] * KM_M})
@@ -81,15 +80,11 @@ def lola_catalog():
 def highlands_diameters():
     """Crater diameters of the lunar highlands outside the maria and SPA (the paper's
     regional data set, about 2e7 km^2). DataFrame with ``diameter_m``."""
-    import pandas as pd
-
     t = pd.read_csv(path("NonMareNonSpa-Highlands.csv"))
     return pd.DataFrame({"diameter_m": t.iloc[:, 0].to_numpy(float) * KM_M})
 
 
 def _table(name, columns, **kw):
-    import pandas as pd
-
     arr = np.loadtxt(path(name), **kw)
     return pd.DataFrame(arr, columns=columns)
 

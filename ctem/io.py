@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import io as _io
 import json
 import math
 import os
@@ -18,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+import tifffile
 
 from ctem.catalog import COUNTS, COUNTS_COLUMNS, COUNTS_OPTIONAL, TRUTH_COLUMNS
 from ctem.errors import UserError
@@ -128,9 +131,7 @@ def save_figure(fig, path, *, dpi: int) -> Path:
     No "Software" stamp in the PNG, so that the same figure gives the same bytes whatever
     the matplotlib version. Returns the path.
     """
-    import io as _io
-
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # heavy, and only where a figure is drawn
 
     path = Path(path)
     buf = _io.BytesIO()
@@ -149,10 +150,6 @@ def write_dem(path, elevation_m) -> None:
     The bytes depend only on the values (no timestamps), so the same surface gives
     a byte-identical file.
     """
-    import io as _io
-
-    import tifffile
-
     arr = np.ascontiguousarray(elevation_m, dtype=np.float32)
     if arr.ndim != 2:
         raise UserError(f"dem: must be a 2-D grid (got shape {arr.shape})")
@@ -169,8 +166,6 @@ def read_dem(path) -> np.ndarray:
     UserError
         If the file is missing, not a TIFF, not 2-D, or holds non-finite values.
     """
-    import tifffile
-
     path = Path(path)
     if not path.is_file():
         raise UserError(f"dem: {path} does not exist")
@@ -479,10 +474,6 @@ def read_csv_table(path, what: str):
     Refused: a missing file or a folder, an unreadable file, bytes that are not UTF-8
     (the files of interfaces.md are UTF-8 text), an empty file, a malformed CSV.
     """
-    import io as _io
-
-    import pandas as pd
-
     path = Path(path)
     text = read_text(path, what=what)
     if "\x00" in text:
@@ -503,8 +494,6 @@ def _require_columns(table, required, path, what):
 
 
 def _require_numeric(table, cols, path, what, *, positive=()):
-    import pandas as pd
-
     for col in cols:
         vals = pd.to_numeric(table[col], errors="coerce")
         bad = vals.isna() & table[col].notna() | ~np.isfinite(vals.fillna(0.0))
@@ -554,8 +543,6 @@ def cell_text(value) -> str:
 def check_confidence(table, path) -> None:
     """Refuse a counts ``confidence`` (when the column exists) that is not a number in
     [0, 1]; an empty cell is allowed (no confidence given). Converts the column to float."""
-    import pandas as pd
-
     if "confidence" not in table.columns:
         return
     vals = pd.to_numeric(table["confidence"], errors="coerce")
@@ -612,8 +599,6 @@ def read_truth(path):
     folder holds ``config.toml``) is read only from a complete run
     (:func:`require_complete_run`).
     """
-    import pandas as pd
-
     path = Path(path)
     if (path if path.is_dir() else path.parent).joinpath("config.toml").is_file():
         require_complete_run(path if path.is_dir() else path.parent)
@@ -651,8 +636,6 @@ def read_number_columns(path, *, names, what: str) -> np.ndarray:
     """
     path = Path(path)
     text = read_text(path, what=what)
-    import io as _io
-
     try:
         arr = np.loadtxt(_io.StringIO(text), ndmin=2, dtype=float)
     except ValueError as exc:
@@ -692,7 +675,7 @@ def write_truth(path, table) -> None:
 
 
 def _write_parquet_chunks(fh, table) -> None:
-    import pyarrow as pa
+    import pyarrow as pa  # only where a Parquet truth is written
     import pyarrow.parquet as pq
 
     schema = pa.Schema.from_pandas(table.iloc[:0], preserve_index=False)

@@ -23,6 +23,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from ctem.errors import UserError
 from ctem.io import cell_text, read_csv_table, save_figure
@@ -99,8 +100,6 @@ def rplot_table(diameter_m, area_m2: float, *, bin_centre: bool = False):
     >>> round(float(t["r"][0]), 4)
     4.1718
     """
-    import pandas as pd
-
     d = _check(diameter_m, area_m2)
     if d.size == 0:
         return pd.DataFrame({c: np.array([], dtype=float if c not in ("n", "n_cumulative") else int)
@@ -148,8 +147,6 @@ def read_crater_list(path) -> np.ndarray:
     UserError
         Missing file, no diameter column, or a non-positive / non-numeric diameter.
     """
-    import pandas as pd
-
     path = Path(path)
     table = read_csv_table(path, "catalog")
     if "diameter_m" in table.columns:
@@ -188,7 +185,7 @@ def plot_rplot(series, path, *, title: str = "", reference=None, bin_centre: boo
     bin_centre : bool
         As in :func:`rplot_table`.
     """
-    import matplotlib
+    import matplotlib  # heavy, and only where a figure is drawn
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
