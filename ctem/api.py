@@ -123,7 +123,7 @@ def match(runs, counts, *, position_tolerance: float | None = None, diameter_fac
     """
     import pandas as pd
 
-    from calibration import match as cmatch
+    from calibration import match as cmatch  # the engine's modules never import calibration
     from calibration import pipeline
 
     surfaces = [cmatch.load_surface(_run_dir(r)) for r in _as_list(runs)]
@@ -165,7 +165,7 @@ def fit(matches, out=None, *, method: str = "binned", num_bootstrap: int = 200, 
     """
     import pandas as pd
 
-    from calibration import curves, pipeline
+    from calibration import curves, pipeline  # the engine's modules never import calibration
 
     if not isinstance(matches, pd.DataFrame):
         matches = pipeline.read_matches_files(_as_list(matches))

@@ -102,7 +102,7 @@ def sinus_medii_report(series: list, final_diameters_m, area_m2: float, num_impa
 
 def plot_validation(report: dict, path) -> None:
     """``validation.png``: our R beside Gault's in the five bins, and R_10_60 over the run."""
-    import matplotlib
+    import matplotlib  # heavy, and only where a figure is drawn
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
