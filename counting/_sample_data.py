@@ -84,19 +84,28 @@ def synthetic_crater_dem(n, pixel_size_m, craters_px, *, rng, roughness_m=0.5):
     return z
 
 
-def make_sample_package(directory, *, seed=2015) -> Path:
-    """Write the sample counting package into `directory`; return the folder."""
+def make_sample_package(directory, *, seed=2015, pixel_size_m=SAMPLE_PIXEL_SIZE_M,
+                        grid_size=SAMPLE_GRID_SIZE) -> Path:
+    """Write the sample counting package into `directory`; return the folder.
+
+    `pixel_size_m` [m] and `grid_size` [px] change the scale (e.g. 1.25e-3 for a
+    Gault-style sandbox) and the size; the craters keep their size in pixels (their
+    positions scale with the grid).
+    """
     from ctem import io as ctem_io
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    z = synthetic_crater_dem(SAMPLE_GRID_SIZE, SAMPLE_PIXEL_SIZE_M, SAMPLE_CRATERS_PX,
-                             rng=np.random.default_rng(seed))
+    scale = grid_size / SAMPLE_GRID_SIZE
+    craters = [(r * scale, c * scale, d) for r, c, d in SAMPLE_CRATERS_PX]
+    # Roughness 0.05 pixel: 0.5 m on the 10 m sample, as before; the same look at any scale.
+    z = synthetic_crater_dem(grid_size, pixel_size_m, craters, rng=np.random.default_rng(seed),
+                             roughness_m=0.05 * pixel_size_m)
     ctem_io.write_dem(directory / "dem.tif", z)
     ctem_io.write_surface_json(directory / "surface.json", {
-        "pixel_size_m": SAMPLE_PIXEL_SIZE_M, "shape": [SAMPLE_GRID_SIZE, SAMPLE_GRID_SIZE],
+        "pixel_size_m": pixel_size_m, "shape": [grid_size, grid_size],
         "periodic": True, "surface_id": "sample-0001",
-        "smallest_counted_diameter_m": 10.0 * SAMPLE_PIXEL_SIZE_M,
+        "smallest_counted_diameter_m": 10.0 * pixel_size_m,
     })
     return directory
 

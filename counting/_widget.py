@@ -1,21 +1,18 @@
-"""napari dock widget: turns viewer events into :class:`counting.session.CountingSession` calls.
+"""napari dock widget: turns viewer events into :class:`counting.gestures.Gestures` calls.
 
 A thin adapter. Every decision about marks (validation, wrapping, undo, saving) is made
-by the session; file formats by :mod:`counting.io`; the shading by
-:mod:`counting.hillshade`. This module owns only layers, controls, mouse gestures and
-key bindings. World coordinates are metres ``(y_m, x_m)``: image layers are scaled by
-the pixel size and the marks layer has unit scale.
+by the session; what a press, drag or key does by :mod:`counting.gestures`; file formats
+by :mod:`counting.io`; the shading by :mod:`counting.hillshade`; sizes are written by
+:mod:`counting.units`. This module owns only layers, controls, the binding of mouse and
+keys, and the guards that keep napari's own Points tools away from the marks. napari's
+world coordinates are ``(y, x)`` [m]; they are swapped to ``(x, y)`` here, at the edge.
 
-Tools (and their keys, bound in code on the viewer and on the marks layer, released
-when the widget closes): ``R`` three clicks on the rim, ``D`` drag from centre to
-rim, ``E`` edit (drag a mark's inside to move it, its rim to resize it), ``Z``
-pan/zoom, ``Space`` (held) pans with any tool. ``Escape`` cancels the gesture and the selection, ``Delete``/``Backspace``
-deletes the selected mark, ``Control-Z`` undoes and ``Control-Shift-Z`` redoes.
+Keys (bound in code on the viewer and on the marks layer, released when the widget
+closes): see :data:`KEYS` and docs/counting.md.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -31,37 +28,48 @@ from magicgui.widgets import (
 )
 from napari.viewer import Viewer
 
-from counting._reader import (
-    ELEVATION_LAYER,
-    HILLSHADE_LAYER,
-    METADATA_KEY,
-    package_layer_data,
-)
-from counting.geometry import circle_from_centre_and_rim, circle_through_three_points
-from counting.hillshade import hillshade
-from counting.io import export_counts, export_diam, load_package
-from counting.session import CountingSession
+from counting._reader import ELEVATION_LAYER, HILLSHADE_LAYER, METADATA_KEY, package_layer_data
+from counting.gestures import TOOLS, Change, Gestures, preview_size_text, zoom_warning
+from counting.hillshade import HillshadeRenderer, contrast_limits
+from counting.io import export_counts, export_diam, export_scc, load_package
+from counting.session import CRATER_CLASSES, CountingSession
+from counting.units import format_area, format_length
 from ctem.errors import UserError
 
 MARKS_LAYER = "crater marks"
 GUIDE_LAYER = "guide"
+AREA_LAYER = "counting area"
 
-#: Tools: value -> label shown in the tool menu.
-TOOLS = {
-    "rim": "three clicks on the rim (R)",
-    "drag": "drag centre to rim (D)",
-    "edit": "select, move, resize (E)",
-    "pan": "pan / zoom (Z)",
-}
-
-#: Colours of the marks [RGBA].
+#: Colours [RGBA].
 MARK_COLOUR = (1.0, 0.85, 0.0, 1.0)
 SMALL_MARK_COLOUR = (1.0, 0.45, 0.0, 1.0)
 SELECTED_COLOUR = (0.0, 1.0, 1.0, 1.0)
-GUIDE_COLOUR = (0.4, 1.0, 0.4, 0.8)
+GUIDE_COLOUR = (0.4, 1.0, 0.4, 0.9)
+AREA_COLOUR = (0.3, 0.6, 1.0, 1.0)
 
-#: The rim of a mark, for the edit tool, is within this fraction of its radius.
-RIM_GRAB_FRACTION = 0.2
+#: Ring line width [screen px], the same at every zoom and for every size.
+RING_WIDTH_PX = 2.0
+#: Smallest drawn ring [screen px]: marks and the guide stay visible when zoomed out.
+MIN_RING_PX = 7.0
+#: A press this close to a ring, in screen pixels, still picks its mark (edit tool).
+GRAB_PX = 4.0
+#: Width of the dock [px]: fixed, so that no message can resize the canvas.
+DOCK_WIDTH_PX = 360
+#: Waits before the expensive updates run, after the last change [ms].
+SHADING_DEBOUNCE_MS = 60
+PANEL_DEBOUNCE_MS = 400
+
+#: Confidence keys: key -> confidence (0 clears it).
+CONFIDENCE_KEYS = {"1": 0.2, "2": 0.4, "3": 0.6, "4": 0.8, "5": 1.0, "0": None}
+#: Class keys: key -> class (X clears it).
+CLASS_KEYS = {"F": "fresh", "W": "degraded", "G": "ghost", "S": "secondary", "X": None}
+#: napari Points keys with no use here: bound to a message so they do nothing else.
+BLOCKED_KEYS = ("Control-A", "Shift-A", "Control-C", "Control-V", "T", "Q")
+NO_NAPARI_TOOLS = ("napari's own point tools are off here: mark with R or D, edit with E, "
+                   "delete with Del")
+
+#: Class choices of the panel: (label, value).
+CLASS_CHOICES = [("(none)", "")] + [(c, c) for c in CRATER_CLASSES]
 
 
 class CountingWidget(Container):
@@ -78,26 +86,30 @@ class CountingWidget(Container):
         self._viewer = viewer
         self.package = None
         self.session = None
+        self.gestures = None
         self.marks_layer = None
         self.guide_layer = None
-        self.tool = "rim"
-        self.selected_id = None
-        self._rim_points_m: list[tuple[float, float]] = []
-        self._preview = None          # (y_m, x_m, diameter_m) of the circle being drawn
-        self._cursor_m = None
+        self.area_layer = None
+        self._renderer = None
         self._bound_keys: list[tuple[object, str, object]] = []
+        self._writing_layers = False
+        self._panning = False
+        self._last_canvas_size = None
+        self._released = False
 
         self.package_label = Label(label="Package", value="(none: open a package or DEM)")
         self.counter_edit = LineEdit(label="Counter")
         self.start_button = PushButton(text="Start / resume session")
         self.tool_combo = ComboBox(label="Tool", choices=[(v, k) for k, v in TOOLS.items()],
                                    value="rim")
-        self.confidence_check = CheckBox(text="Record confidence", value=False)
-        self.confidence_spin = FloatSpinBox(label="Confidence", min=0.0, max=1.0, step=0.25,
+        self.confidence_check = CheckBox(text="Record confidence (keys 1-5, 0 clears)", value=False)
+        self.confidence_spin = FloatSpinBox(label="Confidence", min=0.0, max=1.0, step=0.2,
                                             value=1.0)
+        self.class_combo = ComboBox(label="Class (F W G S, X)", choices=CLASS_CHOICES, value="")
         self.undo_button = PushButton(text="Undo (Ctrl-Z)")
         self.redo_button = PushButton(text="Redo (Ctrl-Shift-Z)")
         self.delete_button = PushButton(text="Delete selected (Del)")
+        self.clear_area_button = PushButton(text="Whole surface as counting area")
         self.azimuth_slider = FloatSlider(label="Sun azimuth [deg]", min=0.0, max=360.0,
                                           value=315.0)
         self.sun_elevation_slider = FloatSlider(label="Sun elevation [deg]", min=1.0, max=90.0,
@@ -107,48 +119,94 @@ class CountingWidget(Container):
         self.contrast_spin = FloatSpinBox(label="Contrast clip [%]", min=0.0, max=20.0, step=0.5,
                                           value=0.5)
         self.elevation_check = CheckBox(text="Show raw elevation", value=False)
+        self.ids_check = CheckBox(text="Show mark ids", value=True)
         self.export_csv_button = PushButton(text="Export counts CSV…")
         self.export_diam_button = PushButton(text="Export craterstats .diam…")
+        self.export_scc_button = PushButton(text="Export craterstats .scc…")
+        self.readout_label = Label(label="Cursor", value="")
+        self.count_label = Label(label="Marks", value="")
         self.status_label = Label(label="Status", value="")
 
         self.extend([
             self.package_label, self.counter_edit, self.start_button, self.tool_combo,
-            self.confidence_check, self.confidence_spin, self.undo_button, self.redo_button,
-            self.delete_button, self.azimuth_slider, self.sun_elevation_slider,
-            self.exaggeration_spin, self.contrast_spin, self.elevation_check,
-            self.export_csv_button, self.export_diam_button, self.status_label,
+            self.confidence_check, self.confidence_spin, self.class_combo, self.undo_button,
+            self.redo_button, self.delete_button, self.clear_area_button, self.azimuth_slider,
+            self.sun_elevation_slider, self.exaggeration_spin, self.contrast_spin,
+            self.elevation_check, self.ids_check, self.export_csv_button,
+            self.export_diam_button, self.export_scc_button, self.readout_label,
+            self.count_label, self.status_label,
         ])
+        self._build_fixed_layout()
         self.start_button.changed.connect(lambda: self._guard(self.start_session))
-        self.tool_combo.changed.connect(lambda value: self.set_tool(value))
+        self.tool_combo.changed.connect(lambda value: self._guard(self.set_tool, value))
         self.undo_button.changed.connect(lambda: self._guard(self.undo))
         self.redo_button.changed.connect(lambda: self._guard(self.redo))
         self.delete_button.changed.connect(lambda: self._guard(self.delete_selected))
+        self.clear_area_button.changed.connect(lambda: self._guard(self.clear_area))
         self.confidence_spin.changed.connect(lambda: self._guard(self._on_confidence_changed))
+        self.confidence_check.changed.connect(lambda: self._guard(self._on_confidence_changed))
+        self.class_combo.changed.connect(lambda: self._guard(self._on_class_changed))
         for w in (self.azimuth_slider, self.sun_elevation_slider, self.exaggeration_spin,
                   self.contrast_spin):
-            w.changed.connect(lambda: self._guard(self.update_shading))
+            w.changed.connect(self._schedule_shading)
         self.elevation_check.changed.connect(lambda: self._on_elevation_toggled())
-        self.export_csv_button.changed.connect(lambda: self._guard(self._on_export_csv))
-        self.export_diam_button.changed.connect(lambda: self._guard(self._on_export_diam))
+        self.ids_check.changed.connect(lambda: self._refresh())
+        self.export_csv_button.changed.connect(lambda: self._guard(self._on_export, ".csv"))
+        self.export_diam_button.changed.connect(lambda: self._guard(self._on_export, ".diam"))
+        self.export_scc_button.changed.connect(lambda: self._guard(self._on_export, ".scc"))
         viewer.layers.events.inserted.connect(self._on_layer_inserted)
+        viewer.layers.events.removed.connect(self._on_layer_removed)
+        viewer.layers.selection.events.active.connect(self._on_active_changed)
+        viewer.camera.events.zoom.connect(self._on_zoom)
         self.native.destroyed.connect(self._on_destroyed)
+        self._watch_canvas_resize()
         self._adopt_from_layers()
 
-    # ------------------------------------------------------------ small helpers
-    def _input_state(self) -> dict:
-        """The controls' values as a plain dict."""
-        return {
-            "counter": self.counter_edit.value.strip(),
-            "tool": self.tool_combo.value,
-            "confidence": self.confidence_spin.value if self.confidence_check.value else None,
-            "azimuth_deg": self.azimuth_slider.value,
-            "elevation_deg": self.sun_elevation_slider.value,
-            "vertical_exaggeration": self.exaggeration_spin.value,
-            "contrast_clip_percent": self.contrast_spin.value,
-        }
+    # ------------------------------------------------------------ layout
+    def _build_fixed_layout(self):
+        """A dock of fixed width with wrapping labels, the table and the live panel."""
+        from qtpy.QtCore import QTimer
 
+        from counting._panel import MarksTable, SfdPanel
+
+        for label in (self.package_label, self.readout_label, self.count_label, self.status_label):
+            label.native.setWordWrap(True)
+        self.status_label.native.setMinimumHeight(4 * self.status_label.native.fontMetrics().height())
+        self.table = MarksTable(on_pick=lambda mark_id: self._guard(self.centre_on, mark_id))
+        self.panel = SfdPanel()
+        self.native.layout().addWidget(self.table.view)
+        self.native.layout().addWidget(self.panel.canvas)
+        self.native.setFixedWidth(DOCK_WIDTH_PX)
+        self._shading_timer = QTimer(self.native)
+        self._shading_timer.setSingleShot(True)
+        self._shading_timer.setInterval(SHADING_DEBOUNCE_MS)
+        self._shading_timer.timeout.connect(lambda: self._guard(self.update_shading))
+        self._panel_timer = QTimer(self.native)
+        self._panel_timer.setSingleShot(True)
+        self._panel_timer.setInterval(PANEL_DEBOUNCE_MS)
+        self._panel_timer.timeout.connect(self.update_panel)
+
+    def _watch_canvas_resize(self):
+        canvas = getattr(getattr(self._viewer.window, "_qt_viewer", None), "canvas", None)
+        scene = getattr(canvas, "_scene_canvas", None)
+        if scene is not None:
+            scene.events.resize.connect(self._on_canvas_resized)
+            self._last_canvas_size = tuple(scene.size)
+
+    def _on_canvas_resized(self, event=None):
+        """Keep the same part of the surface in view when the window is resized."""
+        size = tuple(event.size) if event is not None else None
+        old = self._last_canvas_size
+        self._last_canvas_size = size
+        if self.package is None or not old or not size or min(old) <= 0 or min(size) <= 0:
+            return
+        ratio = min(size[0] / old[0], size[1] / old[1])
+        if ratio > 0 and ratio != 1.0:
+            self._viewer.camera.zoom = self._viewer.camera.zoom * ratio
+
+    # ------------------------------------------------------------ small helpers
     def _guard(self, func, *args):
-        """Run a handler; show a UserError in the status line and napari's notifications."""
+        """Run a handler; show a UserError in the status line (no pop-up)."""
         try:
             return func(*args)
         except UserError as exc:
@@ -156,16 +214,25 @@ class CountingWidget(Container):
             return None
 
     def _report(self, message, *, warning=False):
+        colour = "#ff9a3c" if warning else ""
+        self.status_label.native.setStyleSheet(f"color: {colour}" if colour else "")
         self.status_label.value = message
         self._viewer.status = message
-        if warning:
-            from napari.utils.notifications import show_warning
-
-            show_warning(message)
 
     @property
     def _pixel_size_m(self):
         return self.package.surface.pixel_size_m
+
+    @property
+    def tool(self):
+        return self.gestures.tool if self.gestures is not None else self.tool_combo.value
+
+    @property
+    def selected_id(self):
+        return self.gestures.selected_id if self.gestures is not None else None
+
+    def _screen_px_per_m(self):
+        return float(self._viewer.camera.zoom)
 
     # ------------------------------------------------------------ package
     def load_package(self, path, *, pixel_size_m=None):
@@ -174,11 +241,11 @@ class CountingWidget(Container):
         for name in (HILLSHADE_LAYER, ELEVATION_LAYER):
             if name in self._viewer.layers:
                 self._viewer.layers.remove(name)
-        state = self._input_state()
         self.package = package
         for data, kwargs, _kind in package_layer_data(
-                package, azimuth_deg=state["azimuth_deg"], elevation_deg=state["elevation_deg"],
-                vertical_exaggeration=state["vertical_exaggeration"]):
+                package, azimuth_deg=self.azimuth_slider.value,
+                elevation_deg=self.sun_elevation_slider.value,
+                vertical_exaggeration=self.exaggeration_spin.value):
             self._viewer.add_image(data, **kwargs)
         self._adopt(package)
         return package
@@ -186,8 +253,10 @@ class CountingWidget(Container):
     def _adopt(self, package):
         self.package = package
         s = package.surface
+        self._renderer = HillshadeRenderer(package.elevation_m, s.pixel_size_m, periodic=s.periodic)
         self.package_label.value = (f"{s.surface_id}: {s.shape[0]} x {s.shape[1]} px of "
-                                    f"{s.pixel_size_m:g} m")
+                                    f"{format_length(s.pixel_size_m)}; smallest countable "
+                                    f"{format_length(s.min_countable_diameter_m)}")
         _show_scale_bar(self._viewer)
         self.update_shading()
         self._viewer.reset_view()
@@ -203,6 +272,9 @@ class CountingWidget(Container):
 
     def _on_layer_inserted(self, event):
         layer = event.value
+        if layer in (self.marks_layer, self.guide_layer, self.area_layer):
+            self._hide_napari_controls(layer)
+            return
         info = getattr(layer, "metadata", {}).get(METADATA_KEY)
         if info and info.get("role") == "hillshade" and (
                 self.package is None or str(self.package.dem_path) != info["dem_path"]):
@@ -217,24 +289,79 @@ class CountingWidget(Container):
         # the one the reader was given.
         self._adopt(load_package(info["dem_path"], pixel_size_m=info["pixel_size_m"]))
 
+    # ------------------------------------------------------------ guards on napari's tools
+    def _on_layer_removed(self, event):
+        """The trash button (or any removal) of a layer of ours: put it straight back."""
+        layer = event.value
+        if self._released or self.session is None:
+            return
+        if layer in (self.marks_layer, self.guide_layer, self.area_layer):
+            self._viewer.layers.append(layer)
+            self._viewer.layers.selection.active = self.marks_layer
+            self._report(f"'{layer.name}' cannot be removed while you count; your "
+                         f"{len(self.session)} marks are all saved in {self.session.counts_path.name}",
+                         warning=True)
+
+    def _on_active_changed(self, event=None):
+        """Keep the marks layer active, so that the mouse and keys always reach the session."""
+        if self._released or self.session is None or self.marks_layer is None:
+            return
+        if self.marks_layer in self._viewer.layers and \
+                self._viewer.layers.selection.active is not self.marks_layer:
+            self._viewer.layers.selection.active = self.marks_layer
+
+    def _on_layer_mode(self, event=None):
+        """napari's add, select or transform mode on a layer of ours: back to pan_zoom."""
+        layer = getattr(event, "source", None)
+        for ours in (self.marks_layer, self.guide_layer, self.area_layer):
+            if ours is not None and ours.mode != "pan_zoom" and (layer is None or layer is ours):
+                ours.mode = "pan_zoom"
+                self._report(NO_NAPARI_TOOLS, warning=True)
+
+    def _on_layer_data(self, event=None):
+        """A change of a layer's points that did not come from the session: undo it."""
+        if self._writing_layers or getattr(event, "action", "changed") not in ("added", "removed",
+                                                                                 "changed"):
+            return
+        self._report(NO_NAPARI_TOOLS, warning=True)
+        self._refresh()
+
+    def _protect(self, layer):
+        layer.events.mode.connect(self._on_layer_mode)
+        layer.events.data.connect(self._on_layer_data)
+        layer.editable = True      # napari sets it; only pan_zoom is ever reached
+        self._hide_napari_controls(layer)
+
+    def _hide_napari_controls(self, layer):
+        """Hide what means nothing to a counter in napari's controls of `layer`."""
+        controls = getattr(getattr(self._viewer.window, "_qt_viewer", None), "controls", None)
+        widget = getattr(controls, "widgets", {}).get(layer) if controls is not None else None
+        if widget is None:
+            return
+        for name, value in vars(widget).items():
+            if name.endswith("_control") and name != "_opacity_blending_controls":
+                for row in value.get_widget_controls():
+                    for w in row:
+                        w.setVisible(False)
+            if name.endswith("_button"):
+                value.setVisible(False)
+
     # ------------------------------------------------------------ display
+    def _schedule_shading(self, *_):
+        self._shading_timer.start()
+
     def update_shading(self):
-        """Recompute the hillshade from the controls and set its contrast."""
+        """Re-light the hillshade from the controls and set its contrast."""
         if self.package is None or HILLSHADE_LAYER not in self._viewer.layers:
             return
-        state = self._input_state()
-        shade = hillshade(self.package.elevation_m, self._pixel_size_m,
-                          azimuth_deg=state["azimuth_deg"], elevation_deg=state["elevation_deg"],
-                          vertical_exaggeration=state["vertical_exaggeration"],
-                          periodic=self.package.surface.periodic)
+        shade = self._renderer.render(azimuth_deg=self.azimuth_slider.value,
+                                      elevation_deg=self.sun_elevation_slider.value,
+                                      vertical_exaggeration=self.exaggeration_spin.value)
         layer = self._viewer.layers[HILLSHADE_LAYER]
         layer.data = shade
-        clip = state["contrast_clip_percent"]
-        lo, hi = np.percentile(shade, [clip, 100.0 - clip])
-        if not hi > lo:
-            lo, hi = 0.0, 1.0
         layer.contrast_limits_range = (0.0, 1.0)
-        layer.contrast_limits = (float(lo), float(hi))
+        layer.contrast_limits = contrast_limits(shade, self.contrast_spin.value)
+        self._save_ui_state()
 
     def _on_elevation_toggled(self):
         if ELEVATION_LAYER in self._viewer.layers:
@@ -244,6 +371,22 @@ class CountingWidget(Container):
         if ELEVATION_LAYER in self._viewer.layers:
             self.elevation_check.value = self._viewer.layers[ELEVATION_LAYER].visible
 
+    def _on_zoom(self, event=None):
+        """Ring widths stay RING_WIDTH_PX on screen; warn when zoomed out too far."""
+        if self.marks_layer is None:
+            return
+        world_per_px = 1.0 / max(self._screen_px_per_m(), 1e-300)
+        self._writing_layers = True
+        try:
+            for layer in (self.marks_layer, self.guide_layer):
+                layer.border_width = RING_WIDTH_PX * world_per_px
+            self.area_layer.edge_width = RING_WIDTH_PX * world_per_px
+        finally:
+            self._writing_layers = False
+        if self.gestures is not None:
+            self.gestures.grab_tolerance_m = GRAB_PX * world_per_px
+        self._update_readout()
+
     # ------------------------------------------------------------ session
     def start_session(self, counter=None):
         """Start or resume the session of `counter` (default: the Counter field)."""
@@ -251,85 +394,156 @@ class CountingWidget(Container):
             raise UserError("package: open a counting package (dem.tif + surface.json) first")
         if counter is not None:
             self.counter_edit.value = counter
-        counter = self._input_state()["counter"]
+        counter = self.counter_edit.value.strip()
         if self.session is not None:
             if self.session.counter == counter:
                 return self.session
             self.session.close()
-        self.session = CountingSession.open(self.package.surface, counter, self.package.directory)
+            self.session = None
+        session = CountingSession.open(self.package.surface, counter, self.package.directory)
+        self.session = session
+        self.gestures = Gestures(session)
         self.counter_edit.enabled = False
         self._ensure_layers()
         self._bind_keys()
-        self.set_tool(self.tool_combo.value)
+        self._restore_ui_state(session.ui_state)
+        self._on_zoom()
         self._refresh()
-        n = len(self.session)
+        self.update_panel()
+        n = len(session)
+        note = f"; {session.history_note}" if session.history_note else ""
         self._report(f"session of {counter}: {n} mark{'s' * (n != 1)} in "
-                     f"{self.session.counts_path.name}; every change is saved at once")
-        return self.session
+                     f"{session.counts_path.name}; every change is saved at once{note}")
+        return session
 
     def _ensure_layers(self):
-        if MARKS_LAYER not in self._viewer.layers:
+        if self.marks_layer is None:
             self.marks_layer = self._viewer.add_points(
                 np.empty((0, 2)), name=MARKS_LAYER, size=1.0, face_color=[0, 0, 0, 0],
-                border_color=[MARK_COLOUR], border_width=0.06, border_width_is_relative=True,
-                symbol="disc", units=("m", "m"))
+                border_color=[MARK_COLOUR], border_width=1.0, border_width_is_relative=False,
+                symbol="ring", units=("m", "m"), canvas_size_limits=(MIN_RING_PX, 1e6),
+                text={"string": "{mark_id}", "anchor": "upper_left", "size": 9,
+                      "color": "white"},
+                features={"mark_id": np.empty(0, dtype=int)})
             self.marks_layer.mouse_drag_callbacks.append(self._on_mouse_drag)
             self.marks_layer.mouse_move_callbacks.append(self._on_mouse_move)
-        self.marks_layer = self._viewer.layers[MARKS_LAYER]
-        if GUIDE_LAYER not in self._viewer.layers:
             self.guide_layer = self._viewer.add_points(
                 np.empty((0, 2)), name=GUIDE_LAYER, size=1.0, face_color=[0, 0, 0, 0],
-                border_color=[GUIDE_COLOUR], border_width=0.04, border_width_is_relative=True,
-                symbol="disc", opacity=0.8, units=("m", "m"))
-        self.guide_layer = self._viewer.layers[GUIDE_LAYER]
+                border_color=[GUIDE_COLOUR], border_width=1.0, border_width_is_relative=False,
+                symbol="ring", units=("m", "m"), canvas_size_limits=(MIN_RING_PX, 1e6))
+            self.area_layer = self._viewer.add_shapes(
+                name=AREA_LAYER, edge_color=[AREA_COLOUR], face_color=[0, 0, 0, 0], edge_width=1.0)
+            for layer in (self.marks_layer, self.guide_layer, self.area_layer):
+                self._protect(layer)
+            # The marks on top, so the mouse reaches them first.
+            self._viewer.layers.move(self._viewer.layers.index(self.marks_layer),
+                                     len(self._viewer.layers))
         self._viewer.layers.selection.active = self.marks_layer
 
     def _refresh(self):
-        """Copy the session's marks, the selection and the guides into the layers."""
+        """Copy the session's marks, the selection, the guides and the area into the layers."""
         if self.marks_layer is None or self.session is None:
             return
+        self.gestures.forget_missing_selection()
         marks = self.session.marks
-        if self.selected_id is not None and self.selected_id not in {m.mark_id for m in marks}:
-            self.selected_id = None
-        if marks:
-            data = np.array([[m.y_m, m.x_m] for m in marks])
-            sizes = np.array([m.diameter_m for m in marks])
-            colours = [SELECTED_COLOUR if m.mark_id == self.selected_id else
-                       SMALL_MARK_COLOUR if self.session.is_below_smallest(m.diameter_m) else
-                       MARK_COLOUR for m in marks]
-            self.marks_layer.data = data
-            self.marks_layer.size = sizes
-            self.marks_layer.border_color = colours
-        else:
-            self.marks_layer.data = np.empty((0, 2))
-        self.marks_layer.selected_data = set()
+        selected = self.gestures.selected_id
+        smallest = self.session.surface.min_countable_diameter_m
+        self._writing_layers = True
+        try:
+            layer = self.marks_layer
+            if marks:
+                ids = np.fromiter((m.mark_id for m in marks), dtype=np.int64, count=len(marks))
+                xyd = np.array([(m.y_m, m.x_m, m.diameter_m) for m in marks])
+                colours = np.tile(np.array(MARK_COLOUR), (len(marks), 1))
+                colours[xyd[:, 2] < smallest] = SMALL_MARK_COLOUR
+                colours[ids == (selected if selected is not None else -1)] = SELECTED_COLOUR
+                layer.data = xyd[:, :2]
+                layer.features = {"mark_id": ids}
+                layer.size = xyd[:, 2]
+                layer.border_color = colours
+            else:
+                layer.data = np.empty((0, 2))
+                layer.features = {"mark_id": np.empty(0, dtype=np.int64)}
+            layer.text.visible = bool(self.ids_check.value)
+            layer.selected_data = set()
+            polygon = self.session.area_polygon_m
+            shapes = [np.array([(y, x) for x, y in polygon])] if polygon else []
+            if len(self.area_layer.data) != len(shapes) or (
+                    shapes and not np.array_equal(self.area_layer.data[0], shapes[0])):
+                self.area_layer.data = []
+                if shapes:
+                    self.area_layer.add_polygons(shapes, edge_color=[AREA_COLOUR],
+                                                 face_color=[0, 0, 0, 0])
+        finally:
+            self._writing_layers = False
         self._refresh_guides()
         self.undo_button.enabled = self.session.can_undo
         self.redo_button.enabled = self.session.can_redo
-        self.delete_button.enabled = self.selected_id is not None
+        self.delete_button.enabled = selected is not None
+        self._update_count()
+        self.table.set_rows(marks, selected)
 
     def _refresh_guides(self):
-        if self.guide_layer is None or self.session is None:
+        if self.guide_layer is None or self.gestures is None:
             return
+        g = self.gestures
         pts, sizes = [], []
-        if self._cursor_m is not None and self.tool in ("rim", "drag") and self._preview is None:
-            pts.append(self._cursor_m)
+        if g.cursor_m is not None and g.tool in ("rim", "drag") and g.preview is None:
+            pts.append(g.cursor_m)
             sizes.append(self.session.surface.min_countable_diameter_m)
-        for y, x in self._rim_points_m:
-            pts.append((y, x))
+        for xy in g.rim_points_m + g.area_vertices_m:
+            pts.append(xy)
             sizes.append(2.0 * self._pixel_size_m)
-        if self._preview is not None:
-            pts.append(self._preview[:2])
-            sizes.append(max(self._preview[2], 1e-9))
-        self.guide_layer.data = np.array(pts) if pts else np.empty((0, 2))
-        if pts:
-            self.guide_layer.size = np.array(sizes)
+        if g.preview is not None and g.preview[2] > 0:
+            pts.append(g.preview[:2])
+            sizes.append(g.preview[2])
+        self._writing_layers = True
+        try:
+            self.guide_layer.data = np.array([(y, x) for x, y in pts]) if pts else np.empty((0, 2))
+            if pts:
+                self.guide_layer.size = np.array(sizes)
+        finally:
+            self._writing_layers = False
+        self._update_readout()
+
+    def _update_readout(self):
+        if self.package is None:
+            return
+        g = self.gestures
+        parts = []
+        if g is not None and g.cursor_m is not None:
+            x, y = g.cursor_m
+            parts.append(f"x {format_length(x)}, y {format_length(y)}")
+        size = preview_size_text(g.preview) if g is not None else ""
+        if size:
+            parts.append(size)
+        parts.append(f"guide ring: {format_length(self.package.surface.min_countable_diameter_m)}")
+        warning = zoom_warning(self.package.surface.min_countable_diameter_m,
+                               self._screen_px_per_m())
+        self.readout_label.value = "; ".join(parts) + (f"\n{warning}" if warning else "")
+        self.readout_label.native.setStyleSheet("color: #ff9a3c" if warning else "")
+
+    def _update_count(self):
+        s = self.session
+        inside = len(s.in_area())
+        area = "whole surface" if s.area_polygon_m is None else "counting area"
+        self.count_label.value = (f"{len(s)} marks; {inside} in the {area} of "
+                                  f"{format_area(s.area_m2)}")
+
+    def update_panel(self):
+        """Redraw the cumulative SFD and R-plot of the marks in the area (debounced)."""
+        if self.session is not None:
+            self.panel.draw([m.diameter_m for m in self.session.in_area()], self.session.area_m2)
 
     def _on_destroyed(self, *args):
         self.release()
 
     def release(self):
-        """Release key bindings and close the session (its time is saved)."""
+        """Save the settings, release key bindings, close the session (time and lock)."""
+        if self._released:
+            return
+        self._released = True
+        self._save_ui_state()
         for target, key, previous in reversed(self._bound_keys):
             try:
                 target.bind_key(key, previous, overwrite=True)
@@ -339,25 +553,102 @@ class CountingWidget(Container):
         if self.session is not None:
             self.session.close()
 
+    # ------------------------------------------------------------ settings kept with the session
+    def ui_state(self) -> dict:
+        """The view and the settings, as kept with the session for the next sitting."""
+        cam = self._viewer.camera
+        centre = tuple(cam.center)[-2:]
+        return {
+            "view": {"centre_m": [float(centre[1]), float(centre[0])], "zoom": float(cam.zoom)},
+            "lighting": {"azimuth_deg": self.azimuth_slider.value,
+                         "elevation_deg": self.sun_elevation_slider.value,
+                         "vertical_exaggeration": self.exaggeration_spin.value,
+                         "contrast_clip_percent": self.contrast_spin.value,
+                         "show_elevation": bool(self.elevation_check.value)},
+            "tool": self.tool,
+            "confidence": {"record": bool(self.confidence_check.value),
+                           "value": self.confidence_spin.value},
+            "crater_class": self.class_combo.value or None,
+            "show_ids": bool(self.ids_check.value),
+        }
+
+    def _save_ui_state(self, *, save=True):
+        if self.session is not None and not getattr(self, "_restoring", False):
+            self.session.set_ui_state(self.ui_state(), save=save)
+
+    def _restore_ui_state(self, state):
+        self._restoring = True
+        try:
+            light = state.get("lighting", {})
+            for widget, key in ((self.azimuth_slider, "azimuth_deg"),
+                                (self.sun_elevation_slider, "elevation_deg"),
+                                (self.exaggeration_spin, "vertical_exaggeration"),
+                                (self.contrast_spin, "contrast_clip_percent")):
+                if key in light:
+                    widget.value = light[key]
+            if "show_elevation" in light:
+                self.elevation_check.value = bool(light["show_elevation"])
+            conf = state.get("confidence", {})
+            if "value" in conf:
+                self.confidence_spin.value = conf["value"]
+            self.confidence_check.value = bool(conf.get("record", False))
+            self.class_combo.value = state.get("crater_class") or ""
+            self.ids_check.value = bool(state.get("show_ids", True))
+            self._shading_timer.stop()
+            self.update_shading()
+            self.set_tool(state.get("tool", self.tool_combo.value))
+            view = state.get("view")
+            if view:
+                x, y = view["centre_m"]
+                self._viewer.camera.center = (float(y), float(x))
+                self._viewer.camera.zoom = float(view["zoom"])
+        finally:
+            self._restoring = False
+        self._sync_new_mark_settings()
+
+    def _sync_new_mark_settings(self):
+        if self.gestures is not None:
+            self.gestures.new_confidence = (self.confidence_spin.value
+                                            if self.confidence_check.value else None)
+            self.gestures.new_class = self.class_combo.value or None
+
     # ------------------------------------------------------------ keys
     def key_bindings(self) -> dict:
         """Key -> handler, as bound on the viewer and on the marks layer."""
-        return {
-            "R": lambda *_: self.set_tool("rim"),
-            "D": lambda *_: self.set_tool("drag"),
-            "E": lambda *_: self.set_tool("edit"),
-            "Z": lambda *_: self.set_tool("pan"),
+        keys = {
+            "R": lambda *_: self._guard(self.set_tool, "rim"),
+            "D": lambda *_: self._guard(self.set_tool, "drag"),
+            "E": lambda *_: self._guard(self.set_tool, "edit"),
+            "A": lambda *_: self._guard(self.set_tool, "area"),
+            "Z": lambda *_: self._guard(self.set_tool, "pan"),
             "Escape": lambda *_: self.cancel_gesture(),
+            "Enter": lambda *_: self._guard(self._apply, "close_area"),
             "Delete": lambda *_: self._guard(self.delete_selected),
             "Backspace": lambda *_: self._guard(self.delete_selected),
             "Control-Z": lambda *_: self._guard(self.undo),
             "Control-Shift-Z": lambda *_: self._guard(self.redo),
+            "N": lambda *_: self._guard(self.step_selection, +1),
+            "P": lambda *_: self._guard(self.step_selection, -1),
+            "=": lambda *_: self._guard(self._apply, "grow", 1.05),
+            "-": lambda *_: self._guard(self._apply, "grow", 1.0 / 1.05),
+            "Shift-=": lambda *_: self._guard(self._apply, "grow", 1.25),
+            "Shift--": lambda *_: self._guard(self._apply, "grow", 1.0 / 1.25),
             "Space": self._hold_to_pan,
         }
+        for key, (dx, dy) in {"Left": (-1, 0), "Right": (1, 0), "Up": (0, -1), "Down": (0, 1)}.items():
+            keys[key] = lambda *_, dx=dx, dy=dy: self._guard(self._apply, "nudge", dx, dy)
+            keys[f"Shift-{key}"] = lambda *_, dx=dx, dy=dy: self._guard(self._apply, "nudge",
+                                                                        10 * dx, 10 * dy)
+        for key, conf in CONFIDENCE_KEYS.items():
+            keys[key] = lambda *_, conf=conf: self._guard(self.set_confidence, conf)
+        for key, cls_ in CLASS_KEYS.items():
+            keys[key] = lambda *_, cls_=cls_: self._guard(self.set_class, cls_)
+        for key in BLOCKED_KEYS:
+            keys[key] = lambda *_: self._report(NO_NAPARI_TOOLS, warning=True)
+        return keys
 
     def _hold_to_pan(self, *_):
-        """While Space is held the mouse pans, whatever the tool (napari's own hold-to-pan
-        does nothing here: the marks layer is always in napari's pan_zoom mode)."""
+        """While Space is held the mouse pans, whatever the tool."""
         self._panning = True
         if self.marks_layer is not None:
             self.marks_layer.mouse_pan = True
@@ -371,217 +662,199 @@ class CountingWidget(Container):
             return
         for key, func in self.key_bindings().items():
             # The marks layer's own keymap comes first in napari's chain, so bind there
-            # too, or napari's Points shortcuts (Delete, Z, ...) would shadow ours.
+            # too, or napari's Points shortcuts (2 = add, Delete, ...) would act instead.
             for target in (self._viewer, self.marks_layer):
                 previous = target.bind_key(key, func, overwrite=True)
                 self._bound_keys.append((target, key, previous))
 
     # ------------------------------------------------------------ tools and edits
     def set_tool(self, tool):
-        """Switch tool: ``rim``, ``drag``, ``edit`` or ``pan``."""
+        """Switch tool: ``rim``, ``drag``, ``edit``, ``area`` or ``pan``."""
         if tool not in TOOLS:
             raise UserError(f"tool: must be one of {', '.join(TOOLS)} (got {tool!r})")
-        self.tool = tool
         if self.tool_combo.value != tool:
-            self.tool_combo.value = tool
-        self.cancel_gesture()
+            self.tool_combo.value = tool      # comes back here through the combo's signal
+            return
+        if self.gestures is not None:
+            self.gestures.set_tool(tool)
         if self.marks_layer is not None:
             self._viewer.layers.selection.active = self.marks_layer
             self.marks_layer.mode = "pan_zoom"
             self.marks_layer.mouse_pan = tool == "pan"
+        self._refresh_guides()
+        self._save_ui_state()
         self._report(f"tool: {TOOLS[tool]}")
 
     def cancel_gesture(self):
-        """Drop the gesture in progress (rim clicks, drag preview)."""
-        self._rim_points_m.clear()
-        self._preview = None
+        """Drop the gesture in progress (rim clicks, drag preview, area vertices)."""
+        if self.gestures is not None:
+            self.gestures.cancel()
         self._refresh_guides()
+
+    def _apply(self, method, *args):
+        """Call a :class:`Gestures` method, then show what it did."""
+        if self.gestures is None:
+            raise UserError("counter: enter your name and press 'Start / resume session' first")
+        change = getattr(self.gestures, method)(*args)
+        self._after(change)
+        return change
+
+    def step_selection(self, step):
+        """Select the next (+1) or previous (-1) mark and centre the view on it."""
+        change = self._apply("step_selection", step)
+        if change.mark is not None:
+            self.centre_on(change.mark.mark_id)
+        return change
+
+    def _after(self, change):
+        """Refresh the layers and report a saved change in the status line."""
+        if change.action is None:
+            self._refresh_guides()
+            return
+        self._refresh()
+        self._panel_timer.start()
+        mark = change.mark
+        if change.action == "add":
+            d = mark.diameter_m
+            if self.session.is_below_smallest(d):
+                self._report(f"mark {mark.mark_id}: D = {format_length(d)} is below the smallest "
+                             f"countable size {format_length(self.session.surface.min_countable_diameter_m)}"
+                             " (kept; undo with Ctrl-Z)", warning=True)
+            else:
+                self._report(f"mark {mark.mark_id}: D = {format_length(d)} saved "
+                             f"({len(self.session)} marks)")
+        elif change.action in ("move", "resize"):
+            self._report(f"mark {mark.mark_id}: at x {format_length(mark.x_m)}, y "
+                         f"{format_length(mark.y_m)}, D = {format_length(mark.diameter_m)} saved")
+        elif change.action in ("confidence", "class"):
+            self._report(f"mark {mark.mark_id}: class {mark.crater_class or '(none)'}, confidence "
+                         f"{'(none)' if mark.confidence is None else f'{mark.confidence:.2f}'} saved")
+        elif change.action == "delete":
+            self._report(f"mark {mark.mark_id} deleted (undo with Ctrl-Z)")
+        elif change.action == "select" and mark is not None:
+            self._report(f"mark {mark.mark_id} selected: D = {format_length(mark.diameter_m)}")
+        elif change.action == "area":
+            self._report(f"counting area saved: {format_area(self.session.area_m2)}")
 
     def undo(self):
         """Undo the last change."""
         if self.session is not None and self.session.undo() is not None:
             self._refresh()
+            self._panel_timer.start()
 
     def redo(self):
         """Redo the last undone change."""
         if self.session is not None and self.session.redo() is not None:
             self._refresh()
+            self._panel_timer.start()
 
     def delete_selected(self):
         """Delete the selected mark."""
-        if self.session is not None and self.selected_id is not None:
-            self.session.delete(self.selected_id)
-            self.selected_id = None
-            self._refresh()
+        return self._apply("delete_selected")
 
     def select(self, mark_id):
-        """Select a mark (or none) and show its confidence."""
-        self.selected_id = mark_id
-        if mark_id is not None:
-            conf = self.session.mark(mark_id).confidence
-            self._setting_confidence = True
+        """Select a mark (or none) and show its confidence and class in the controls."""
+        change = self._apply("select", mark_id)
+        if change.mark is not None:
+            self._setting_controls = True
             try:
+                conf = change.mark.confidence
                 self.confidence_check.value = conf is not None
                 if conf is not None:
                     self.confidence_spin.value = conf
+                self.class_combo.value = change.mark.crater_class or ""
             finally:
-                self._setting_confidence = False
-        self._refresh()
+                self._setting_controls = False
+            self._sync_new_mark_settings()
+        return change
+
+    def centre_on(self, mark_id):
+        """Select a mark and centre the view on it (the table's click)."""
+        mark = self.session.mark(mark_id)
+        self.select(mark_id)
+        self._viewer.camera.center = (mark.y_m, mark.x_m)
+
+    def set_confidence(self, confidence):
+        """Confidence for new marks and the selected one (``None``: not recorded)."""
+        self._setting_controls = True
+        try:
+            self.confidence_check.value = confidence is not None
+            if confidence is not None:
+                self.confidence_spin.value = confidence
+        finally:
+            self._setting_controls = False
+        self._save_ui_state()
+        return self._apply("set_confidence", confidence)
+
+    def set_class(self, crater_class):
+        """Class for new marks and the selected one (``None``: none)."""
+        self._setting_controls = True
+        try:
+            self.class_combo.value = crater_class or ""
+        finally:
+            self._setting_controls = False
+        self._save_ui_state()
+        return self._apply("set_class", crater_class)
 
     def _on_confidence_changed(self):
-        if getattr(self, "_setting_confidence", False):
+        if getattr(self, "_setting_controls", False) or self.gestures is None:
             return
-        if self.session is not None and self.selected_id is not None:
-            self.session.set_confidence(self.selected_id, self._input_state()["confidence"])
-            self._refresh()
+        self.set_confidence(self.confidence_spin.value if self.confidence_check.value else None)
 
-    def add_mark(self, centre_y_m, centre_x_m, diameter_m):
-        """Add a mark through the session, with the confidence control, and warn if small."""
-        mark = self.session.add(centre_x_m, centre_y_m, diameter_m,
-                                confidence=self._input_state()["confidence"])
-        self.selected_id = None
-        self._refresh()
-        if self.session.is_below_smallest(diameter_m):
-            self._report(
-                f"mark {mark.mark_id}: {diameter_m:.1f} m is below the smallest countable size "
-                f"{self.session.surface.min_countable_diameter_m:.1f} m (kept; undo with Ctrl-Z)",
-                warning=True)
-        else:
-            self._report(f"mark {mark.mark_id}: D = {diameter_m:.1f} m saved "
-                         f"({len(self.session)} marks)")
-        return mark
-
-    # ------------------------------------------------------------ gestures
-    def press(self, position_m):
-        """Mouse press at world position ``(y_m, x_m)``."""
-        y, x = float(position_m[0]), float(position_m[1])
-        if self.session is None:
-            raise UserError("counter: enter your name and press 'Start / resume session' first")
-        self.session.touch()
-        if self.tool == "rim":
-            self._rim_points_m.append((y, x))
-            if len(self._rim_points_m) == 3:
-                pts = list(self._rim_points_m)
-                self._rim_points_m.clear()
-                self._refresh_guides()
-                cy, cx, d = circle_through_three_points(*pts)
-                return self.add_mark(cy, cx, d)
-            self._refresh_guides()
-        elif self.tool == "drag":
-            self._drag_start = (y, x)
-            self._preview = (y, x, 0.0)
-            self._refresh_guides()
-        elif self.tool == "edit":
-            tol_m = 2.0 * self._pixel_size_m
-            mark_id = self.session.find_mark(y, x, tolerance_m=tol_m)
-            self._edit = None
-            self.select(mark_id)
-            if mark_id is not None:
-                m = self.session.mark(mark_id)
-                radius_m = m.diameter_m / 2.0
-                dist_m = self.session.distance_m(y, x, m.y_m, m.x_m)
-                on_rim = abs(dist_m - radius_m) <= max(RIM_GRAB_FRACTION * radius_m, tol_m)
-                self._edit = ("resize" if on_rim else "move", mark_id, y - m.y_m, x - m.x_m)
-        return None
-
-    def drag(self, position_m):
-        """Mouse move with the button held, at world position ``(y_m, x_m)``."""
-        y, x = float(position_m[0]), float(position_m[1])
-        if self.session is None:
+    def _on_class_changed(self):
+        if getattr(self, "_setting_controls", False) or self.gestures is None:
             return
-        if self.tool == "drag" and self._preview is not None:
-            self._preview = circle_from_centre_and_rim(self._drag_start, (y, x))
-            self._refresh_guides()
-        elif self.tool == "edit" and getattr(self, "_edit", None):
-            kind, mark_id, dy, dx = self._edit
-            m = self.session.mark(mark_id)
-            if kind == "move":
-                self._preview = (y - dy, x - dx, m.diameter_m)
-            else:
-                self._preview = (m.y_m, m.x_m, 2.0 * self.session.distance_m(y, x, m.y_m, m.x_m))
-            self._refresh_guides()
+        self.set_class(self.class_combo.value or None)
 
-    def release_at(self, position_m):
-        """Mouse release at world position ``(y_m, x_m)``: completes drags and edits."""
-        y, x = float(position_m[0]), float(position_m[1])
-        if self.session is None:
-            return None
-        result = None
-        try:
-            if self.tool == "drag" and self._preview is not None:
-                cy, cx, d = circle_from_centre_and_rim(self._drag_start, (y, x))
-                self._preview = None
-                if d < self._pixel_size_m:   # a click, not a drag: nothing to mark
-                    self._refresh_guides()
-                    return None
-                result = self.add_mark(cy, cx, d)
-            elif self.tool == "edit" and getattr(self, "_edit", None):
-                kind, mark_id, dy, dx = self._edit
-                self._edit = None
-                self._preview = None
-                m = self.session.mark(mark_id)
-                if kind == "move":
-                    if math.hypot(y - dy - m.y_m, x - dx - m.x_m) > 0.0:
-                        result = self.session.move(mark_id, x - dx, y - dy)
-                else:
-                    d = 2.0 * self.session.distance_m(y, x, m.y_m, m.x_m)
-                    if d != m.diameter_m:
-                        result = self.session.resize(mark_id, d)
-                self._refresh()
-        finally:
-            self._preview = None
-            self._refresh_guides()
-        return result
+    def clear_area(self):
+        """Make the whole surface the counting area."""
+        if self.session is not None:
+            self.session.set_area_polygon(None)
+            self._after(Change("area"))
+
+    # ------------------------------------------------------------ mouse
+    def _world_to_xy(self, position):
+        y, x = (float(v) for v in position[-2:])
+        return x, y
 
     def _on_mouse_drag(self, layer, event):
         """napari drag callback on the marks layer: press, moves, release."""
-        if (self.tool == "pan" or getattr(self, "_panning", False)
+        if (self.tool == "pan" or self._panning or self.gestures is None
                 or getattr(event, "button", 1) not in (1, None)):
             return
-        self._guard(self.press, event.position[-2:])
+        self._save_ui_state(save=False)          # the view goes to disk with the next change
+        self._guard(self._apply, "press", *self._world_to_xy(event.position))
         yield
         while event.type == "mouse_move":
-            self._guard(self.drag, event.position[-2:])
+            self._guard(self._apply, "drag", *self._world_to_xy(event.position))
             yield
-        self._guard(self.release_at, event.position[-2:])
+        self._guard(self._apply, "release", *self._world_to_xy(event.position))
 
     def _on_mouse_move(self, layer, event):
-        """napari move callback: the guide ring of the smallest countable size follows the cursor."""
-        self._cursor_m = tuple(float(v) for v in event.position[-2:])
-        if self.tool in ("rim", "drag"):
+        """napari move callback: the guide ring, the rim preview and the cursor readout."""
+        if self.gestures is not None:
+            self.gestures.hover(*self._world_to_xy(event.position))
             self._refresh_guides()
 
     # ------------------------------------------------------------ exports
     def export(self, path):
-        """Export to `path`: ``.diam`` for craterstats, anything else as a counts CSV."""
+        """Export to `path`: ``.diam`` or ``.scc`` for craterstats, anything else a counts CSV."""
         if self.session is None:
             raise UserError("export: start a session first")
         path = Path(path)
-        if path.suffix.lower() == ".diam":
-            out = export_diam(self.session, path)
-        else:
-            out = export_counts(self.session, path)
-        self._report(f"exported {len(self.session)} marks to {out}")
+        writer = {".diam": export_diam, ".scc": export_scc}.get(path.suffix.lower(), export_counts)
+        out = writer(self.session, path)
+        self._report(f"exported to {out}")
         return out
 
-    def _ask_save_path(self, suffix, title):
+    def _on_export(self, suffix):
+        if self.session is None:
+            raise UserError("export: start a session first")
         from qtpy.QtWidgets import QFileDialog
 
-        default = str(self.session.directory / f"counts-{self.session.counter}{suffix}")
-        path, _ = QFileDialog.getSaveFileName(self.native, title, default)
-        return path or None
-
-    def _on_export_csv(self):
-        if self.session is None:
-            raise UserError("export: start a session first")
-        path = self._ask_save_path("-export.csv", "Export counts CSV")
-        if path:
-            self.export(path)
-
-    def _on_export_diam(self):
-        if self.session is None:
-            raise UserError("export: start a session first")
-        path = self._ask_save_path(".diam", "Export craterstats .diam")
+        default = str(self.session.directory / f"counts-{self.session.counter}"
+                      f"{'-export.csv' if suffix == '.csv' else suffix}")
+        path, _ = QFileDialog.getSaveFileName(self.native, f"Export {suffix}", default)
         if path:
             self.export(path)
 

@@ -75,3 +75,39 @@ def test_run_builds_the_viewer_with_the_session(package, make_napari_viewer, mon
     (viewer,) = viewers
     assert "crater marks" in viewer.layers
     assert (package / "counts-ann.csv").exists()
+
+
+def test_a_second_process_for_the_same_counter_is_refused(package, capsys):
+    """Another process holds ann's session: `ctem count` for ann stops with one line and
+    status 2; one for bob passes the check (its window would open)."""
+    import os
+    import subprocess
+    from pathlib import Path
+
+    from ctem.commands.count import check_args
+
+    root = Path(__file__).resolve().parents[2]
+    holder = subprocess.Popen(
+        [sys.executable, "-c",
+         "import sys, time\n"
+         "from counting.io import load_package\n"
+         "from counting.session import CountingSession\n"
+         "pkg = load_package(sys.argv[1])\n"
+         "s = CountingSession.open(pkg.surface, 'ann', pkg.directory)\n"
+         "print('ready', flush=True)\n"
+         "time.sleep(120)\n", str(package)],
+        stdout=subprocess.PIPE, text=True, cwd=root, env={**os.environ, "PYTHONPATH": str(root)})
+    try:
+        assert holder.stdout.readline().strip() == "ready"
+        assert main(["count", str(package), "--counter", "ann"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1
+        assert err.endswith(f"lock file {package / 'counts-ann.lock'})")
+        assert f"--counter: ann already has this package open in another window (pid {holder.pid}" in err
+        args = type("Args", (), {"pkg_dir": str(package), "counter": "bob", "pixel_size_m": None})()
+        check_args(args)                                     # another counter: not refused
+    finally:
+        holder.kill()
+        holder.wait(timeout=30)
+    check_args(type("Args", (), {"pkg_dir": str(package), "counter": "ann",
+                                 "pixel_size_m": None})())   # its process gone: the lock is stale

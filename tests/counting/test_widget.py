@@ -145,7 +145,7 @@ def test_a_small_crater_gets_a_warning_and_is_kept(counting):
     widget.set_tool("drag")
     drag(layer, (200.0, 200.0), (200.0, 230.0))           # D = 60 m < 100 m (10 px)
     assert len(saved(widget)) == 1
-    assert "below the smallest countable size 100.0 m" in widget.status_label.value
+    assert "D = 60.0 m is below the smallest countable size 100 m" in widget.status_label.value
     # The guide ring at the cursor has the smallest countable size.
     mouse_move_callbacks(layer, Event("mouse_move", (700.0, 700.0)))
     assert viewer.layers[GUIDE_LAYER].size[0] == pytest.approx(100.0)
@@ -200,15 +200,20 @@ def test_confidence_is_recorded_for_new_and_selected_marks(counting):
     assert saved(widget).iloc[0].confidence == pytest.approx(0.75)
 
 
-def test_shading_controls_recompute_the_hillshade(counting, package):
+def test_shading_controls_recompute_the_hillshade_debounced(counting, package, qtbot):
     viewer, widget = counting
+    before = viewer.layers[HILLSHADE_LAYER].data.copy()
     widget.azimuth_slider.value = 90.0
     widget.sun_elevation_slider.value = 20.0
     widget.exaggeration_spin.value = 3.0
+    # Debounced: nothing is recomputed until the sliders rest.
+    np.testing.assert_array_equal(viewer.layers[HILLSHADE_LAYER].data, before)
+    qtbot.waitUntil(lambda: not widget._shading_timer.isActive(), timeout=5000)
     z = ctem_io.read_dem(package / "dem.tif")
     expected = hillshade(z, PIXEL_M, azimuth_deg=90.0, elevation_deg=20.0, vertical_exaggeration=3.0)
-    np.testing.assert_allclose(viewer.layers[HILLSHADE_LAYER].data, expected, atol=1e-12)
+    np.testing.assert_allclose(viewer.layers[HILLSHADE_LAYER].data, expected, atol=3e-7)
     widget.contrast_spin.value = 5.0
+    widget.update_shading()
     lo, hi = viewer.layers[HILLSHADE_LAYER].contrast_limits
     assert (lo, hi) == pytest.approx(tuple(np.percentile(expected, [5.0, 95.0])))
     widget.elevation_check.value = True
@@ -299,3 +304,195 @@ def test_screenshot_of_a_session(make_napari_viewer, package, tmp_path):
     assert img[..., :3].std() > 10                         # not a blank frame
     assert figure.stat().st_size > 20_000
     widget.release()
+
+
+# ------------------------------------------------------------------ issue 17: real counters
+def _canvas_size(viewer):
+    return viewer.window._qt_viewer.canvas.native.size()
+
+
+def test_the_canvas_never_moves_and_messages_stay_in_the_status_line(counting, qtbot):
+    from napari.utils.notifications import notification_manager
+
+    viewer, widget = counting
+    viewer.window._qt_window.resize(1200, 800)
+    viewer.window._qt_window.show()
+    qtbot.wait(50)
+    before = _canvas_size(viewer)
+    dock_width = widget.native.width()
+    records = len(notification_manager.records)
+    long = "mark 12: " + "a long message that would have widened the dock " * 6 + "(undo with Ctrl-Z)"
+    widget._report(long, warning=True)
+    qtbot.wait(50)
+    assert _canvas_size(viewer) == before and widget.native.width() == dock_width
+    assert widget.status_label.value.endswith("(undo with Ctrl-Z)")     # wrapped, not cut
+    assert widget.status_label.native.wordWrap()
+    # A refused gesture reports in the status line, never as a pop-up over the canvas.
+    layer = viewer.layers[MARKS_LAYER]
+    for x in (100.0, 200.0, 300.0):
+        click(layer, 500.0, x)
+    assert "lie on one line" in widget.status_label.value
+    assert len(notification_manager.records) == records
+    assert _canvas_size(viewer) == before
+    # Resizing the window keeps the same part of the surface in view (the zoom refits).
+    zoom = viewer.camera.zoom
+    widget._on_canvas_resized(type("E", (), {"size": (before.width() // 2, before.height() // 2)})())
+    assert viewer.camera.zoom == pytest.approx(zoom / 2, rel=0.02)
+
+
+def test_sizes_read_in_si_prefixes_on_a_millimetre_surface(make_napari_viewer, tmp_path):
+    pkg = make_sample_package(tmp_path / "sandbox", pixel_size_m=1.25e-3)
+    viewer, widget = open_in_viewer(pkg, counter="mm", viewer=make_napari_viewer())
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("drag")
+    mouse_press_callbacks(layer, Event("mouse_press", (0.05, 0.05)))
+    mouse_move_callbacks(layer, Event("mouse_move", (0.05, 0.0625), is_dragging=True))
+    assert "D = 25.0 mm" in widget.readout_label.value                   # live size readout
+    mouse_release_callbacks(layer, Event("mouse_release", (0.05, 0.0625)))
+    assert widget.status_label.value == "mark 1: D = 25.0 mm saved (1 marks)"
+    drag(layer, (0.1, 0.1), (0.1, 0.105))                                # D = 10 mm < 12.5 mm
+    assert "D = 10.0 mm is below the smallest countable size 12.5 mm" in widget.status_label.value
+    mouse_move_callbacks(layer, Event("mouse_move", (0.0125, 0.1)))
+    assert widget.readout_label.value.startswith("x 100 mm, y 12.5 mm; guide ring: 12.5 mm")
+    assert "1.25 mm" in widget.package_label.value
+    import re
+
+    assert not re.search(r"(?<![\d.])0\.0 m", widget.status_label.value + widget.readout_label.value)
+    widget.release()
+
+
+def test_napari_point_tools_and_the_trash_lose_no_mark(counting, qtbot):
+    viewer, widget = counting
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("drag")
+    drag(layer, (300.0, 300.0), (300.0, 350.0))
+    # napari's add mode: key 2 is ours (confidence 0.4 of the selected mark), P is "previous".
+    press_key(layer, "2")
+    press_key(layer, "P")
+    assert layer.mode == "pan_zoom" and saved(widget).confidence.tolist() == [pytest.approx(0.4)]
+    on_disk = saved(widget)
+    layer.mode = "add"                                      # the layer button, or code
+    assert layer.mode == "pan_zoom"
+    # A point put in by napari's own add route is not a mark: it is taken out again.
+    layer.add(np.array([[700.0, 700.0]]))
+    assert len(layer.data) == 1 and saved(widget).equals(on_disk)
+    assert "napari's own point tools are off" in widget.status_label.value
+    # napari's delete routes do not delete behind the session's back.
+    layer.selected_data = {0}
+    layer.remove_selected()
+    assert len(layer.data) == 1 and len(saved(widget)) == 1
+    # The layer list's trash button removes the selected (always the marks) layer: it comes
+    # straight back, and marking and saving go on.
+    viewer.layers.selection.active = layer
+    viewer.layers.remove_selected()
+    assert MARKS_LAYER in viewer.layers and viewer.layers.selection.active is layer
+    assert "cannot be removed while you count" in widget.status_label.value
+    drag(layer, (600.0, 600.0), (600.0, 660.0))
+    assert len(saved(widget)) == 2 and len(layer.data) == 2
+    # Another layer cannot take the mouse away from the marks.
+    viewer.layers.selection.active = viewer.layers[HILLSHADE_LAYER]
+    assert viewer.layers.selection.active is layer
+    # Only what means something to a counter in napari's layer controls.
+    controls = viewer.window._qt_viewer.controls.widgets[layer]
+    for name in ("_symbol_combobox_control", "_current_size_slider_control", "_face_color_control"):
+        assert not any(w.isVisibleTo(controls) for row in getattr(controls, name).get_widget_controls()
+                       for w in row)
+    assert not controls.addition_button.isVisibleTo(controls)
+    assert not controls.delete_button.isVisibleTo(controls)
+
+
+def test_a_second_window_for_the_same_counter_is_refused(make_napari_viewer, package):
+    viewer, widget = open_in_viewer(package, counter="twin", viewer=make_napari_viewer())
+    with pytest.raises(UserError, match="counter: twin already has this package open"):
+        open_in_viewer(package, counter="twin", viewer=make_napari_viewer())
+    _, other = open_in_viewer(package, counter="sister", viewer=make_napari_viewer())
+    assert other.session.counter == "sister"                             # others may count
+    other.release()
+    widget.release()
+
+
+def test_resume_restores_view_lighting_tool_confidence_class_area_and_undo(make_napari_viewer, package):
+    viewer, widget = open_in_viewer(package, counter="back", viewer=make_napari_viewer())
+    layer = viewer.layers[MARKS_LAYER]
+    widget.azimuth_slider.value = 120.0
+    widget.sun_elevation_slider.value = 25.0
+    widget.exaggeration_spin.value = 2.5
+    widget.set_confidence(0.8)
+    widget.set_class("ghost")
+    widget.set_tool("area")
+    for y, x in ((0.0, 0.0), (0.0, 800.0), (600.0, 800.0)):
+        click(layer, y, x)
+    press_key(layer, "Enter")
+    assert widget.session.area_m2 == pytest.approx(0.5 * 800.0 * 600.0)
+    widget.set_tool("drag")
+    drag(layer, (100.0, 500.0), (100.0, 560.0))
+    viewer.camera.center = (400.0, 300.0)
+    viewer.camera.zoom = 2.5
+    widget.release()
+    viewer2, widget2 = open_in_viewer(package, counter="back", viewer=make_napari_viewer())
+    assert tuple(viewer2.camera.center)[-2:] == pytest.approx((400.0, 300.0))
+    assert viewer2.camera.zoom == pytest.approx(2.5)
+    assert (widget2.azimuth_slider.value, widget2.sun_elevation_slider.value,
+            widget2.exaggeration_spin.value) == (120.0, 25.0, 2.5)
+    assert widget2.tool == "drag" and widget2.tool_combo.value == "drag"
+    assert widget2.confidence_check.value and widget2.confidence_spin.value == pytest.approx(0.8)
+    assert widget2.class_combo.value == "ghost"
+    assert widget2.session.area_m2 == pytest.approx(2.4e5)
+    assert len(viewer2.layers["counting area"].data) == 1
+    drag(viewer2.layers[MARKS_LAYER], (200.0, 200.0), (200.0, 260.0))
+    row = saved(widget2).iloc[-1]
+    assert (row.confidence, row.crater_class) == (pytest.approx(0.8), "ghost")
+    press_key(viewer2.layers[MARKS_LAYER], "Control-Z")
+    press_key(viewer2.layers[MARKS_LAYER], "Control-Z")                  # into the last sitting
+    assert len(saved(widget2)) == 0
+    widget2.release()
+
+
+def test_counter_keys_rings_table_panel_and_exports(counting, tmp_path, qtbot):
+    from counting._widget import MIN_RING_PX, RING_WIDTH_PX
+
+    viewer, widget = counting
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("drag")
+    for y, x, r in ((200.0, 200.0, 80.0), (600.0, 900.0, 40.0), (1000.0, 400.0, 120.0)):
+        drag(layer, (y, x), (y, x + r))
+    # Class and confidence keys act on the newest (selected) mark.
+    press_key(layer, "3")
+    press_key(layer, "G")
+    row = saved(widget).set_index("mark_id").loc[3]
+    assert (row.confidence, row.crater_class) == (pytest.approx(0.6), "ghost")
+    # Keyboard flow: next/previous (centring the view), nudge, grow.
+    press_key(layer, "N")
+    assert widget.selected_id == 1
+    assert tuple(viewer.camera.center)[-2:] == pytest.approx((200.0, 200.0))
+    press_key(layer, "P")
+    assert widget.selected_id == 3
+    press_key(layer, "Right")
+    press_key(layer, "Shift-Up")
+    m = widget.session.mark(3)
+    assert (m.x_m, m.y_m) == pytest.approx((400.0 + PIXEL_M, 1000.0 - 10 * PIXEL_M))
+    press_key(layer, "=")
+    assert widget.session.mark(3).diameter_m == pytest.approx(240.0 * 1.05)
+    # Ring widths are constant on screen at any zoom; small marks are still drawn.
+    for zoom in (0.2, 4.0):
+        viewer.camera.zoom = zoom
+        assert np.allclose(layer.border_width, RING_WIDTH_PX / zoom)
+    assert layer.canvas_size_limits[0] == MIN_RING_PX
+    assert "zoom in: the smallest countable crater (100 m) covers only 20.0" not in widget.readout_label.value
+    viewer.camera.zoom = 0.05                                            # 100 m on 5 screen px
+    assert "zoom in: the smallest countable crater (100 m) covers only 5.0 screen px" in \
+        widget.readout_label.value
+    # Mark ids drawn beside the rings; count in the panel.
+    assert list(layer.features["mark_id"]) == [1, 2, 3] and layer.text.visible
+    assert widget.count_label.value.startswith("3 marks; 3 in the whole surface of 1.64 km²")
+    # The table sorts by size and a click centres the view on the mark.
+    widget.table.view.sortByColumn(1, __import__("qtpy").QtCore.Qt.SortOrder.AscendingOrder)
+    assert [widget.table.mark_id_at(i) for i in range(3)] == [2, 1, 3]
+    widget.table.click_row(0)
+    assert widget.selected_id == 2
+    assert tuple(viewer.camera.center)[-2:] == pytest.approx((600.0, 900.0))
+    # The live SFD / R-plot panel follows (debounced).
+    qtbot.waitUntil(lambda: widget.panel.num_drawn == 3, timeout=5000)
+    # Exports: .scc with the counting area.
+    out = widget.export(tmp_path / "t.scc")
+    assert "Total_area = 1.6384 <km^2>" in out.read_text()
