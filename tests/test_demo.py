@@ -40,6 +40,7 @@ def _fitted_curves(path):
     return p_d, p_sigma, d, s, f["score"]["threshold"]
 
 
+@pytest.mark.slow  # the whole demo: about 80 s
 def test_demo_runs_the_whole_loop_on_small_grids(tmp_path):
     out = tmp_path / "demo"
     proc = subprocess.run([sys.executable, "-m", "ctem.cli", "demo", "--out", str(out), "--grid", "256",

@@ -110,6 +110,7 @@ def test_completeness_and_false_positive_rate_by_diameter():
     assert t.completeness.iloc[1] == 1.0 and t.false_positive_rate.iloc[1] == 0.5
 
 
+@pytest.mark.slow  # an engine run and a count: about 30 s each
 @pytest.mark.parametrize("terrain, seed", [("terra-alta", 31), ("mare-nostrum", 34)])
 def test_image_counter_on_an_engine_surface_is_precise_and_follows_degradation(tmp_path, terrain, seed):
     """A real Gault sandbox surface (200^2, 1.16 mm/px; seeds apart from the demo's 11-13).

@@ -271,6 +271,7 @@ def test_cadence_policies():
     assert not tally_due_by_coverage(0.99 * area.sum(), area.sum() / 0.01)
 
 
+@pytest.mark.slow  # 6 sequences of 400 craters with tallies: about 25 s
 def test_coverage_cadence_converges_and_one_percent_is_converged():
     # The same seeded crater sequence (N(>D) ~ D^-2 on a 64^2 grid, with roughening after
     # each crater), tallied in "remove" mode whenever new craters cover a fraction of the
