@@ -163,7 +163,7 @@ def fig_rplots(study, catalog, area_m2, path, title):
             ax.plot([xi, xi], [b["q75"], b["whisker_high"]], color="tab:blue", lw=0.8)
         ax.plot(cx, cr, "ko", ms=4, label="LOLA catalog")
         ax.axvspan(90.5, 128, color="0.9", zorder=0)
-        ax.set(xscale="log", yscale="log", xlim=(15, 3000), ylim=(1e-3, 1.0), xlabel="crater diameter [km]",
+        ax.set(xscale="log", yscale="log", xlim=(15, 4000), ylim=(1e-3, 1.0), xlabel="crater diameter [km]",
                ylabel="R", title=f"N_pf = {lv['level_per_km2']:.2e} km^-2 ({lv['runs']} runs)")
         ax.legend(fontsize=8, loc="lower left")
     for ax in axes.ravel()[len(levels):]:
@@ -333,6 +333,7 @@ def write_docs(root):
            "(load 10-16) for about an hour, so the terrain ensembles are reduced: the paper's area with coarser "
            "pixels (`--grid`), and fewer runs. The terrain-free fast path carries the global and E-belt basin "
            f"statistics at full size ({fp.get('global/paper', {}).get('runs', 0)} runs per level).", ""]
+    md += _summary_section(studies, fp, rep)
     md += _regional_section(studies, rep, hl, reg_area)
     md += _reduction_section(studies)
     md += _global_section(studies, fp, lola)
@@ -342,6 +343,71 @@ def write_docs(root):
     md += _cost_section(studies)
     atomic_write_text(DOCS / "lunar-study.md", "\n".join(md) + "\n")
 
+
+
+def _level(studies, kind, key, prefer=("regional_2000", "regional_500", "regional_250")):
+    """The level `key` of the first study of `kind` that has it (finest grid first)."""
+    names = [n for n in prefer if n in studies] + sorted(studies, key=lambda n: -studies[n]["grid_size"])
+    for n in names:
+        st = studies[n]
+        if st["kind"] == kind and key in st["levels"]:
+            return n, st["levels"][key]
+    return None, None
+
+
+def _summary_section(studies, fp, rep):
+    """Every number of the issue and MRF15 Secs. 3-4 beside ours."""
+    rows = []
+    n, lv = _level(studies, "regional", "4.000e-06")
+    if lv:
+        rows.append(["regional, runs with N(90.5-128) >= 198 below or at 4e-6", "none below 4e-6",
+                     f"{lv['n_90_128']['satisfied']}/{lv['runs']} at 4e-6 ({n}); none at any level run"])
+    n, lv = _level(studies, "regional", "5.000e-06")
+    if lv:
+        x = lv["n_90_128"]
+        rows.append(["regional, runs with >= 198 at 5e-6", "55.6 +- 2.4 %",
+                     f"{x['satisfied']}/{lv['runs']} = {_pct(x['fraction'], x['stderr'])} ({n}; mean {x['mean']:.0f})"])
+        o = lv["observable_gt_90"]
+        rows.append(["countable fraction of craters > 90.5 km at 5e-6", "89 +- 2.4 %", f"{_pct(o['fraction'])} ({n})"])
+    for key, paper in (("4.000e-06", "0.8 +- 0.28 %"), ("5.000e-06", "8 of 1000 (0.8 %)")):
+        if fp:
+            a = {f"{r['level_per_km2']:.3e}": r for r in fp["global/paper"]["levels"]}.get(key)
+            b = {f"{r['level_per_km2']:.3e}": r for r in fp["global/as-coded"]["levels"]}.get(key)
+            if a and b:
+                rows.append([f"global, runs with <= 1 basin > 1200 km at {float(key):.0e}", paper,
+                             f"printed {_pct(a['fraction'], a['stderr'])}, as coded {_pct(b['fraction'], b['stderr'])} "
+                             f"(fast path, {a['runs']} runs)"])
+    if fp:
+        a, b = fp["global/paper"], fp["global/as-coded"]
+        rows.append(["mean N_pf at the first constraint-violating basin", "9.2e-7",
+                     f"first basin > 1200 km: {a['mean_first_npf_per_km2']:.2e} printed, {b['mean_first_npf_per_km2']:.2e} "
+                     f"as coded; second: {a['mean_second_npf_per_km2']:.2e}, {b['mean_second_npf_per_km2']:.2e}"])
+        for key, paper in (("1.750e-06", "16 +- 2.3 %"), ("2.250e-06", "0.59 +- 0.8 %")):
+            a = {f"{r['level_per_km2']:.3e}": r for r in fp["ebelt/paper"]["levels"]}.get(key)
+            b = {f"{r['level_per_km2']:.3e}": r for r in fp["ebelt/as-coded"]["levels"]}.get(key)
+            if a and b:
+                rows.append([f"E-belt, runs with no basin > 1200 km at {float(key):.3g}", paper,
+                             f"printed {_pct(a['fraction'], a['stderr'])}, as coded {_pct(b['fraction'], b['stderr'])}"])
+    eb = [(k, lv) for st in studies.values() if st["kind"] == "ebelt" for k, lv in st["levels"].items()]
+    if eb:
+        rows.append(["E-belt N(64) = 17 +- 5 reached at", "1.5-2.25e-6",
+                     "; ".join(f"{k}: {_pct(lv['N64']['fraction'])} of runs (mean {lv['N64']['mean']:.1f})" for k, lv in eb)])
+        rows.append(["E-belt N(20) = 135 +- 14 reached at", "2.25-2.75e-6",
+                     "; ".join(f"{k}: {_pct(lv['N20']['fraction'])} of runs (mean {lv['N20']['mean']:.0f})" for k, lv in eb)])
+    if rep:
+        f = rep["fig17"]
+        b, m, mc = (np.asarray(f[k]) / 1e3 for k in ("bin", "mega", "mega_as_coded"))
+        rows.append(["Fig. 17: impactors of 90.5-128 km craters", "3-15 km, mostly 5-6 km",
+                     f"5-95 %: {np.percentile(b, 5):.1f}-{np.percentile(b, 95):.1f} km, median {np.median(b):.1f} km"])
+        rows.append(["Fig. 17: impactors of craters > 1200 km", "30-300 km; on average < 70 km",
+                     f"printed: median {np.median(m):.0f} km; as coded: median {np.median(mc):.0f} km"])
+    pts = {label: di for label, di, _, _ in pi_points()}
+    rows.append(["Fig. 18: impactor of a 100 km / 1200 km crater at 18.3 km/s", "5.5 km / 70 km",
+                 f"{pts['100 km crater'] / 1e3:.2f} km / {pts['1200 km, TP1, paper'] / 1e3:.0f} km printed, "
+                 f"{pts['1200 km, TP1, as-coded'] / 1e3:.0f} km as coded (vertical, TP1)"])
+    rows.append(["Fig. 18 alternates (ratio 630)", "2.2 km / 155-156 km",
+                 f"with our SFD: N(>2.2)/N(>70) = {_ratio(2.2e3, 70e3):.0f}, N(>5.5)/N(>155) = {_ratio(5.5e3, 155e3):.0f}"])
+    return ["## The paper's numbers beside ours", "", _table(["quantity", "paper", "ours"], rows), ""]
 
 
 def _regional_section(studies, rep, hl, area):
@@ -393,10 +459,24 @@ def _regional_section(studies, rep, hl, area):
                "a 100 km crater needs 5.29 km vertically, 6.4 km at 45 deg). With the Marchi et al. (2014) table, "
                f"N(>5.5 km)/N(>10 km) = {_ratio(5.5e3, 10e3):.2f} and N(>4 km)/N(>10 km) = {_ratio(4e3, 10e3):.2f}; "
                "the paper's WISE + SKADS model SFD (its Fig. 11) is not shipped, and its N(>5.5)/N(>70) of about 100 "
-               f"(ours {_ratio(5.5e3, 70e3):.0f}) shows the two SFDs differ in shape. So the regional result at 5e-6 "
-               "is not reproduced, and the evidence places the difference in the production of mid-sized craters "
-               "(SFD table and the 5-7 km scaling), not in their erasure: the countable fraction, above, is of the "
-               "same order as the paper's, and even every produced crater would not reach 198 in most runs.", ""]
+               f"(ours {_ratio(5.5e3, 70e3):.0f}) shows the two SFDs differ in shape.", ""]
+        obs5 = [o for name, o in obs if name == "regional_2000"] or [o for _, o in obs]
+        if obs5:
+            f_obs = obs5[0]["fraction"]
+            made = float(np.interp(5e-6, levels, means))
+            md += [f"Decomposition at 5e-6: the paper's median countable N(90.5-128) is about 198 (55.6 % of runs reach "
+                   f"it); ours is {f_obs * made:.0f} = {made:.0f} produced x {100 * f_obs:.0f} % countable. The "
+                   f"production is short by a factor {need / made:.2f} (198/0.89 = {need:.0f} against {made:.0f}) and "
+                   f"the countable fraction by {PAPER['observable_gt_90'][0] / f_obs:.2f} (89 % against "
+                   f"{100 * f_obs:.0f} %, a measured fraction of craters above 90.5 km, erased by later craters and "
+                   f"their ejecta); together {need / made * PAPER['observable_gt_90'][0] / f_obs:.2f}. Even with the "
+                   f"paper's 89 % countable, our production gives {0.89 * made:.0f} < 198 at 5e-6. So the regional "
+                   "result at 5e-6 is not reproduced; the larger part of the difference is the production of "
+                   "90.5-128 km craters per impactor above 10 km (the SFD table between 4 and 10 km, which is not the "
+                   "paper's, and the 5-7 km scaling), the smaller part the erasure: our runs make more of these craters "
+                   "uncountable than the paper's did (cookie cutting, ejecta and blanketing diffusion together; these "
+                   "runs do not separate the three).",
+                   ""]
     md += ["![Fig. 13](figures/lunar_fig13_regional_rplot.png)", "",
            "![Fig. 14](figures/lunar_fig14_constraints.png)", ""]
     return md
@@ -586,7 +666,8 @@ def make_figures(root):
     lola = datasets.lola_catalog()["diameter_m"].to_numpy()
     reg = [st for st in studies.values() if st["kind"] == "regional"]
     if reg:
-        best = max(reg, key=lambda st: (len(st["levels"]), min(lv["runs"] for lv in st["levels"].values())))
+        full_sets = [st for st in reg if len(st["levels"]) >= 4 and min(lv["runs"] for lv in st["levels"].values()) >= 8]
+        best = min(full_sets, key=lambda st: -st["grid_size"]) if full_sets else max(reg, key=lambda st: len(st["levels"]))
         fig_rplots(best, hl, 2.0e7 * 1e6, FIGURES / "lunar_fig13_regional_rplot.png",
                    f"Regional runs ({best['grid_size']}^2) against the LOLA highlands catalog (2e7 km^2)")
     glob = [st for st in studies.values() if st["kind"] == "global"]

@@ -33,6 +33,10 @@ def register(subparsers):
     return p
 
 
+#: Library parameters of :func:`ctem.study.driver.run_study` whose flag is not their name.
+FLAGS = {"grid_size": "--grid", "out_dir": "--out", "runs": "--runs", "levels": "--levels", "seed": "--seed"}
+
+
 def parse_levels(text):
     """``"4e-6,5e-6"`` -> ``[4e-06, 5e-06]``; UserError naming ``levels`` otherwise."""
     from ctem.errors import UserError
@@ -59,8 +63,15 @@ def run(args) -> int:
     levels = parse_levels(args.levels) if args.levels else list(kind.levels_per_km2)
     if args.fast_runs < 0:
         raise UserError(f"fast_runs: must be >= 0 (got {args.fast_runs})")
-    res = driver.run_study(args.kind, levels, args.runs, args.out, grid_size=args.grid, seed=args.seed,
-                           scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress)
+    try:
+        res = driver.run_study(args.kind, levels, args.runs, args.out, grid_size=args.grid, seed=args.seed,
+                               scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress)
+    except UserError as exc:  # the library names its parameters; name the flags
+        msg = str(exc)
+        for param, flag in FLAGS.items():
+            if msg.startswith(param + ":"):
+                msg = flag + msg[len(param):]
+        raise UserError(msg) from None
     for name, lv in res["levels"].items():
         line = f"{args.kind} N_pf {name}: {lv['runs']} runs, N(90.5-128) {lv['n_90_128']['mean']:.1f}"
         if "basin_constraint" in lv:
@@ -75,7 +86,6 @@ def run(args) -> int:
         allowed = configs.ALLOWED_MEGABASINS[args.kind]
         fp = fastpath.basin_statistics(levels, args.fast_runs, kind_name=args.kind, area_m2=geom.area_m2,
                                        allowed=allowed, megabasin_m=configs.MEGABASIN_DIAMETER_M, seed=args.seed)
-        fp = {k: v for k, v in fp.items() if k not in ("megabasin_impactor_m", "megabasin_diameter_m")}
         atomic_write_text(Path(args.out) / "fastpath.json", json.dumps(fp, indent=1, sort_keys=True) + "\n")
         for row in fp["levels"]:
             print(f"fast path N_pf {row['level_per_km2']:.3e}: {row['runs']} runs, <= {allowed} megabasin "
