@@ -28,10 +28,13 @@ class _MarksModel(QAbstractTableModel):
     def __init__(self):
         super().__init__()
         self.marks = []
+        self.rows = []
 
     def set_marks(self, marks):
+        # Texts and sort keys once per refill: the view and the sorting ask many times.
         self.beginResetModel()
         self.marks = list(marks)
+        self.rows = [tuple((text(m), key(m)) for _, key, text in COLUMNS) for m in self.marks]
         self.endResetModel()
 
     def rowCount(self, parent=QModelIndex()):  # noqa: N802 - Qt's name
@@ -43,12 +46,11 @@ class _MarksModel(QAbstractTableModel):
     def data(self, index, role=Qt.ItemDataRole.DisplayRole):
         if not index.isValid():
             return None
-        mark = self.marks[index.row()]
-        _, key, text = COLUMNS[index.column()]
+        text, key = self.rows[index.row()][index.column()]
         if role == Qt.ItemDataRole.DisplayRole:
-            return text(mark)
+            return text
         if role == Qt.ItemDataRole.UserRole:
-            return key(mark)
+            return key
         return None
 
     def headerData(self, section, orientation, role=Qt.ItemDataRole.DisplayRole):  # noqa: N802
@@ -81,7 +83,7 @@ class MarksTable:
         self._on_pick = on_pick
         self.view.clicked.connect(self._clicked)
 
-    def set_rows(self, marks, selected_id=None):
+    def set_rows(self, marks):
         self.model.set_marks(marks)
 
     def mark_id_at(self, row):

@@ -68,6 +68,10 @@ BLOCKED_KEYS = ("Control-A", "Shift-A", "Control-C", "Control-V", "T", "Q")
 NO_NAPARI_TOOLS = ("napari's own point tools are off here: mark with R or D, edit with E, "
                    "delete with Del")
 
+#: What napari's status bar says while counting (instead of the Points layer's help).
+HELP_TEXT = ("R rim clicks, D drag, E edit, A area, Z pan; N/P next/previous; 1-5 confidence; "
+             "F W G S class; Ctrl-Z undo")
+
 #: Class choices of the panel: (label, value).
 CLASS_CHOICES = [("(none)", "")] + [(c, c) for c in CRATER_CLASSES]
 
@@ -171,7 +175,11 @@ class CountingWidget(Container):
 
         for label in (self.package_label, self.readout_label, self.count_label, self.status_label):
             label.native.setWordWrap(True)
-        self.status_label.native.setMinimumHeight(4 * self.status_label.native.fontMetrics().height())
+        line_px = self.status_label.native.fontMetrics().height()
+        self.status_label.native.setMinimumHeight(4 * line_px)
+        for label in (self.package_label, self.readout_label):
+            label.native.setMinimumHeight(4 * line_px)
+        self.count_label.native.setMinimumHeight(2 * line_px)
         self.table = MarksTable(on_pick=lambda mark_id: self._guard(self.centre_on, mark_id))
         self.panel = SfdPanel()
         self.native.layout().addWidget(self.table.view)
@@ -317,6 +325,8 @@ class CountingWidget(Container):
             if ours is not None and ours.mode != "pan_zoom" and (layer is None or layer is ours):
                 ours.mode = "pan_zoom"
                 self._report(NO_NAPARI_TOOLS, warning=True)
+            if ours is not None:
+                ours.help = HELP_TEXT
 
     def _on_layer_data(self, event=None):
         """A change of a layer's points that did not come from the session: undo it."""
@@ -421,7 +431,7 @@ class CountingWidget(Container):
             self.marks_layer = self._viewer.add_points(
                 np.empty((0, 2)), name=MARKS_LAYER, size=1.0, face_color=[0, 0, 0, 0],
                 border_color=[MARK_COLOUR], border_width=1.0, border_width_is_relative=False,
-                symbol="ring", units=("m", "m"), canvas_size_limits=(MIN_RING_PX, 1e6),
+                symbol="disc", units=("m", "m"), canvas_size_limits=(MIN_RING_PX, 1e6),
                 text={"string": "{mark_id}", "anchor": "upper_left", "size": 9,
                       "color": "white"},
                 features={"mark_id": np.empty(0, dtype=int)})
@@ -430,7 +440,7 @@ class CountingWidget(Container):
             self.guide_layer = self._viewer.add_points(
                 np.empty((0, 2)), name=GUIDE_LAYER, size=1.0, face_color=[0, 0, 0, 0],
                 border_color=[GUIDE_COLOUR], border_width=1.0, border_width_is_relative=False,
-                symbol="ring", units=("m", "m"), canvas_size_limits=(MIN_RING_PX, 1e6))
+                symbol="disc", units=("m", "m"), canvas_size_limits=(MIN_RING_PX, 1e6))
             self.area_layer = self._viewer.add_shapes(
                 name=AREA_LAYER, edge_color=[AREA_COLOUR], face_color=[0, 0, 0, 0], edge_width=1.0)
             for layer in (self.marks_layer, self.guide_layer, self.area_layer):
@@ -438,7 +448,8 @@ class CountingWidget(Container):
             # The marks on top, so the mouse reaches them first.
             self._viewer.layers.move(self._viewer.layers.index(self.marks_layer),
                                      len(self._viewer.layers))
-        self._viewer.layers.selection.active = self.marks_layer
+        self._viewer.layers.selection.select_only(self.marks_layer)
+        self.marks_layer.help = HELP_TEXT
 
     def _refresh(self):
         """Copy the session's marks, the selection, the guides and the area into the layers."""
@@ -449,23 +460,27 @@ class CountingWidget(Container):
         selected = self.gestures.selected_id
         smallest = self.session.surface.min_countable_diameter_m
         self._writing_layers = True
+        layer = self.marks_layer
         try:
-            layer = self.marks_layer
-            if marks:
-                ids = np.fromiter((m.mark_id for m in marks), dtype=np.int64, count=len(marks))
-                xyd = np.array([(m.y_m, m.x_m, m.diameter_m) for m in marks])
-                colours = np.tile(np.array(MARK_COLOUR), (len(marks), 1))
-                colours[xyd[:, 2] < smallest] = SMALL_MARK_COLOUR
-                colours[ids == (selected if selected is not None else -1)] = SELECTED_COLOUR
-                layer.data = xyd[:, :2]
-                layer.features = {"mark_id": ids}
-                layer.size = xyd[:, 2]
-                layer.border_color = colours
-            else:
-                layer.data = np.empty((0, 2))
-                layer.features = {"mark_id": np.empty(0, dtype=np.int64)}
-            layer.text.visible = bool(self.ids_check.value)
-            layer.selected_data = set()
+            # One redraw for the whole update: each setter would otherwise re-slice and
+            # re-upload all the points (about 4x the work with 3000 marks).
+            with layer._block_refresh():
+                if marks:
+                    ids = np.fromiter((m.mark_id for m in marks), dtype=np.int64, count=len(marks))
+                    xyd = np.array([(m.y_m, m.x_m, m.diameter_m) for m in marks])
+                    colours = np.tile(np.array(MARK_COLOUR), (len(marks), 1))
+                    colours[xyd[:, 2] < smallest] = SMALL_MARK_COLOUR
+                    colours[ids == (selected if selected is not None else -1)] = SELECTED_COLOUR
+                    layer.data = xyd[:, :2]
+                    layer.features = {"mark_id": ids}
+                    layer.size = xyd[:, 2]
+                    layer.border_color = colours
+                else:
+                    layer.data = np.empty((0, 2))
+                    layer.features = {"mark_id": np.empty(0, dtype=np.int64)}
+                layer.text.visible = bool(self.ids_check.value)
+                layer.selected_data = set()
+            layer.refresh()
             polygon = self.session.area_polygon_m
             shapes = [np.array([(y, x) for x, y in polygon])] if polygon else []
             if len(self.area_layer.data) != len(shapes) or (
@@ -481,7 +496,7 @@ class CountingWidget(Container):
         self.redo_button.enabled = self.session.can_redo
         self.delete_button.enabled = selected is not None
         self._update_count()
-        self.table.set_rows(marks, selected)
+        self._panel_timer.start()          # the table and the plots follow when idle
 
     def _refresh_guides(self):
         if self.guide_layer is None or self.gestures is None:
@@ -497,13 +512,20 @@ class CountingWidget(Container):
         if g.preview is not None and g.preview[2] > 0:
             pts.append(g.preview[:2])
             sizes.append(g.preview[2])
-        self._writing_layers = True
-        try:
-            self.guide_layer.data = np.array([(y, x) for x, y in pts]) if pts else np.empty((0, 2))
-            if pts:
-                self.guide_layer.size = np.array(sizes)
-        finally:
-            self._writing_layers = False
+        data = np.array([(y, x) for x, y in pts]) if pts else np.empty((0, 2))
+        key = (data.tobytes(), tuple(sizes))
+        if key != getattr(self, "_guide_key", None):
+            self._guide_key = key
+            self._writing_layers = True
+            layer = self.guide_layer
+            try:
+                with layer._block_refresh():
+                    layer.data = data
+                    if pts:
+                        layer.size = np.array(sizes)
+                layer.refresh()
+            finally:
+                self._writing_layers = False
         self._update_readout()
 
     def _update_readout(self):
@@ -531,8 +553,10 @@ class CountingWidget(Container):
                                   f"{format_area(s.area_m2)}")
 
     def update_panel(self):
-        """Redraw the cumulative SFD and R-plot of the marks in the area (debounced)."""
+        """Refill the table and redraw the cumulative SFD and R-plot (debounced: runs once
+        the counter pauses for PANEL_DEBOUNCE_MS, not inside a gesture)."""
         if self.session is not None:
+            self.table.set_rows(self.session.marks)
             self.panel.draw([m.diameter_m for m in self.session.in_area()], self.session.area_m2)
 
     def _on_destroyed(self, *args):
@@ -678,9 +702,10 @@ class CountingWidget(Container):
         if self.gestures is not None:
             self.gestures.set_tool(tool)
         if self.marks_layer is not None:
-            self._viewer.layers.selection.active = self.marks_layer
+            self._viewer.layers.selection.select_only(self.marks_layer)
             self.marks_layer.mode = "pan_zoom"
             self.marks_layer.mouse_pan = tool == "pan"
+            self.marks_layer.help = HELP_TEXT
         self._refresh_guides()
         self._save_ui_state()
         self._report(f"tool: {TOOLS[tool]}")

@@ -8,8 +8,7 @@ This module adds what the plugin's sliders need: the same shading re-lit fast
 
 import numpy as np
 
-from ctem.errors import UserError
-from ctem.hillshade import hillshade, slope_components
+from ctem.hillshade import check_lighting, hillshade, slope_components
 
 class HillshadeRenderer:
     """The hillshade of one DEM, re-lit fast: slopes computed once per exaggeration.
@@ -20,14 +19,8 @@ class HillshadeRenderer:
     formula, Horn 1981), in float32, which is what the display takes. Agrees with
     :func:`hillshade` to float32 rounding (~1e-7).
 
-    Parameters
-    ----------
-    elevation_m : (n_rows, n_cols) array_like
-        Elevation [m].
-    pixel_size_m : float
-        Grid spacing [m], > 0.
-    periodic : bool, keyword-only
-        Periodic gradients (see :func:`slope_components`).
+    The arguments `elevation_m` [m], `pixel_size_m` [m] and `periodic` are those of
+    :func:`hillshade`.
     """
 
     def __init__(self, elevation_m, pixel_size_m, *, periodic=True):
@@ -37,12 +30,7 @@ class HillshadeRenderer:
 
     def render(self, *, azimuth_deg=315.0, elevation_deg=45.0, vertical_exaggeration=1.0):
         """The shaded relief in [0, 1], float32 (arguments as :func:`hillshade`)."""
-        if not 0.0 < elevation_deg <= 90.0:
-            raise UserError(f"sun elevation_deg: must be in (0, 90] (got {elevation_deg!r})")
-        if not vertical_exaggeration >= 0.0 or not np.isfinite(vertical_exaggeration):
-            raise UserError(f"vertical_exaggeration: must be >= 0 (got {vertical_exaggeration!r})")
-        if not np.isfinite(azimuth_deg):
-            raise UserError(f"sun azimuth_deg: must be a finite number (got {azimuth_deg!r})")
+        check_lighting(azimuth_deg, elevation_deg, vertical_exaggeration)
         if self._exaggeration != vertical_exaggeration:
             p = vertical_exaggeration * self._slopes[0]
             q = vertical_exaggeration * self._slopes[1]

@@ -632,8 +632,33 @@ class CountingSession:
     def _save(self):
         self._tick()
         # Counts first: they are what matters; the sidecar only carries bookkeeping.
-        ctem_io.write_counts(self.counts_path, self.to_table())
+        ctem_io.atomic_write_text(self.counts_path, self._counts_text())
         self._save_sidecar()
+
+    def _counts_text(self) -> str:
+        """The counts CSV as :func:`ctem.io.write_counts` writes :meth:`to_table` (same
+        columns, order and ``%.6f`` floats; tested equal), from one cached line per mark:
+        with thousands of marks, formatting only the changed one keeps a save in
+        milliseconds (pandas takes ~80 ms for 3000 rows)."""
+        cache = self.__dict__.setdefault("_line_cache", {})
+        lines = [_COUNTS_HEADER]
+        for mark_id in sorted(self._marks):
+            mark = self._marks[mark_id]
+            cached = cache.get(mark_id)
+            if cached is None or cached[0] is not mark:
+                cached = (mark, self._counts_line(mark))
+                cache[mark_id] = cached
+            lines.append(cached[1])
+        for gone in set(cache) - set(self._marks):
+            del cache[gone]
+        return "\n".join(lines) + "\n"
+
+    def _counts_line(self, m) -> str:
+        conf = "" if m.confidence is None else f"{m.confidence:.6f}"
+        fields = [str(m.mark_id), self.surface.surface_id, f"{m.x_m:.6f}", f"{m.y_m:.6f}",
+                  f"{m.diameter_m:.6f}", self.counter, m.created_utc, conf, m.modified_utc,
+                  m.crater_class or ""]
+        return ",".join(_csv_field(f) for f in fields)
 
     def _save_sidecar(self):
         keep = SAVED_HISTORY_STEPS
@@ -718,6 +743,16 @@ def _checked_class(crater_class):
         raise UserError(f"crater_class: must be one of {', '.join(CRATER_CLASSES)} or empty "
                         f"(got {crater_class!r})")
     return str(crater_class)
+
+
+_COUNTS_HEADER = ",".join(list(COUNTS_COLUMNS) + list(_OPTIONAL_COLUMNS) + [CLASS_COLUMN])
+
+
+def _csv_field(text) -> str:
+    """One CSV field, quoted as pandas (and the csv module) quote it: only when needed."""
+    if any(c in text for c in ',"\n\r'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
 
 
 def _marks_digest(marks) -> str:

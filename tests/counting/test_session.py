@@ -409,3 +409,18 @@ def test_next_and_previous_mark_wrap_in_id_order(tmp_path):
     assert [s.neighbour(None, +1), s.neighbour(None, -1)] == [1, 3]
     assert [s.neighbour(1, +1), s.neighbour(3, +1), s.neighbour(1, -1)] == [3, 1, 3]
     s.close()
+
+
+def test_the_fast_counts_writer_equals_ctem_io_write_counts(tmp_path):
+    """The session's cached-line CSV is byte for byte what ctem.io.write_counts writes."""
+    surface = SurfaceInfo(surface_id='odd,"id"', pixel_size_m=10.0, shape=(64, 64))
+    s = CountingSession.open(surface, "wes", tmp_path)
+    s.add(1.0 / 3.0, 2.0, 100.0, confidence=0.25, crater_class="fresh")
+    s.add(600.0, 0.0, 123.456789, crater_class="ghost")
+    s.add(5.0, 5.0, 100.0)
+    s.set_confidence(3, 1.0)
+    s.delete(2)
+    ctem_io.write_counts(tmp_path / "ref.csv", s.to_table())
+    assert s.counts_path.read_bytes() == (tmp_path / "ref.csv").read_bytes()
+    assert ctem_io.read_counts(s.counts_path)["surface_id"].tolist() == ['odd,"id"'] * 2
+    s.close()

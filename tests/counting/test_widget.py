@@ -279,11 +279,15 @@ def test_screenshot_of_a_session(make_napari_viewer, package, tmp_path):
 
     figure = FIGURE if os.environ.get("CTEM_UPDATE_FIGURES") == "1" else tmp_path / "counting_session.png"
     viewer = make_napari_viewer()
-    viewer.window.resize(1500, 900)
+    viewer.window.resize(1600, 1000)
     viewer, widget = open_in_viewer(package, counter="demo", viewer=viewer)
     viewer.window._qt_window.show()
     viewer.reset_view()
     layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("area")
+    for y, x in ((30.0, 30.0), (30.0, 1250.0), (1250.0, 1250.0), (1250.0, 30.0)):
+        click(layer, y, x)
+    press_key(layer, "Enter")
     widget.set_tool("rim")
     row, col, d_px = SAMPLE_CRATERS_PX[0]
     cy, cx, r = row * PIXEL_M, col * PIXEL_M, d_px * PIXEL_M / 2
@@ -292,12 +296,16 @@ def test_screenshot_of_a_session(make_napari_viewer, package, tmp_path):
     widget.set_tool("drag")
     for row, col, d_px in SAMPLE_CRATERS_PX[1:4]:
         drag(layer, (row * PIXEL_M, col * PIXEL_M), (row * PIXEL_M, (col + d_px / 2) * PIXEL_M))
+    press_key(layer, "W")                                   # the newest mark: degraded
     widget.set_tool("edit")
     click(layer, SAMPLE_CRATERS_PX[1][0] * PIXEL_M, SAMPLE_CRATERS_PX[1][1] * PIXEL_M)
+    press_key(layer, "F")
     widget.set_tool("rim")
-    click(layer, 700.0, 1100.0)                             # a rim click in progress
-    mouse_move_callbacks(layer, Event("mouse_move", (800.0, 1000.0)))
+    click(layer, 700.0, 1100.0)                             # a three-click mark in progress:
+    click(layer, 900.0, 1000.0)                             # the preview circle follows the cursor
+    mouse_move_callbacks(layer, Event("mouse_move", (800.0, 860.0)))
     assert len(saved(widget)) == 4
+    widget.update_panel()
     figure.parent.mkdir(parents=True, exist_ok=True)
     img = viewer.screenshot(path=str(figure), canvas_only=False, flash=False)
     assert img.ndim == 3 and img.shape[0] > 300 and img.shape[1] > 500
@@ -485,7 +493,8 @@ def test_counter_keys_rings_table_panel_and_exports(counting, tmp_path, qtbot):
     # Mark ids drawn beside the rings; count in the panel.
     assert list(layer.features["mark_id"]) == [1, 2, 3] and layer.text.visible
     assert widget.count_label.value.startswith("3 marks; 3 in the whole surface of 1.64 km²")
-    # The table sorts by size and a click centres the view on the mark.
+    # The table (refilled when the counter pauses) sorts by size; a click centres the view.
+    qtbot.waitUntil(lambda: widget.panel.num_drawn == 3, timeout=5000)
     widget.table.view.sortByColumn(1, __import__("qtpy").QtCore.Qt.SortOrder.AscendingOrder)
     assert [widget.table.mark_id_at(i) for i in range(3)] == [2, 1, 3]
     widget.table.click_row(0)
