@@ -141,7 +141,7 @@ def test_a_kill_during_the_final_writes_leaves_a_visibly_incomplete_run_never_a_
     out = tmp_path / "run"
     run_config(small(seed=1), out)
     old_truth = (out / "truth.csv").read_bytes()
-    real = io.atomic_writer
+    real = io.files.atomic_writer
     calls = []
 
     @contextlib.contextmanager
@@ -155,10 +155,10 @@ def test_a_kill_during_the_final_writes_leaves_a_visibly_incomplete_run_never_a_
         with real(path) as fh:
             yield fh
 
-    monkeypatch.setattr(io, "atomic_writer", dying)
+    monkeypatch.setattr(io.files, "atomic_writer", dying)
     with pytest.raises(Killed):
         run_config(small(seed=2), out, overwrite=True)
-    monkeypatch.setattr(io, "atomic_writer", real)
+    monkeypatch.setattr(io.files, "atomic_writer", real)
     assert not (out / "run.json").exists()
     assert (out / "truth.csv").read_bytes() != old_truth if (out / "truth.csv").exists() else True
     # every reader refuses it with one line (killed before its truth: there is none to read)

@@ -43,7 +43,7 @@ def test_chunked_writing_gives_the_same_file_as_one_piece(tmp_path, monkeypatch)
     t = run_config(truth_of(), tmp_path / "run").truth
     io.write_truth(tmp_path / "whole.csv", t)
     io.write_truth(tmp_path / "whole.parquet", t)
-    monkeypatch.setattr(io, "TRUTH_CHUNK_ROWS", 7)
+    monkeypatch.setattr(io.tables, "TRUTH_CHUNK_ROWS", 7)
     io.write_truth(tmp_path / "chunks.csv", t)
     io.write_truth(tmp_path / "chunks.parquet", t)
     assert (tmp_path / "chunks.csv").read_bytes() == (tmp_path / "whole.csv").read_bytes()
