@@ -77,10 +77,16 @@ def main(argv=None):
     p.add_argument("--repeat", type=int, default=2, help="with --peer-python: rounds of ours + peer")
     p.add_argument("--peer-simdir", default=str(DEFAULT_PEER_SIMDIR),
                    help="with --peer-python: the peer's simulation folder, its grid kept between runs")
+    p.add_argument("--json", metavar="OUT.json",
+                   help="with --peer-python: where to keep the measurements (default: in the temp folder)")
+    p.add_argument("--from-json", metavar="IN.json",
+                   help="print (and --append) the same-run table of earlier --json measurements, running nothing")
     p.add_argument("--child", choices=("ours",), help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.child:
         return ours_child(a.csv, a.num)
+    if a.from_json:
+        return render_same_run(json.loads(Path(a.from_json).read_text()), a.append)
     if a.peer_python:
         return same_run(a)
     import pandas as pd
@@ -185,6 +191,7 @@ def ours_child(csv, num):
     tally_wall_s, tally_cpu_s = time.perf_counter() - w, time.process_time() - c
     n = len(rows)
     out = {"engine": "ctem", "num_craters": n, "ms_per_crater_loop": 1e3 * res.timings_s["form_tag"] / n,
+           "timings_s": res.timings_s,
            "ms_per_crater_run": {"wall": 1e3 * wall_s / n, "cpu": 1e3 * cpu_s / n},
            "one_tally_s": {"wall": tally_wall_s, "cpu": tally_cpu_s}, "num_countable": int(again.countable.sum()),
            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
@@ -224,58 +231,76 @@ def same_run(a):
     ours_cmd = [sys.executable, __file__, "--child", "ours", "--csv", a.csv] + (["--num", str(a.num)] if a.num else [])
     peer_cmd = [a.peer_python, str(PEER_SCRIPT), "--csv", a.csv, "--truncation", "4", "--simdir", a.peer_simdir] + (
         ["--num", str(a.num)] if a.num else [])
-    mach = machine()
-    print(f"machine: {mach}\nchildren's output: {log}")
-    rounds = []
+    measured = {"machine": machine(), "rounds": []}
+    print(f"machine: {measured['machine']}\nchildren's output: {log}")
     for k in range(a.repeat):
         order = (("ours", ours_cmd), ("peer", peer_cmd)) if k % 2 == 0 else (("peer", peer_cmd), ("ours", ours_cmd))
-        got = {}
+        got = {"first": order[0][0]}
         for name, cmd in order:
+            measured.setdefault("load_1min", []).append(os.getloadavg()[0])
             got[name] = run_child(cmd, log)
             print(f"round {k + 1}: {name} done in {got[name]['process']['wall_s']:.0f} s", flush=True)
-        rounds.append(got)
+        measured["rounds"].append(got)
+    measured["load_1min"].append(os.getloadavg()[0])
+    json_path = Path(a.json or Path(tempfile.gettempdir()) / "ctem-bench-peer.json")
+    json_path.write_text(json.dumps(measured, indent=1))
+    print(f"measurements: {json_path}")
+    return render_same_run(measured, a.append)
+
+
+def render_same_run(measured, append=None):
+    """Print the same-run table of `measured` (``{"machine", "rounds": [{"first", "ours",
+    "peer"}]}``, as ``--json`` writes it) and write it into `append`'s peer section."""
     rows, ratios = [], []
+    rounds = measured["rounds"]
     for k, r in enumerate(rounds, 1):
         o, q = r["ours"], r["peer"]
         ratio = q["ms_per_crater"]["wall"] / o["ms_per_crater_loop"]
         ratio_run = q["ms_per_crater"]["wall"] / o["ms_per_crater_run"]["wall"]
         ratio_cpu = q["ms_per_crater"]["cpu"] / o["ms_per_crater_run"]["cpu"]
         ratios.append((ratio, ratio_run, ratio_cpu))
-        first = "ours" if k % 2 else "peer"
-        rows.append(f"| {k} ({first} first) | {o['ms_per_crater_loop']:.3f} | {o['ms_per_crater_run']['wall']:.3f} | "
-                    f"{q['ms_per_crater']['wall']:.1f} | {q['ms_per_crater_incl_tallies']['wall']:.1f} | "
-                    f"{ratio:.0f}x | {ratio_run:.0f}x | {ratio_cpu:.0f}x | {o['one_tally_s']['wall']:.3f} | "
-                    f"{q['one_tally_s']['wall']:.1f} | {q['setup_s']['wall']:.0f} "
-                    f"({'reloaded' if q['grid_reused'] else 'built'}) | {o['process']['peak_rss_mb']:.0f} | "
-                    f"{q['process']['peak_rss_mb']:.0f} |")
+        rows.append(f"| {k} ({r['first']} first) | {o['ms_per_crater_loop']:.2f} | "
+                    f"{o['ms_per_crater_run']['wall']:.1f} / {o['ms_per_crater_run']['cpu']:.1f} | "
+                    f"{q['ms_per_crater']['wall']:.0f} / {q['ms_per_crater']['cpu']:.0f} | "
+                    f"{q['ms_per_crater_incl_tallies']['wall']:.0f} / {q['ms_per_crater_incl_tallies']['cpu']:.0f} | "
+                    f"**{ratio:.0f}x** | {ratio_run:.0f}x / {ratio_cpu:.0f}x | "
+                    f"{o['one_tally_s']['wall']:.2f} / {q['one_tally_s']['wall']:.1f} | "
+                    f"{q['setup_s']['wall']:.0f} ({'reloaded' if q['grid_reused'] else 'built'}) | "
+                    f"{q['warmup_first_crater_s']['wall']:.0f} / {q['warmup_first_crater_s']['cpu']:.0f} | "
+                    f"{o['process']['peak_rss_mb']:.0f} / {q['process']['peak_rss_mb']:.0f} |")
     med = [statistics.median(x[i] for x in ratios) for i in range(3)]
+    loop_share = statistics.median(100 * r["ours"]["ms_per_crater_loop"] / r["ours"]["ms_per_crater_run"]["wall"]
+                                   for r in rounds)
+    loads = measured.get("load_1min")
+    load = f"1-minute load average {min(loads):.0f}-{max(loads):.0f}" if loads else "load not recorded"
     q0 = rounds[0]["peer"]
     n = q0["num_craters"]
-    lines = [SAME_RUN_TITLE + f" (first {n} craters, ejecta cut at 4 R, {a.repeat} rounds)", "",
-             f"Machine: {mach}. Generated by `benchmarks/bench_peer.py --peer-python PATH --num {n} --repeat "
-             f"{a.repeat}`: each round runs our engine and Cratermaker {q0['version']} (Python {q0['python']}, "
-             f"`benchmarks/peer_cratermaker.py`; hireslocal surface of {q0['n_face']} faces, "
-             f"{q0['n_face_local']} of 1 m inside the patch; basicmoon morphology, ejecta_truncation 4, counting "
-             "on) one after the other, each in its own process, the first to go alternating. Ours: the compiled "
-             f"loop ('loop') and the whole simulate() call ('run': scaling, ejecta tables, final tally) over all "
-             f"{n} craters, numba compilation excluded. Peer: one Simulation.emplace() of craters 2-{n}, the tallies "
-             "it runs inside timed apart ('excl. tallies') or not; crater 1 is emplaced before as the warm-up. "
-             "Ratios: peer excl. tallies over ours, wall clock (and CPU time for 'run'). Peak memory: the "
-             "process's maximum resident set (os.wait4). Wall times are upper bounds: the machine's cores were "
-             "shared with other work.", "",
-             "| round | ours ms/crater (loop) | ours ms/crater (run) | peer ms/crater (excl. tallies) | "
-             "peer ms/crater (incl. tallies) | ratio (loop) | ratio (run) | ratio (run, CPU) | ours one tally [s] | "
-             "peer one tally [s] | peer grid set-up [s] | ours peak [MB] | peer peak [MB] |",
-             "|" + "---|" * 13] + rows + [
-             "", f"Median ratio over {a.repeat} rounds: {med[0]:.0f}x against our loop, {med[1]:.0f}x against our "
-             f"whole run ({med[2]:.0f}x in CPU time). Peer tallies: {q0['num_observed']} observed craters after "
-             f"{n}; ours counts {rounds[0]['ours']['num_countable']} countable.", ""]
+    lines = [SAME_RUN_TITLE + f" (first {n} craters, ejecta cut at 4 R, {len(rounds)} rounds)", "",
+             f"Machine: {measured['machine']}. Generated by `benchmarks/bench_peer.py --peer-python PATH --num {n} "
+             f"--repeat {len(rounds)}`: each round runs our engine and Cratermaker {q0['version']} (Python "
+             f"{q0['python']}, `benchmarks/peer_cratermaker.py`; hireslocal surface of {q0['n_face']} faces, "
+             f"{q0['n_face_local']} of them 1 m inside the patch; basicmoon morphology, ejecta_truncation 4, "
+             "counting on) one after the other, each in its own process, the first to go alternating. Ours: the "
+             f"compiled loop ('loop', wall) and the whole simulate() call ('run': scaling, ejecta tables, final "
+             f"tally; wall / CPU) over all {n} craters, numba compilation excluded. Peer: one Simulation.emplace() "
+             f"of craters 2-{n}, the tallies it runs inside timed apart ('excl. tallies') or not (wall / CPU); "
+             "crater 1 is emplaced on its own before, as the warm-up ('first crater'). Ratios: peer excl. "
+             "tallies over ours. Peak memory: each process's maximum resident set (os.wait4). The machine's "
+             f"cores were shared with other work ({load}), so wall times are upper bounds, several times the CPU "
+             "times; both sides ran under the same load.", "",
+             "| round | ours ms/crater, loop | ours ms/crater, run (wall / CPU) | peer ms/crater excl. tallies "
+             "(wall / CPU) | peer ms/crater incl. tallies (wall / CPU) | ratio vs our loop (wall) | ratio vs our "
+             "run (wall / CPU) | one tally, ours / peer [s] | peer grid set-up [s] | peer first crater (wall / "
+             "CPU) [s] | peak, ours / peer [MB] |",
+             "|" + "---|" * 11] + rows + [
+             "", f"Median ratio over {len(rounds)} rounds: **{med[0]:.0f}x** per crater against our compiled loop; "
+             f"{med[1]:.0f}x against our whole run ({med[2]:.0f}x in CPU time), of which our loop is only "
+             f"{loop_share:.0f}% at {n} craters: the rest is the run's fixed cost. Tallies: the peer observes {q0['num_observed']} craters "
+             f"after {n}, ours counts {rounds[0]['ours']['num_countable']} countable.", ""]
     print("\n".join(lines))
-    (Path(tempfile.gettempdir()) / "ctem-bench-peer.json").write_text(json.dumps(rounds, indent=1))
-    if a.append:
-        write_peer_section(a.append, same_run="\n".join(lines))
+    if append:
+        write_peer_section(append, same_run="\n".join(lines))
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

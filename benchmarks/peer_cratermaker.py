@@ -21,8 +21,9 @@ What it times (``time.perf_counter`` wall and ``time.process_time`` CPU seconds)
 
 * ``setup``: ``cratermaker.Simulation(...)``, which builds the grid or reloads it from
   ``--simdir`` when an earlier run left it there (``grid_reused`` says which);
-* ``warmup``: the first crater of the list emplaced on its own (Cratermaker compiles and
-  builds its look-up structures here; reported, not counted per crater);
+* ``warmup``: the first crater of the list emplaced on its own, reported and not counted
+  per crater (Cratermaker's first emplacement on a fresh process is slow: 425-538 s wall,
+  126-135 s CPU on the 1-million-face grid, on a loaded 2-core machine);
 * ``emplace``: the other N-1 craters in one ``Simulation.emplace(list)`` call; the
   tallies Cratermaker runs inside it (``Counting.tally`` at the end of the call, and after
   every 2000 craters) are timed apart by wrapping the method, so the per-crater figure is
