@@ -55,7 +55,7 @@ def run_case(kind: str, level: float, grid: int) -> dict:
 def shares(timings: dict) -> dict:
     """Share of each stage in the run's total [fraction]."""
     total = timings["total"]
-    return {k: v / total for k, v in timings.items() if k != "total" and total > 0}
+    return {k: v / total for k, v in timings.items() if k not in ("total", "wall") and total > 0}
 
 
 def projection(wall_s: float, runs: int, cores: int) -> float:

@@ -225,21 +225,29 @@ def pi_points():
              dt * (t.density_kg_m3 / (rho_i * math.pi / 6.0 * di**3)) ** (1.0 / 3.0)) for label, di, dt in pts]
 
 
+PI_MATERIALS = ("wet-soil", "dry-soil", "sand", "water", "lunar-hard-rock")
+
+
+def line_pi_d(name, pi2):
+    """pi_D of the gravity-regime scaling of material preset `name` at `pi2` (MRF15 Eq. 6 with
+    Ybar = 0; the engine's D_t of a 1 m, 2500 kg/m^3 impactor at the speed giving `pi2`)."""
+    t = scaling.get_target(name)
+    pi2 = np.asarray(pi2, dtype=float)
+    v = np.sqrt(1.61 * t.gravity_m_s2 * 1.0 / pi2)
+    t0 = scaling.Target(name=name, gravity_m_s2=t.gravity_m_s2, density_kg_m3=t.density_kg_m3, k1=t.k1,
+                        mu=t.mu, strength_pa=0.0)
+    dt = 2.0 * scaling.transient_radius_m(1.0, v, 90.0, t0, impactor_density_kg_m3=2500.0)
+    return dt * (t.density_kg_m3 / (2500.0 * math.pi / 6.0)) ** (1.0 / 3.0)
+
+
 def fig_pi(path):
     """Fig. 18: pi_2 against pi_D, with the gravity-regime lines of the material presets."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
     pi2 = np.geomspace(1e-6, 1e-2, 50)
-    for name in ("wet-soil", "dry-soil", "sand", "water", "lunar-hard-rock"):
+    for name in PI_MATERIALS:
         t = scaling.get_target(name)
-        # gravity-regime scaling of the preset (Holsapple 1993, MRF15 Eq. 6 with Ybar = 0): the
-        # engine's D_t of a 1 m impactor at the speed that gives each pi_2
-        v = np.sqrt(1.61 * t.gravity_m_s2 * 1.0 / pi2)
-        t0 = scaling.Target(name=name, gravity_m_s2=t.gravity_m_s2, density_kg_m3=t.density_kg_m3, k1=t.k1,
-                            mu=t.mu, strength_pa=0.0)
-        dt = 2.0 * scaling.transient_radius_m(1.0, v, 90.0, t0, impactor_density_kg_m3=2500.0)
-        pid = dt * (t.density_kg_m3 / (2500.0 * math.pi / 6.0)) ** (1.0 / 3.0)
-        ax.plot(pi2, pid, label=f"{name} (K1 {t.k1}, mu {t.mu})")
+        ax.plot(pi2, line_pi_d(name, pi2), label=f"{name} (K1 {t.k1}, mu {t.mu})")
     for label, _di, p2, pd in pi_points():
         ax.plot(p2, pd, "^" if "alternate" in label else "o", ms=7, label=label)
     ax.set(xscale="log", yscale="log", xlabel="pi_2 = 1.61 g D_i / v^2", ylabel="pi_D = D_t (rho_t/m_i)^(1/3)",
@@ -345,14 +353,14 @@ def write_docs(root):
 
 
 
-def _level(studies, kind, key, prefer=("regional_2000", "regional_500", "regional_250")):
-    """The level `key` of the first study of `kind` that has it (finest grid first)."""
-    names = [n for n in prefer if n in studies] + sorted(studies, key=lambda n: -studies[n]["grid_size"])
-    for n in names:
-        st = studies[n]
-        if st["kind"] == kind and key in st["levels"]:
-            return n, st["levels"][key]
-    return None, None
+def _level(studies, kind, key):
+    """``(name, level)`` of level `key` in the full-grid study of `kind` if it has it, else in the
+    study with the most runs at that level."""
+    have = [(n, st["levels"][key]) for n, st in studies.items() if st["kind"] == kind and key in st["levels"]]
+    if not have:
+        return None, None
+    full = [h for h in have if studies[h[0]]["grid_size"] == configs.PAPER_GRID_SIZE]
+    return full[0] if full else max(have, key=lambda h: h[1]["runs"])
 
 
 def _summary_section(studies, fp, rep):
@@ -365,8 +373,10 @@ def _summary_section(studies, fp, rep):
     n, lv = _level(studies, "regional", "5.000e-06")
     if lv:
         x = lv["n_90_128"]
-        rows.append(["regional, runs with >= 198 at 5e-6", "55.6 +- 2.4 %",
-                     f"{x['satisfied']}/{lv['runs']} = {_pct(x['fraction'], x['stderr'])} ({n}; mean {x['mean']:.0f})"])
+        txt = [f"{st['levels']['5.000e-06']['n_90_128']['satisfied']}/{st['levels']['5.000e-06']['runs']} ({name}, "
+               f"mean {st['levels']['5.000e-06']['n_90_128']['mean']:.0f})" for name, st in studies.items()
+               if st["kind"] == "regional" and "5.000e-06" in st["levels"]]
+        rows.append(["regional, runs with >= 198 at 5e-6", "55.6 +- 2.4 %", "; ".join(txt)])
         o = lv["observable_gt_90"]
         rows.append(["countable fraction of craters > 90.5 km at 5e-6", "89 +- 2.4 %", f"{_pct(o['fraction'])} ({n})"])
     for key, paper in (("4.000e-06", "0.8 +- 0.28 %"), ("5.000e-06", "8 of 1000 (0.8 %)")):
@@ -541,7 +551,8 @@ def _global_section(studies, fp, lola):
                f"{b['median_first_npf_per_km2']:.2e}, {b['median_second_npf_per_km2']:.2e}). The paper's "
                f"'first constraint-violating basin' at {PAPER['first_violating_npf']:.1e} matches our *first* basin "
                "above 1200 km, not the second (the one that violates 'at most one'): the second comes at twice the "
-               "first's N_pf (a Poisson process), 1.8e-6 or more in every variant. With the as-coded relation our "
+               f"first's N_pf (a Poisson process), {min(a['mean_second_npf_per_km2'], b['mean_second_npf_per_km2']):.2e} "
+               "or more in either variant. With the as-coded relation our "
                f"first basin comes at a mean of {b['mean_first_npf_per_km2']:.2e} (median "
                f"{b['median_first_npf_per_km2']:.2e}), with the printed equations at {a['mean_first_npf_per_km2']:.2e}.",
                ""]
@@ -554,8 +565,26 @@ def _global_section(studies, fp, lola):
                    f"Terrain runs at {key}: the megabasins formed equal the replayed draws in "
                    f"{t['terrain_matches_draws']} of {len(t['first_npf_per_km2'])} runs; no run had a basin above 1200 km."]
         md += [""]
-    md += ["![Fig. 15](figures/lunar_fig15_global_rplot.png)", ""]
+    lam = 1.0 / PAPER["first_violating_npf"]
+    pred = {L: math.exp(-lam * L) * (1 + lam * L) for L in (4e-6, 5e-6)}
+    md += ["**Are the paper's global numbers consistent with each other?** Megabasins form as a Poisson process "
+           "in N_pf (each impactor independently), so P(at most one by L) = exp(-L/m) (1 + L/m) with m the mean N_pf "
+           f"of the first (tested in `tests/ctem/test_study.py`). With the paper's m = 9.2e-7 this is "
+           f"{_pct(pred[4e-6])} at 4e-6 and {_pct(pred[5e-6])} at 5e-6, not 0.8 % at both; 0.8 % at 4e-6 needs "
+           f"m = {4e-6 / _poisson_mean_for(0.008, 1):.2e}. So the paper's 9.2e-7 and its 0.8 % cannot both hold "
+           "for one Poisson process; our fast path, which is one, cannot match both, and we match neither exactly.",
+           "", "![Fig. 15](figures/lunar_fig15_global_rplot.png)", ""]
     return md
+
+
+def _poisson_mean_for(p_target, allowed):
+    """The Poisson mean x with P(N <= allowed) = p_target (bisection)."""
+    lo, hi = 0.0, 100.0
+    for _ in range(200):
+        x = 0.5 * (lo + hi)
+        p = math.exp(-x) * sum(x**k / math.factorial(k) for k in range(allowed + 1))
+        lo, hi = (x, hi) if p > p_target else (lo, x)
+    return 0.5 * (lo + hi)
 
 
 def _ebelt_section(studies, fp):
@@ -582,8 +611,21 @@ def _ebelt_section(studies, fp):
         rows.append([key, _pct(row["fraction"], row["stderr"]), _pct(coded["fraction"], coded["stderr"]), paper])
     md += ["No basin above 1200 km (fast path):", "",
            _table(["N_pf [km^-2]", "printed Eqs. 12-14", "as coded", "paper"], rows), "",
-           "![Fig. 16](figures/lunar_fig16_ebelt.png)", ""]
+           f"The E-belt constraint is 'no basin': P = exp(-L/m). The paper's own 16 % at 1.75e-6 then predicts "
+           f"{_pct(0.16 ** (2.25 / 1.75))} at 2.25e-6, not its 0.59 %; our fractions follow the Poisson law "
+           + _ebelt_pair(fp) + ".",
+           "", "![Fig. 16](figures/lunar_fig16_ebelt.png)", ""]
     return md
+
+
+def _ebelt_pair(fp):
+    """Our fast-path E-belt fractions at the paper's two levels, as text."""
+    out = []
+    for variant in VARIANTS:
+        rows = {f"{r['level_per_km2']:.3e}": r for r in fp.get(f"ebelt/{variant}", {}).get("levels", [])}
+        if "1.750e-06" in rows and "2.250e-06" in rows:
+            out.append(f"{variant}: {_pct(rows['1.750e-06']['fraction'])} and {_pct(rows['2.250e-06']['fraction'])}")
+    return "(" + "; ".join(out) + ")" if out else ""
 
 
 def _fig17_18_section(rep):
@@ -600,10 +642,21 @@ def _fig17_18_section(rep):
     rows = [[label, f"{di / 1e3:.1f}", f"{p2:.3g}", f"{pd:.3g}"] for label, di, p2, pd in pi_points()]
     md += ["Fig. 18 points (18.3 km/s, vertical, rho_t 2700 kg/m^3; the paper's alternates keep our transient crater):",
            "", _table(["point", "D_i (km)", "pi_2", "pi_D"], rows), "",
-           "The lines are the gravity-regime scaling of the material presets (`ctem targets`), the engine's Eq. 6; "
-           "the alternates fall off every line, as the paper concludes.", "",
+           "The lines are the gravity-regime scaling of the material presets (`ctem targets`), the engine's Eq. 6. "
+           + " ".join(_alternate_text(label, p2, pd) for label, _, p2, pd in pi_points() if "alternate" in label)
+           + " The paper compares with rock and soil scaling (Wunnemann et al. 2006), for which both alternates lie "
+           "outside the lines, as it concludes.", "",
            "![Fig. 18](figures/lunar_fig18_pi2_piD.png)", ""]
     return md
+
+
+def _alternate_text(label, pi2, pi_d):
+    """Where an alternate point lies against the material lines (ratio of its pi_D to each line's)."""
+    ratios = {name: pi_d / float(line_pi_d(name, pi2)) for name in PI_MATERIALS}
+    near = min(ratios, key=lambda n: abs(math.log(ratios[n])))
+    return (f"The {label.removeprefix('paper alternate ')} alternate has pi_D {pi_d:.3g}, "
+            f"{ratios['lunar-hard-rock']:.2f} times the lunar-hard-rock line's; nearest line: {near} "
+            f"({ratios[near]:.2f}).")
 
 
 def _scaling_verdict(fp):
@@ -616,7 +669,10 @@ def _scaling_verdict(fp):
             f"give {_pct(a[4e-6]['fraction'], a[4e-6]['stderr'])}, the as-coded relation "
             f"{_pct(b[4e-6]['fraction'], b[4e-6]['stderr'])}. The as-coded relation makes a 1200 km basin from a smaller "
             "impactor (`docs/validation.md`, Fig. 17: 61-101 km against 82-134 km), so megabasins are more frequent; "
-            "its first-basin N_pf is the one near the paper's 9.2e-7. The paper's numbers need the as-coded relation "
+            f"its first basin comes at a mean N_pf of {fp['global/as-coded']['mean_first_npf_per_km2']:.2e} (median "
+            f"{fp['global/as-coded']['median_first_npf_per_km2']:.2e}), the printed equations' at "
+            f"{fp['global/paper']['mean_first_npf_per_km2']:.2e}, against the paper's 9.2e-7. The paper's numbers need "
+            "the as-coded relation "
             "(or a still smaller megabasin impactor, or an SFD richer in > 60 km bodies relative to 10 km ones than the "
             "Marchi et al. 2014 table): neither variant with this SFD gives the paper's 0.8 %. The terrain runs use "
             "the engine's default (printed equations); the engine has no config key to run them with the as-coded "
@@ -634,14 +690,15 @@ def _cost_section(studies):
         sh = c["shares"]
         rows.append([c["kind"], f"{c['grid']}^2", f"{c['level']:.1e}", c["num_impacts"],
                      "" if c["stopped_at"] is None else c["stopped_at"], f"{c['row_wall_s']:.0f}",
-                     f"{c['max_rss_gb']:.2f}", ", ".join(f"{k} {100 * v:.0f} %" for k, v in sh.items() if v >= 0.005)])
+                     f"{c['max_rss_gb']:.2f}", ", ".join(f"{k} {100 * v:.0f} %" for k, v in sh.items()
+                                                          if v >= 0.005 and k not in ("wall", "total"))])
     if rows:
         md += [f"`benchmarks/bench_study.py` ({machine}; one process per run, peak RSS of that process):", "",
                _table(["kind", "grid", "N_pf", "impacts", "stopped at", "wall s", "peak GB", "stage shares"], rows), ""]
     full = studies.get("regional_2000")
     if full:
         w = np.array([r["wall_s"] for r in full["rows"]])
-        t = {k: np.mean([r["timings_s"][k] for r in full["rows"]]) for k in full["rows"][0]["timings_s"]}
+        t = {k: np.mean([r["timings_s"].get(k, 0.0) for r in full["rows"]]) for k in full["rows"][0]["timings_s"]}
         md += [f"The {len(w)} full-size regional runs of the comparison took {w.mean():.0f} s each here "
                f"({w.min():.0f}-{w.max():.0f} s; form and tag {100 * t['form_tag'] / t['total']:.0f} %, tally "
                f"{100 * t['tally'] / t['total']:.0f} %, outputs {100 * t['outputs'] / t['total']:.0f} %), two at a "

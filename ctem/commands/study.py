@@ -28,6 +28,8 @@ def register(subparsers):
     p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")
     p.add_argument("--fast-runs", type=int, default=0, metavar="N",
                    help="also draw the terrain-free basin statistics with N runs per level (global, ebelt)")
+    p.add_argument("--threads", action="store_true",
+                   help="LocalCluster with threads in one process (processes=False)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p
@@ -65,7 +67,8 @@ def run(args) -> int:
         raise UserError(f"fast_runs: must be >= 0 (got {args.fast_runs})")
     try:
         res = driver.run_study(args.kind, levels, args.runs, args.out, grid_size=args.grid, seed=args.seed,
-                               scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress)
+                               scheduler=args.scheduler, workers=args.workers, processes=not args.threads,
+                               progress=not args.no_progress)
     except UserError as exc:  # the library names its parameters; name the flags
         msg = str(exc)
         for param, flag in FLAGS.items():

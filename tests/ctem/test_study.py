@@ -32,7 +32,7 @@ def test_killed_study_resumes_to_the_uninterrupted_result(tmp_path):
     driver.run_study("regional", levels, runs, whole, grid_size=GRID, processes=False, workers=1, progress=False)
     killed = tmp_path / "killed"
     cmd = [sys.executable, "-m", "ctem.cli", "study", "regional", "--levels", "4e-7,8e-7", "--runs", str(runs),
-           "--out", str(killed), "--grid", str(GRID), "--workers", "1", "--no-progress"]
+           "--out", str(killed), "--grid", str(GRID), "--workers", "1", "--threads", "--no-progress"]
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     try:
