@@ -318,7 +318,8 @@ class EjectaModel:
             s_term = cvps**2 * t.strength_pa / (t.density_kg_m3 * t.gravity_m_s2 * rg)
             log_s = np.round(portable.log10(np.maximum(s_term, 1e-30)) * 4.0) / 4.0
             ratio = np.clip(np.round(rt / rg * 20.0) / 20.0, 0.05, 1.0)
-            keys = [(0.0, 1.0) if ls < -3 else (float(portable.exp10(ls)), float(r)) for ls, r in zip(log_s, ratio)]
+            s_rounded = portable.exp10(log_s)
+            keys = [(0.0, 1.0) if ls < -3 else (float(sr), float(r)) for ls, sr, r in zip(log_s, s_rounded, ratio)]
         else:
             keys = [(0.0, 1.0)] * m
         uniq = {k: self._table(k) for k in dict.fromkeys(keys)}
