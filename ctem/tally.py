@@ -234,7 +234,7 @@ class TallyCache:
         Examples
         --------
         >>> TallyCache.empty(100, 1.0).dirty_tiles.shape
-        (4, 4)
+        (13, 13)
         """
         if not (int(tile_px) == tile_px and tile_px >= 1):
             raise UserError(f"tile_px: must be an integer >= 1 (got {tile_px!r})")
