@@ -304,11 +304,25 @@ class CountingWidget(Container):
         if self._released or self.session is None:
             return
         if layer in (self.marks_layer, self.guide_layer, self.area_layer):
+            # A counter's trash click removes one layer; more than three removals before
+            # the event loop runs again is the viewer closing (or clearing) its layers:
+            # then the session is closed instead of fighting it.
+            self._readds = getattr(self, "_readds", 0) + 1
+            if self._readds > 3:
+                self.release()
+                return
+            if self._readds == 1:
+                from qtpy.QtCore import QTimer
+
+                QTimer.singleShot(0, self._reset_readds)
             self._viewer.layers.append(layer)
             self._viewer.layers.selection.active = self.marks_layer
             self._report(f"'{layer.name}' cannot be removed while you count; your "
                          f"{len(self.session)} marks are all saved in {self.session.counts_path.name}",
                          warning=True)
+
+    def _reset_readds(self):
+        self._readds = 0
 
     def _on_active_changed(self, event=None):
         """Keep the marks layer active, so that the mouse and keys always reach the session."""
@@ -464,20 +478,20 @@ class CountingWidget(Container):
         try:
             # One redraw for the whole update: each setter would otherwise re-slice and
             # re-upload all the points (about 4x the work with 3000 marks).
+            if marks:
+                ids = np.fromiter((m.mark_id for m in marks), dtype=np.int64, count=len(marks))
+                xyd = np.array([(m.y_m, m.x_m, m.diameter_m) for m in marks])
+                colours = np.tile(np.array(MARK_COLOUR), (len(marks), 1))
+                colours[xyd[:, 2] < smallest] = SMALL_MARK_COLOUR
+                colours[ids == (selected if selected is not None else -1)] = SELECTED_COLOUR
+            else:
+                ids, xyd = np.empty(0, dtype=np.int64), np.empty((0, 3))
+            layer.data = xyd[:, :2]          # re-slices: the styles below see the new points
             with layer._block_refresh():
+                layer.features = {"mark_id": ids}
                 if marks:
-                    ids = np.fromiter((m.mark_id for m in marks), dtype=np.int64, count=len(marks))
-                    xyd = np.array([(m.y_m, m.x_m, m.diameter_m) for m in marks])
-                    colours = np.tile(np.array(MARK_COLOUR), (len(marks), 1))
-                    colours[xyd[:, 2] < smallest] = SMALL_MARK_COLOUR
-                    colours[ids == (selected if selected is not None else -1)] = SELECTED_COLOUR
-                    layer.data = xyd[:, :2]
-                    layer.features = {"mark_id": ids}
                     layer.size = xyd[:, 2]
                     layer.border_color = colours
-                else:
-                    layer.data = np.empty((0, 2))
-                    layer.features = {"mark_id": np.empty(0, dtype=np.int64)}
                 layer.text.visible = bool(self.ids_check.value)
                 layer.selected_data = set()
             layer.refresh()
@@ -519,11 +533,9 @@ class CountingWidget(Container):
             self._writing_layers = True
             layer = self.guide_layer
             try:
-                with layer._block_refresh():
-                    layer.data = data
-                    if pts:
-                        layer.size = np.array(sizes)
-                layer.refresh()
+                layer.data = data
+                if pts:
+                    layer.size = np.array(sizes)
             finally:
                 self._writing_layers = False
         self._update_readout()
