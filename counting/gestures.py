@@ -155,8 +155,8 @@ class Gestures:
             self.area_vertices_m.append(self._on_surface(x, y))
         return NOTHING
 
-    def drag(self, x_m, y_m) -> None:
-        """Mouse move with the button held, at ``(x_m, y_m)``."""
+    def drag(self, x_m, y_m) -> Change:
+        """Mouse move with the button held, at ``(x_m, y_m)``: updates the preview only."""
         x, y = float(x_m), float(y_m)
         self.cursor_m = (x, y)
         if self.tool == "drag" and self._drag_start is not None:
@@ -168,6 +168,7 @@ class Gestures:
                 self.preview = (x - dx, y - dy, m.diameter_m)
             else:
                 self.preview = (m.x_m, m.y_m, 2.0 * self.session.distance_m(x, y, m.x_m, m.y_m))
+        return NOTHING
 
     def hover(self, x_m, y_m) -> None:
         """Mouse move without a button, at ``(x_m, y_m)``: the rim preview follows it."""
