@@ -38,6 +38,7 @@ ENSEMBLES = {
     "regional_2000": ("regional", (5e-6,), 8, 2000),
     "global_250": ("global", (1e-6, 5e-6), 8, 250),
     "ebelt_250": ("ebelt", (2e-6, 2.5e-6), 8, 250),
+    "ebelt_1000": ("ebelt", (2e-6, 2.5e-6), 8, 1000),
     "regional_500": ("regional", (4e-6, 4.5e-6, 5e-6, 5.5e-6), 40, 500),
 }
 #: The paper's ensembles (MRF15 Sec. 3: "100-1000 CTEM simulations" per set), for the cost projection.
@@ -594,15 +595,37 @@ def _ebelt_section(studies, fp):
           "per 10^6 km^2 (Fassett et al. 2012); the basin constraint (no basin above 1200 km) at the global "
           "geometry from the fast path.", ""]
     rows = []
-    for st in studies.values():
-        if st["kind"] != "ebelt":
+    for name, st in studies.items():
+        if st["kind"] not in ("ebelt", "regional"):
             continue
         for key, lv in st["levels"].items():
-            rows.append([f"{st['grid_size']}^2", key, lv["runs"], f"{lv['N20']['mean']:.0f} +- {lv['N20']['std']:.0f}",
-                         _pct(lv["N20"]["fraction"], lv["N20"]["stderr"]),
+            if st["kind"] == "regional" and key != "5.000e-06":
+                continue
+            px_km = configs.pixel_size_for_grid_m(configs.study_kind(st["kind"]), st["grid_size"]) / 1e3
+            rows.append([f"{name} ({st['kind']})", f"{px_km:.2f} ({20 / px_km:.1f}, {64 / px_km:.1f})", key, lv["runs"],
+                         f"{lv['N20']['mean']:.0f} +- {lv['N20']['std']:.0f}", _pct(lv["N20"]["fraction"], lv["N20"]["stderr"]),
                          f"{lv['N64']['mean']:.1f} +- {lv['N64']['std']:.1f}", _pct(lv["N64"]["fraction"], lv["N64"]["stderr"])])
-    md += [_table(["grid", "N_pf [km^-2]", "runs", "N(20) mean +- sd", "within 135 +- 14", "N(64) mean +- sd",
-                   "within 17 +- 5"], rows), ""]
+    md += [_table(["ensemble", "pixel [km] (20 km, 64 km in px)", "N_pf [km^-2]", "runs", "N(20) mean +- sd",
+                   "within 135 +- 14", "N(64) mean +- sd", "within 17 +- 5"], rows), "",
+           "N(D) is a count of countable craters, and a crater of a pixel or two is rarely measured as countable: "
+           "on the 250^2 grid a 20 km crater is about one pixel, so its N(20) is far below the resolved grids' and "
+           "only the 1000^2 and 2000^2 rows say anything about N(20); N(64) (3.6 px on 250^2) is better resolved. "
+           "The regional (main-belt speed) rows at 5e-6 are shown for comparison.", ""]
+    eb = [st for st in studies.values() if st["kind"] == "ebelt"]
+    if eb:
+        fine = max(eb, key=lambda st: st["grid_size"])
+        md += [f"On the finest E-belt grid ({fine['grid_size']}^2): " + "; ".join(
+            f"at {key} N(64) = {lv['N64']['mean']:.1f} ({_pct(lv['N64']['fraction'])} of runs within 17 +- 5), N(20) = "
+            f"{lv['N20']['mean']:.0f} ({_pct(lv['N20']['fraction'])} within 135 +- 14)" for key, lv in fine["levels"].items())
+            + ". The paper found N(64) matched at 1.5-2.25e-6 and N(20) at 2.25-2.75e-6. Our N(64) "
+            + ("lies within 17 +- 5 in most runs at these levels; " if all(lv["N64"]["fraction"] > 0.5 for lv in
+                                                                          fine["levels"].values())
+               else "misses 17 +- 5 in most runs at some of these levels; ")
+            + ("our N(20) falls short at every level run" if all(lv["N20"]["mean"] < 121 for lv in fine["levels"].values())
+               else "our N(20) reaches the range at some level")
+            + ", the same shortage of small countable craters that the regional "
+            "R-plots show below 50 km (Fig. 13): the Marchi et al. (2014) table starts at 0.41 km impactors (craters of "
+            "about 7 km), and craters of a few pixels are rarely countable.", ""]
     rows = []
     for i, row in enumerate(fp.get("ebelt/paper", {}).get("levels", [])):
         key = f"{row['level_per_km2']:.3e}"
