@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ctem.catalog import MATCHES_COLUMNS
+from ctem.catalog import CLASS_COLUMN, CRATER_CLASSES, MATCHES_COLUMNS
 from ctem.errors import UserError
 from ctem.io import SurfaceMeta, read_surface_json, read_truth
 from ctem.surface import minimum_image_m
@@ -409,6 +409,34 @@ def empty_matches():
     return pd.DataFrame({c: [] for c in list(MATCHES_COLUMNS) + list(EXTRA_COLUMNS)})
 
 
+def select_classes(counts, classes):
+    """The marks of `counts` whose ``crater_class`` is one of `classes`.
+
+    `classes` names classes of :data:`ctem.catalog.CRATER_CLASSES` and ``"none"`` for
+    marks without a class; ``None`` keeps every mark (the class is then ignored, as
+    matching does by default).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> c = pd.DataFrame({"mark_id": [1, 2, 3], "crater_class": ["fresh", None, "ghost"]})
+    >>> select_classes(c, ["fresh", "none"])["mark_id"].tolist()
+    [1, 2]
+    """
+    if classes is None:
+        return counts
+    allowed = set(CRATER_CLASSES) | {"none"}
+    classes = [str(c).strip().lower() for c in classes]
+    bad = [c for c in classes if c not in allowed]
+    if bad or not classes:
+        raise UserError(f"classes: must be some of {', '.join(sorted(allowed))} (got {', '.join(bad) or 'none given'})")
+    if CLASS_COLUMN not in counts.columns:
+        given = np.full(len(counts), "none", dtype=object)
+    else:
+        given = counts[CLASS_COLUMN].fillna("").astype(str).str.strip().str.lower().replace("", "none").to_numpy()
+    return counts[np.isin(given, classes)].reset_index(drop=True)
+
+
 def match_all(surfaces, counts, *, position_tolerance=PAPER_POSITION_TOLERANCE,
               diameter_factor=PAPER_DIAMETER_FACTOR, min_diameter_m=None):
     """Match marks on several surfaces and from several counters at once.
@@ -559,7 +587,7 @@ def counter_agreement(matches, surfaces=()):
 
 __all__ = [
     "PAPER_POSITION_TOLERANCE", "PAPER_DIAMETER_FACTOR", "EXTRA_COLUMNS", "Surface",
-    "load_surface", "periodic_offset_m", "check_tolerances", "assign_marks",
+    "load_surface", "select_classes", "periodic_offset_m", "check_tolerances", "assign_marks",
     "check_counts_plausible", "match_surface", "match_all", "summary_table",
     "counter_agreement", "empty_matches",
 ]

@@ -51,21 +51,12 @@ import numpy as np
 from ctem import io as ctem_io
 from counting.geometry import points_in_polygon, polygon_area_m2
 from counting.lock import SessionLock
-from ctem.catalog import COUNTS_COLUMNS, COUNTS_OPTIONAL
+from ctem.catalog import CLASS_COLUMN, COUNTS_COLUMNS, COUNTS_OPTIONAL, CRATER_CLASSES
 from ctem.errors import UserError
 
 #: Version tag written into the session sidecar (2: area, ui settings, undo history).
 SESSION_FORMAT = "ctem-counting-session/2"
 
-#: Classes a counter may give a mark (an extra ``crater_class`` column of the counts):
-#: a fresh crater with a sharp rim; a degraded one, rim subdued; a ghost, only a ring
-#: or a shadow left; a secondary (from another crater's ejecta). The classes of lunar
-#: crater catalogues and of CraterTools and Moon Mappers counts (e.g. Robbins 2019,
-#: JGR Planets 124, 871: degradation states; Robbins et al. 2014, Icarus 234, 109).
-CRATER_CLASSES = ("fresh", "degraded", "ghost", "secondary")
-
-#: Column of the counts CSV that holds the class (an extra column: interfaces.md allows them).
-CLASS_COLUMN = "crater_class"
 
 #: How many undo (and redo) steps the sidecar keeps for the next sitting. Each step is
 #: two marks of JSON (~300 bytes), so 500 steps keep the sidecar near 150 kB and its
@@ -480,7 +471,7 @@ class CountingSession:
         import pandas as pd
 
         marks = self.marks
-        columns = list(COUNTS_COLUMNS) + list(_OPTIONAL_COLUMNS) + [CLASS_COLUMN]
+        columns = list(COUNTS_COLUMNS) + list(_OPTIONAL_COLUMNS)
         table = pd.DataFrame({
             "mark_id": np.array([m.mark_id for m in marks], dtype=np.int64),
             "surface_id": [self.surface.surface_id] * len(marks),
@@ -745,7 +736,7 @@ def _checked_class(crater_class):
     return str(crater_class)
 
 
-_COUNTS_HEADER = ",".join(list(COUNTS_COLUMNS) + list(_OPTIONAL_COLUMNS) + [CLASS_COLUMN])
+_COUNTS_HEADER = ",".join(list(COUNTS_COLUMNS) + list(_OPTIONAL_COLUMNS))
 
 
 def _csv_field(text) -> str:

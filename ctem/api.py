@@ -107,7 +107,7 @@ def _as_list(x):
 
 
 def match(runs, counts, *, position_tolerance: float | None = None, diameter_factor: float | None = None,
-          min_diameter_m: float | None = None):
+          min_diameter_m: float | None = None, classes=None):
     """Match counts to the true craters of one or more runs; return the matches table.
 
     Parameters
@@ -120,6 +120,9 @@ def match(runs, counts, *, position_tolerance: float | None = None, diameter_fac
         The matching tolerances (default the paper's 0.3 D and sqrt(2)).
     min_diameter_m : float, optional
         Smallest diameter of the counted population [m].
+    classes : list of str, optional
+        Match only marks of these classes (``ctem.catalog.CRATER_CLASSES``, ``"none"`` for
+        unclassed marks); default every mark.
     """
     import pandas as pd
 
@@ -135,7 +138,8 @@ def match(runs, counts, *, position_tolerance: float | None = None, diameter_fac
         raise UserError("counts: give at least one counts file or table")
     kw = {k: v for k, v in (("position_tolerance", position_tolerance), ("diameter_factor", diameter_factor))
           if v is not None}
-    return cmatch.match_all(surfaces, pd.concat(tables, ignore_index=True), min_diameter_m=min_diameter_m, **kw)
+    marks = cmatch.select_classes(pd.concat(tables, ignore_index=True), classes)
+    return cmatch.match_all(surfaces, marks, min_diameter_m=min_diameter_m, **kw)
 
 
 def fit(matches, out=None, *, method: str = "binned", num_bootstrap: int = 200, threshold="paper",

@@ -63,7 +63,19 @@ COUNTS = (
 COUNTS_OPTIONAL = (
     Column(name="confidence", dtype="float64", unit="", description="counter's confidence, 0-1 [dimensionless]; empty if not given"),
     Column(name="modified_utc", dtype="str", unit="", description="ISO 8601 UTC time of the last change"),
+    Column(name="crater_class", dtype="str", unit="", description="the counter's class of the crater "
+           "(CRATER_CLASSES), empty if not given"),
 )
+
+#: Classes a counter may give a mark (the ``crater_class`` column of the counts): a fresh
+#: crater with a sharp rim; a degraded one, rim subdued; a ghost, only a ring or a shadow
+#: left; a secondary (from another crater's ejecta). The classes of lunar crater
+#: catalogues and of CraterTools and Moon Mappers counts (e.g. Robbins 2019, JGR Planets
+#: 124, 871: degradation states; Robbins et al. 2014, Icarus 234, 109). ``ctem match``
+#: ignores them unless asked (``--classes``).
+CRATER_CLASSES = ("fresh", "degraded", "ghost", "secondary")
+#: Column of the counts CSV that holds the class.
+CLASS_COLUMN = "crater_class"
 
 #: One row per tracked crater and one per unmatched mark (``ctem match``).
 MATCHES = (
@@ -97,6 +109,6 @@ COUNTS_COLUMNS = names(COUNTS)
 MATCHES_COLUMNS = names(MATCHES)
 
 __all__ = [
-    "Column", "TRUTH_FORMED", "TRUTH_OBSERVED", "TRUTH", "COUNTS", "COUNTS_OPTIONAL", "MATCHES",
+    "Column", "CRATER_CLASSES", "CLASS_COLUMN", "TRUTH_FORMED", "TRUTH_OBSERVED", "TRUTH", "COUNTS", "COUNTS_OPTIONAL", "MATCHES",
     "names", "TRUTH_COLUMNS", "TRUTH_FORMED_COLUMNS", "COUNTS_COLUMNS", "MATCHES_COLUMNS",
 ]

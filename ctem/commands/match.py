@@ -30,6 +30,9 @@ def register(subparsers):
     p.add_argument("--min-diameter-m", type=float, default=None,
                    help="smallest diameter of the counted population [m] (default: surface.json's "
                    "smallest_counted_diameter_m, else the smallest matched crater)")
+    p.add_argument("--classes", metavar="LIST", default=None,
+                   help="match only marks of these classes, comma-separated (fresh, degraded, ghost, secondary; "
+                   "none for marks without a class); default: every mark, classes ignored")
     p.add_argument("--summary", metavar="FILE", default=None,
                    help="also write the summary: markdown, or JSON if FILE ends in .json")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
@@ -54,6 +57,8 @@ def run(args) -> int:
     match.check_tolerances(args.position_tolerance, args.diameter_factor)
     surfaces = [match.load_surface(d) for d in args.truth]
     counts = pipeline.read_counts_files(args.counts)
+    if args.classes is not None:
+        counts = match.select_classes(counts, args.classes.split(","))
     matches = match.match_all(surfaces, counts, position_tolerance=args.position_tolerance,
                               diameter_factor=args.diameter_factor, min_diameter_m=args.min_diameter_m)
     pipeline.write_matches(args.out, matches)

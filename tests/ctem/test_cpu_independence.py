@@ -12,9 +12,9 @@ choose code by at run time:
 * ``NUMBA_CPU_NAME=generic``: the kernels are compiled for a generic x86-64 (no AVX, no
   FMA), each configuration with its own ``NUMBA_CACHE_DIR``.
 
-The files must be the same bytes, and the float64 state of the mid-run checkpoint the same
-bits (``dem.tif`` is float32). Before issue 13 this seed gave a ``truth.csv`` that differed
-in one R_sigma. Compiling every kernel twice takes 1-2 min on a 2-core machine, hence ``slow``.
+The files must be the same bytes, and the final float64 surface the same bits (``dem.tif``
+is float32). Before issue 13 this seed gave a ``truth.csv`` that differed in one R_sigma.
+The generic run compiles every kernel (1-3 min on a 2-core machine), hence ``slow``.
 """
 
 import hashlib
@@ -46,9 +46,6 @@ angle = "isotropic"
 [countability]
 mode = "remove"
 
-[output]
-checkpoint_every = 5000
-
 [run]
 seed = 1
 progress = false
@@ -71,38 +68,46 @@ def _glibc_hwcaps_off():
     return ",".join("-" + c for c in caps)
 
 
-def _run(tmp_path, name, extra_env):
+RUN = """
+import sys
+import numpy as np
+from ctem.config import load_config
+from ctem.run import run_config
+res = run_config(load_config(sys.argv[1]), sys.argv[2], progress=False)
+np.save(sys.argv[2] + "/../" + sys.argv[3] + "-elevation.npy", res.elevation_m)
+"""
+
+
+def _run(tmp_path, name, extra_env, cache_dir=None):
+    """Run CONFIG into ``tmp_path/name`` in a subprocess with `extra_env`; return the
+    hashes of dem.tif and truth.csv and the float64 final surface (dem.tif is float32)."""
     cfg = tmp_path / "cfg.toml"
     cfg.write_text(CONFIG)
     out = tmp_path / name
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "NPY_", "GLIBC_TUNABLES"))}
-    env.update(extra_env, NUMBA_CACHE_DIR=str(tmp_path / f"numba-{name}"))
-    proc = subprocess.run([sys.executable, "-c", "from ctem.cli import main; main()", "run", str(cfg),
-                           "--out", str(out)], env=env, capture_output=True, text=True, timeout=1500)
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_CPU", "NPY_", "GLIBC_TUNABLES"))}
+    env.update(extra_env)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache_dir)
+    proc = subprocess.run([sys.executable, "-c", RUN, str(cfg), str(out), name], env=env, capture_output=True,
+                          text=True, timeout=3000)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    return {f: hashlib.sha256((out / f).read_bytes()).hexdigest() for f in ("dem.tif", "truth.csv")}, out
-
-
-def _checkpoint_arrays(run_dir):
-    with np.load(run_dir / "checkpoint.npz") as z:
-        return {k: z[k] for k in z.files}
+    hashes = {f: hashlib.sha256((out / f).read_bytes()).hexdigest() for f in ("dem.tif", "truth.csv")}
+    return hashes, out, np.load(tmp_path / f"{name}-elevation.npy")
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(3600)  # two cold runs (every kernel compiled twice); 3-4 min on an idle 2-core machine
+@pytest.mark.timeout(3600)  # the generic run compiles every kernel
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="the switches are x86-64 ones")
 def test_a_seed_gives_the_same_bytes_without_the_cpu_features(tmp_path):
-    plain, plain_dir = _run(tmp_path, "default", {})
+    # the default run uses the suite's numba cache; the generic one compiles every kernel
+    plain, plain_dir, z_plain = _run(tmp_path, "default", {})
     off = {"NUMBA_CPU_NAME": "generic", "GLIBC_TUNABLES": f"glibc.cpu.hwcaps={_glibc_hwcaps_off()}"}
     groups = _numpy_dispatch_groups()
     if groups:
         off["NPY_DISABLE_CPU_FEATURES"] = " ".join(groups)
-    generic, generic_dir = _run(tmp_path, "generic", off)
+    generic, generic_dir, z_generic = _run(tmp_path, "generic", off, cache_dir=tmp_path / "numba-generic")
     truth = np.genfromtxt(plain_dir / "truth.csv", delimiter=",", names=True)
     assert truth.size > 100  # the run formed and tallied craters
     assert generic["truth.csv"] == plain["truth.csv"]
     assert generic["dem.tif"] == plain["dem.tif"]
-    a, b = _checkpoint_arrays(plain_dir), _checkpoint_arrays(generic_dir)
-    assert a.keys() == b.keys() and int(a["scalars"][1]) == 5000
-    for k in a:
-        assert a[k].dtype == b[k].dtype and a[k].tobytes() == b[k].tobytes(), k
+    assert z_plain.dtype == np.float64 and z_plain.tobytes() == z_generic.tobytes()
