@@ -207,19 +207,49 @@ class TargetConfig(Section):
     strength_pa: float | None = param(None, doc="effective target strength Ybar", unit="Pa", ge=0.0, le=1e10)
     impactor_density_kg_m3: float = param(2500.0, doc="impactor density (the paper: 2500)", unit="kg/m^3",
                                           gt=0.0, le=30000.0)
+    regolith_preset: str | None = param(None, doc="material preset of a regolith layer over the target "
+                                        "material (the bedrock); a crater forms in the regolith unless its "
+                                        "excavation (0.1 transient radius) reaches below the ejecta cover "
+                                        "(ctem.run.layers); none: one layer")
+    regolith_density_kg_m3: float | None = param(None, doc="regolith density (overrides the regolith "
+                                                 "preset)", unit="kg/m^3", gt=0.0, le=30000.0)
+    regolith_k1: float | None = param(None, doc="regolith K1 (overrides the regolith preset)", gt=0.0, le=100.0)
+    regolith_mu: float | None = param(None, doc="regolith mu (overrides the regolith preset)", gt=0.0, lt=1.0)
+    regolith_strength_pa: float | None = param(None, doc="regolith strength Ybar (overrides the regolith "
+                                               "preset)", unit="Pa", ge=0.0, le=1e10)
+    regolith_thickness_m: float | None = param(None, doc="initial regolith cover, uniform (the ejecta cover "
+                                               "of the surface; default 0, as the original code)", unit="m",
+                                               ge=0.0, le=1e5)
+
+    #: the regolith's material keys (each overrides the regolith preset's value)
+    REGOLITH_KEYS: typing.ClassVar[tuple] = ("regolith_density_kg_m3", "regolith_k1", "regolith_mu",
+                                             "regolith_strength_pa")
+
+    @property
+    def layered(self) -> bool:
+        """True when a regolith layer lies over the target material."""
+        return self.regolith_preset is not None or any(getattr(self, k) is not None for k in self.REGOLITH_KEYS)
 
     def validate(self):
+        from ctem import scaling  # noqa: PLC0415 (config sits left of scaling; name check only)
+
         if self.preset is None:
             missing = [k for k in ("gravity_m_s2", "density_kg_m3", "k1", "mu", "strength_pa")
                        if getattr(self, k) is None]
             if missing:
                 raise UserError(f"target: give a preset or all of {', '.join(missing)}")
-        else:
-            from ctem import scaling  # noqa: PLC0415 (config sits left of scaling; name check only)
-
-            if self.preset not in scaling.TARGETS:
-                raise UserError(f"target.preset: must be one of {', '.join(scaling.TARGETS)} "
-                                f"(got {self.preset!r}){suggest(self.preset, scaling.TARGETS)}")
+        elif self.preset not in scaling.TARGETS:
+            raise UserError(f"target.preset: must be one of {', '.join(scaling.TARGETS)} "
+                            f"(got {self.preset!r}){suggest(self.preset, scaling.TARGETS)}")
+        if self.regolith_preset is not None and self.regolith_preset not in scaling.TARGETS:
+            raise UserError(f"target.regolith_preset: must be one of {', '.join(scaling.TARGETS)} "
+                            f"(got {self.regolith_preset!r}){suggest(self.regolith_preset, scaling.TARGETS)}")
+        if self.regolith_preset is None and self.layered:
+            missing = [k for k in self.REGOLITH_KEYS if getattr(self, k) is None]
+            if missing:
+                raise UserError(f"target: give a regolith_preset or all of {', '.join(missing)}")
+        if self.regolith_thickness_m is not None and not self.layered:
+            raise UserError("target.regolith_thickness_m: needs a regolith layer (give regolith_preset)")
 
     def resolve(self):
         """The :class:`ctem.scaling.Target` of this section (the preset, then explicit overrides)."""
@@ -284,6 +314,8 @@ VELOCITY_MODELS = ("fixed", "lunar-mba", "file")
 ANGLE_MODELS = ("isotropic", "vertical", "fixed")
 #: Treatments of craters below the resolution (``[impactors] subresolution``).
 SUBRESOLUTION_MODES = ("skip", "diffuse")
+#: Rules for the smallest impactor (``[impactors] min_diameter_rule``).
+MIN_DIAMETER_RULES = ("given", "one-pixel-crater")
 #: rms speed of the shipped lunar main-belt impact speeds (datasets, 18.3 km/s); the default
 #: stated speed at which craters given by diameter are inverted to impactors.
 LUNAR_RMS_VELOCITY_M_S = 18300.0
@@ -355,6 +387,15 @@ class ImpactorsConfig(Section):
     subresolution: str = param("skip", doc="craters that leave no resolvable mark: 'skip' them, "
                                "or 'diffuse' them as background diffusion at each tally",
                                choices=SUBRESOLUTION_MODES)
+    min_diameter_rule: str | None = param(None, doc="'given': min_diameter_m (the default); "
+                                          "'one-pixel-crater': the smallest impactor that makes a 1 px crater "
+                                          "at the population's highest speed, vertical, in the weaker target "
+                                          "layer (the original code's cutoff, ctem.run.layers)",
+                                          choices=MIN_DIAMETER_RULES)
+    track_min_diameter_m: float | None = param(None, doc="craters smaller than this (in the layer that makes "
+                                               "them largest) are formed but not tracked: no id, tags or "
+                                               "truth.csv row, counted in run.json (num_untracked); default: "
+                                               "track every crater", unit="m", gt=0.0)
 
     def validate(self):
         given = [k for k in ("num_impacts", "density_per_m2", "npf_per_m2") if getattr(self, k) is not None]
@@ -362,10 +403,17 @@ class ImpactorsConfig(Section):
             raise UserError(f"impactors: give one of num_impacts, density_per_m2, npf_per_m2 (got {', '.join(given)})")
         if self.npf_per_m2 is not None and self.crater_sizes:
             raise UserError("impactors.npf_per_m2: needs a population of impactor sizes (size_of = 'impactor')")
+        if self.min_diameter_rule == "one-pixel-crater":
+            if self.crater_sizes:
+                raise UserError("impactors.min_diameter_rule: 'one-pixel-crater' needs a population of impactor "
+                                "sizes (size_of = 'impactor', not gault-steps)")
+            if self.min_diameter_m is not None:
+                raise UserError("impactors.min_diameter_m: give either min_diameter_m or min_diameter_rule = "
+                                "'one-pixel-crater', not both")
         if self.population == "power-law":
-            if self.min_diameter_m is None or self.max_diameter_m is None:
-                raise UserError("impactors.min_diameter_m: power-law needs min_diameter_m and "
-                                "max_diameter_m")
+            if self.max_diameter_m is None or (self.min_diameter_m is None and not self.min_from_rule):
+                raise UserError("impactors.min_diameter_m: power-law needs min_diameter_m (or min_diameter_rule = "
+                                "'one-pixel-crater') and max_diameter_m")
         if self.min_diameter_m is not None and self.max_diameter_m is not None \
                 and not self.max_diameter_m > self.min_diameter_m:
             raise UserError(f"impactors.max_diameter_m: must be > min_diameter_m "
@@ -399,6 +447,11 @@ class ImpactorsConfig(Section):
                                          what="impactors.velocity_file")
             _table_check("impactors.velocity_file", self.velocity_file, lambda: production.VelocityDistribution(
                 velocity_m_s=arr[:, 0], weight=arr[:, 1]))
+
+    @property
+    def min_from_rule(self) -> bool:
+        """True when the smallest impactor comes from ``min_diameter_rule = 'one-pixel-crater'``."""
+        return self.min_diameter_rule == "one-pixel-crater"
 
     @property
     def crater_sizes(self) -> bool:
@@ -564,6 +617,9 @@ class SimulationConfig:
 
     def __post_init__(self):
         self._check_craters()
+        if self.target.layered and self.impactors is not None and self.impactors.crater_sizes:
+            raise UserError("target.regolith_preset: a layered target sizes each crater by its layer, so the "
+                            "population must give impactor sizes (size_of = 'impactor', not gault-steps)")
 
     def _check_craters(self):
         """Each ``[[craters]]`` entry lies on the grid and, if given by diameter, is not a basin.
@@ -744,7 +800,7 @@ __all__ = [
     "param", "suggest", "check_value", "Section", "SurfaceConfig", "TargetConfig", "CraterSpec",
     "CountabilityConfig", "RunSection", "read_toml", "parse_sections", "ImpactorsConfig",
     "EjectaConfig", "DegradationConfig", "TallyConfig", "OutputConfig", "ProvenanceSection",
-    "POPULATIONS", "VELOCITY_MODELS", "ANGLE_MODELS", "SUBRESOLUTION_MODES", "to_toml",
+    "POPULATIONS", "VELOCITY_MODELS", "ANGLE_MODELS", "SUBRESOLUTION_MODES", "MIN_DIAMETER_RULES", "to_toml",
     "describe_all", "MIN_PIXEL_SIZE_M", "run_memory_bytes", "available_memory_bytes", "check_memory",
     "check_keys",
 ]

@@ -173,40 +173,74 @@ def sandbox_config(terrain: str, grid: int, *, seed: int = 1, crater_density_per
     )
 
 
-#: Sinus Medii test (MRF15 Sec. 2.4 end, Fig. 8): grid, pixel size [m], impactor slope.
-SINUS_MEDII_GRID = 2000
+#: Sinus Medii test (MRF15 Sec. 2.4 end, Fig. 8): grid of the stored input (MintonGroup/CTEM
+#: trunk/idl/ctem.in@8630aab, ``gridsize 1000``), the paper's grid, pixel size [m], impactor slope.
+SINUS_MEDII_GRID = 1000
+SINUS_MEDII_PAPER_GRID = 2000
 SINUS_MEDII_PIXEL_SIZE_M = 3.6
 SINUS_MEDII_SLOPE = 3.25
-#: Impacts of the full-size test (our choice: the small craters reach equilibrium well before).
-SINUS_MEDII_IMPACTS = 2_000_000
+#: Exposure of the test (our choice): impactors larger than 1 m per km^2. In the regolith this
+#: makes about 12 craters larger than 60 m per km^2, 1.5 times Gault's equilibrium density there
+#: (R 0.057: N(>60 m) = R / (2 D^2) = 8 per km^2), and the 11-30 m craters tens of times it;
+#: from the two-layer cutoff (0.030 m) it is 6e6 impacts per km^2, 3e8 on the paper's 2000^2.
+SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2 = 70.0
+#: Craters below this final diameter [m] (2 px, in the layer that makes them largest) are formed
+#: but not tracked: the test counts from 11 m, and a 2000^2 run forms some 3e8 craters.
+SINUS_MEDII_TRACK_MIN_DIAMETER_M = 7.2
+#: Tallies over a run (a fixed cadence: our choice).
+SINUS_MEDII_NUM_TALLIES = 200
 
 
 def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SINUS_MEDII_PIXEL_SIZE_M,
-                       num_impacts: int | None = None, seed: int = 1) -> SimulationConfig:
-    """The Sinus Medii equilibrium test: ``N(>D_i) ~ D_i^-3.25`` impactors on "dry soil".
+                       num_impacts: int | None = None, seed: int = 1, layered: bool = True) -> SimulationConfig:
+    """The Sinus Medii equilibrium test: ``N(>D_i) ~ D_i^-3.25`` impactors on the stored input's target.
 
-    MRF15 Sec. 2.4: 2000^2 px at 3.6 m/px, dry soil (mu 0.41, K1 0.24, Ybar 0.18 MPa),
-    run until the small craters reach equilibrium. The impactor range (0.04 px, making
-    craters of about 1 px, to side/200, making craters of about side/10) and the number
-    of impacts are our choices; the impactor
-    speeds are the shipped lunar main-belt distribution. A smaller `grid` keeps the
-    pixel size and shrinks the domain; the default `num_impacts` keeps the impacts per
-    area of the full test (2e6 on 2000^2).
+    MRF15 Sec. 2.4 (2000^2 px at 3.6 m/px, ``N(>D_i) ~ D_i^-3.25``, "a dry soil model for
+    the regolith": mu 0.41, K1 0.24, Ybar 0.18 MPa) and the Sinus Medii input stored with
+    the original code (MintonGroup/CTEM trunk/idl/ctem.in@8630aab, "compatible with
+    v. 1.1": 1000^2 at 3.6 m/px; a strengthless regolith of 1500 kg/m^3 over a bedrock of
+    Ybar 0.18 MPa and 2250 kg/m^3, both mu 0.41, K1 0.24; lunar main-belt speeds, isotropic
+    angles).
+
+    With `layered` (default) the target is the stored input's two layers
+    (:mod:`ctem.run.layers`: a crater forms in the regolith unless its excavation reaches
+    below the ejecta cover, which starts at 0); without, the paper's one reading, a single
+    "dry-soil" layer (1500 kg/m^3, Ybar 0.18 MPa). Either way the impactors start at the
+    original cutoff (``min_diameter_rule = "one-pixel-crater"``: 0.030 m on two layers,
+    0.068 m on dry soil) and end at side/200. The input's production file
+    (``impfile MintonLunarProduction.dat``) is not used: the paper states the power law.
+    Craters below :data:`SINUS_MEDII_TRACK_MIN_DIAMETER_M` are formed but not tracked; the
+    tallies run at a fixed cadence, :data:`SINUS_MEDII_NUM_TALLIES` over the run. The
+    default `num_impacts` gives :data:`SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2` over the
+    grid's area (the same exposure on either target and any `grid`, at the same pixel size).
     """
+    from ctem.production import PowerLawSFD  # noqa: PLC0415
+    from ctem.run.impacts import smallest_impactor_m  # noqa: PLC0415 (the run's own cutoff)
+
     side_m = grid * pixel_size_m
+    target = TargetConfig(preset="sinus-medii-bedrock", regolith_preset="sinus-medii-regolith") if layered \
+        else TargetConfig(preset="dry-soil")
+
+    def config(num):
+        return SimulationConfig(
+            surface=SurfaceConfig(grid_size=int(grid), pixel_size_m=float(pixel_size_m)),
+            target=target,
+            impactors=ImpactorsConfig.from_dict({
+                "population": "power-law", "slope": SINUS_MEDII_SLOPE, "min_diameter_rule": "one-pixel-crater",
+                "max_diameter_m": side_m / 200.0, "num_impacts": int(num), "velocity": "lunar-mba",
+                "angle": "isotropic", "track_min_diameter_m": SINUS_MEDII_TRACK_MIN_DIAMETER_M}),
+            countability=CountabilityConfig(mode="remove"),
+            tally=TallyConfig(cadence=max(1, int(num) // SINUS_MEDII_NUM_TALLIES), adaptive=False),
+            run=RunSection(seed=int(seed)),
+        )
+
     if num_impacts is None:
-        num_impacts = round(SINUS_MEDII_IMPACTS * (grid / SINUS_MEDII_GRID) ** 2)
-    # impactors from ~1 px craters to craters ~ side/10 (D_c/D_i ~ 25 in dry soil at 18 km/s)
-    return SimulationConfig(
-        surface=SurfaceConfig(grid_size=int(grid), pixel_size_m=float(pixel_size_m)),
-        target=TargetConfig(preset="dry-soil"),
-        impactors=ImpactorsConfig.from_dict({
-            "population": "power-law", "slope": SINUS_MEDII_SLOPE,
-            "min_diameter_m": 0.04 * pixel_size_m, "max_diameter_m": side_m / 200.0,
-            "num_impacts": int(num_impacts), "velocity": "lunar-mba", "angle": "isotropic"}),
-        countability=CountabilityConfig(mode="remove"),
-        run=RunSection(seed=int(seed)),
-    )
+        cfg = config(0)
+        sfd = PowerLawSFD(exponent=SINUS_MEDII_SLOPE, d_min_m=smallest_impactor_m(cfg, cfg.target.resolve()),
+                          d_max_m=side_m / 200.0)
+        num_impacts = round(SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2 * side_m * side_m / 1e6
+                            / float(sfd.fraction_larger(1.0)))
+    return config(num_impacts)
 
 
 def preset_configs() -> dict:
@@ -225,4 +259,6 @@ def preset_configs() -> dict:
 
 __all__ = ["preset_configs", "TERRAINS", "DEFAULT_DENSITY_PER_M2", "PAPER_TABLE1", "PAPER_PIXEL_SIZE_M",
            "population", "implied_geometry", "sandbox_pixel_size_m", "sandbox_config",
-           "sinus_medii_config", "SINUS_MEDII_GRID", "SINUS_MEDII_PIXEL_SIZE_M", "SINUS_MEDII_SLOPE"]
+           "sinus_medii_config", "SINUS_MEDII_GRID", "SINUS_MEDII_PAPER_GRID", "SINUS_MEDII_PIXEL_SIZE_M",
+           "SINUS_MEDII_SLOPE", "SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2", "SINUS_MEDII_TRACK_MIN_DIAMETER_M",
+           "SINUS_MEDII_NUM_TALLIES"]

@@ -98,6 +98,8 @@ def _check_range(name, value, low, high, *, low_open=False, high_open=False):
 
 
 _HOLSAPPLE = "Holsapple (1993), as tabulated in Richardson (2009) Icarus 204, Table 1"
+#: The Sinus Medii input stored with the original code ("compatible with v. 1.1").
+_SINUS_MEDII_INPUT = "MintonGroup/CTEM trunk/idl/ctem.in@8630aab (the Sinus Medii input)"
 TARGETS: dict[str, Target] = {
     t.name: t
     for t in (
@@ -112,6 +114,12 @@ TARGETS: dict[str, Target] = {
         Target(name="dry-soil", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=1500.0,
                k1=0.24, mu=0.41, strength_pa=0.18e6,
                source=f"MRF15 Sec. 2.4 Sinus Medii test; {_HOLSAPPLE}"),
+        Target(name="sinus-medii-bedrock", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2250.0,
+               k1=0.24, mu=0.41, strength_pa=0.18e6,
+               source=f"{_SINUS_MEDII_INPUT} bedrock: mu_b 0.41, kv_b 0.24, trho_b 2250, ybar_b 0.18d6"),
+        Target(name="sinus-medii-regolith", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=1500.0,
+               k1=0.24, mu=0.41, strength_pa=0.0,
+               source=f"{_SINUS_MEDII_INPUT} regolith: mu_r 0.41, kv_r 0.24, trho_r 1500, ybar_r 0"),
         Target(name="sand", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=1750.0,
                k1=0.24, mu=0.41, strength_pa=0.0, source=_HOLSAPPLE),
         Target(name="wet-soil", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2000.0,

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["scaling", "kernels", "countability", "basin_erasure", "runs", "calibration"]
+ORDER = ["scaling", "kernels", "countability", "basin_erasure", "runs", "sinus_medii", "calibration"]
 
 
 def load(topic):

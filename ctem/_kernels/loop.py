@@ -35,6 +35,12 @@ window its stages may change: the union of the crater form's reach
 tagged footprint and the collapse window (half-width ``D``), all centred on the impact,
 plus the one-pixel margin of ``window_spec``. Outside it no elevation, ejecta cover, tag
 or tag baseline changes. :func:`form_batch` is the same loop without the tile grid.
+
+Untracked craters: an impact of id 0 goes through every stage but tagging (no tags, no
+cookie cutting); its rim still lifts older craters' tag baselines. Layered targets:
+:func:`form_batch_layered` chooses, impact by impact, between two precomputed crater
+sizes (regolith and bedrock) from the ejecta cover at the centre pixel at that moment,
+then runs the same stages (:func:`form_impact`); see :mod:`ctem.run.layers` for the rule.
 """
 
 import numpy as np
@@ -75,6 +81,11 @@ OPT_COLLAPSE_TOLERANCE_M = 5  #: collapse tolerance [m]
 OPT_COLLAPSE_MAX_ITER = 6  #: bound on collapse passes
 OPT_SIZE = 7
 
+#: Layer codes of :func:`form_batch_layered` (``ctem.run.layers``).
+LAYER_REGOLITH = 0  #: scaled in the regolith
+LAYER_BEDROCK = 1  #: scaled in the bedrock
+LAYER_NOT_FORMED = 2  #: added: no resolvable mark in the layer chosen, not formed
+
 
 
 @jit
@@ -108,7 +119,9 @@ def form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     pixel_size_m : float
         Pixel side [m].
     impacts : (m, IMPACT_SIZE) float64 ndarray
-        One row per impact (``IMPACT_*`` columns).
+        One row per impact (``IMPACT_*`` columns). An impact of id 0 is formed but not
+        tracked: no tags, no cookie cutting (it could only cut craters smaller than
+        itself, and none of those is tracked either).
     forms : (m, FORM_SIZE) float64 ndarray
         Crater form vectors of ``ctem._kernels.stamp.form_crater``; the plane entries
         are overwritten with each impact's pre-impact mean plane.
@@ -135,48 +148,124 @@ def form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     ``form_crater``'s ``2 * blend * R <= n * pixel_size_m``; ids index
     `crater_diameter_m`; scratch is large enough.
     """
+    spec = np.zeros(WIN_SIZE, dtype=np.int64)
+    for i in range(impacts.shape[0]):
+        form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
+                    ejecta, options, scratch, stats, dirty_tiles, tile_px, spec)
+
+
+@jit
+def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
+                       forms, ejecta, options, scratch, stats, dirty_tiles, tile_px, layered):
+    """:func:`form_batch_marking` on a two-layer target: each impact is formed at the size of
+    the layer its excavation reaches, chosen from the ejecta cover at the moment of impact.
+
+    The rule of the original code (MintonGroup/CTEM ``crater_generate.f90``@8630aab;
+    :mod:`ctem.run.layers`): an impact is scaled in the regolith unless its excavation
+    depth ``burial_depth_m[i]`` (0.1 of its regolith transient radius) exceeds the ejecta
+    cover ``ejecta_thickness_m`` at its centre pixel ``(floor(y/px + 0.5) mod n,
+    floor(x/px + 0.5) mod n)``, in which case it is formed in the bedrock.
+
+    Parameters
+    ----------
+    elevation_m ... tile_px
+        As :func:`form_batch_marking`, with the regolith's values in ``impacts``' diameter
+        column, ``forms`` and ``ejecta``.
+    layered : tuple (diameter_m, forms, params, table_index, ray_reach_m, burial_depth_m, formable, layer_out, next_id)
+        The bedrock's values, shaped as the regolith's: ``diameter_m`` (m,) float64 [m],
+        ``forms`` (m, FORM_SIZE), ``params`` (m, EJ_SIZE), ``table_index`` (m,) int64 (rows
+        of the same ``profiles``), ``ray_reach_m`` (m, num_rays); then ``burial_depth_m``
+        (m,) float64 [m]; ``formable`` (m,) uint8, bit ``LAYER_REGOLITH`` (1) set where the
+        impact leaves a resolvable mark in the regolith, bit ``LAYER_BEDROCK`` (2) in the
+        bedrock; ``layer_out`` (m,) int8, written: the layer chosen (``LAYER_REGOLITH`` 0 or
+        ``LAYER_BEDROCK`` 1), plus ``LAYER_NOT_FORMED`` (2) where the impact leaves no
+        resolvable mark in it and is not formed; ``next_id`` (1,) int64, the id the next
+        tracked crater formed gets, incremented in place.
+
+    Effects
+    -------
+    Where the bedrock is chosen, its row is copied over the regolith's in ``impacts``
+    (diameter), ``forms``, ``params``, ``table_index`` and ``ray_reach_m``, so that on
+    return those arrays hold what was formed. On input ``impacts[i, IMPACT_ID] > 0`` marks an
+    impact to be tracked: if it is formed, it gets the id ``next_id`` (written to that
+    column) and ``crater_diameter_m[id]`` is set to the diameter formed before it is tagged;
+    the id column of an impact not formed is set to 0. The caller makes room for
+    ``crater_diameter_m`` and the tag layers' ids.
+    """
+    alt_diameter_m, alt_forms, alt_params, alt_index, alt_rays, burial_depth_m, formable, layer_out, next_id = layered
+    ej_params, table_index, profiles, ray_reach_m = ejecta
+    n = elevation_m.shape[0]
+    spec = np.zeros(WIN_SIZE, dtype=np.int64)
+    for i in range(impacts.shape[0]):
+        row = int(np.floor(impacts[i, IMPACT_Y_M] / pixel_size_m + 0.5)) % n
+        col = int(np.floor(impacts[i, IMPACT_X_M] / pixel_size_m + 0.5)) % n
+        layer = LAYER_BEDROCK if burial_depth_m[i] > ejecta_thickness_m[row, col] else LAYER_REGOLITH
+        if layer == LAYER_BEDROCK:
+            impacts[i, IMPACT_DIAMETER_M] = alt_diameter_m[i]
+            forms[i, :] = alt_forms[i, :]
+            ej_params[i, :] = alt_params[i, :]
+            table_index[i] = alt_index[i]
+            ray_reach_m[i, :] = alt_rays[i, :]
+        if (formable[i] >> layer) & 1 == 0:
+            layer_out[i] = layer + LAYER_NOT_FORMED
+            impacts[i, IMPACT_ID] = 0.0
+            continue
+        layer_out[i] = layer
+        if impacts[i, IMPACT_ID] > 0.0:
+            crater_id = next_id[0]
+            next_id[0] += 1
+            impacts[i, IMPACT_ID] = crater_id
+            crater_diameter_m[crater_id] = impacts[i, IMPACT_DIAMETER_M]
+        form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
+                    ejecta, options, scratch, stats, dirty_tiles, tile_px, spec)
+
+
+@jit
+def form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
+                ejecta, options, scratch, stats, dirty_tiles, tile_px, spec):
+    """Form impact `i` of a batch (the stages of the module docstring) and mark its tiles;
+    arguments as :func:`form_batch_marking`, `spec` a (WIN_SIZE,) int64 scratch."""
     tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m = tags
     ej_params, table_index, profiles, ray_reach_m = ejecta
     window, kappa, work = scratch
     n = elevation_m.shape[0]
-    spec = np.zeros(WIN_SIZE, dtype=np.int64)
     cookie = options[OPT_COOKIE_CUT_RATIO]
     soften = options[OPT_SOFTEN_FACTOR]
     do_ejecta = options[OPT_EJECTA] > 0.0
     do_collapse = options[OPT_COLLAPSE] > 0.0
-    for i in range(impacts.shape[0]):
-        x_m = impacts[i, IMPACT_X_M]
-        y_m = impacts[i, IMPACT_Y_M]
-        diameter_m = impacts[i, IMPACT_DIAMETER_M]
-        crater_id = int(impacts[i, IMPACT_ID])
-        form = forms[i]
-        # The union of the stage windows below, all centred on the impact.
-        reach_m = max(form[FORM_REACH_M], footprint_radius_m(diameter_m, pixel_size_m))
-        if do_ejecta and ej_params[i, EJ_MAX_RADIUS_M] > 0.0:
-            reach_m = max(reach_m, ej_params[i, EJ_MAX_RADIUS_M])
-        if do_collapse:
-            reach_m = max(reach_m, diameter_m)
-        window_spec(spec, n, pixel_size_m, x_m, y_m, reach_m, 1)
-        mark_window(dirty_tiles, tile_px, spec[WIN_ROW0], spec[WIN_HEIGHT], spec[WIN_COL0], spec[WIN_WIDTH], n)
-        z0_m, dzdx, dzdy = mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * diameter_m)
-        form[FORM_PLANE] = z0_m
-        form[FORM_PLANE + 1] = dzdx
-        form[FORM_PLANE + 2] = dzdy
-        stats[STAT_UPDATES] += form_crater(elevation_m, ejecta_thickness_m, tag_id,
-                                           tag_baseline_m, pixel_size_m, x_m, y_m, form)
-        if do_ejecta and ej_params[i, EJ_MAX_RADIUS_M] > 0.0:
-            window_spec(spec, n, pixel_size_m, x_m, y_m, ej_params[i, EJ_MAX_RADIUS_M], 1)
-            stats[STAT_EJECTA_PIXELS] += ejecta_window(window, spec, pixel_size_m, x_m, y_m,
-                                                       ej_params[i], profiles[table_index[i]],
-                                                       ray_reach_m[i])
-            if soften > 0.0:
-                h = spec[WIN_HEIGHT]
-                w = spec[WIN_WIDTH]
-                for a in range(h):
-                    for b in range(w):
-                        kappa[a, b] = soften * window[a, b] / pixel_size_m
-                stats[STAT_DIFFUSION_SUBSTEPS] += diffuse_window(elevation_m, spec, kappa, work)
-            add_window(elevation_m, ejecta_thickness_m, spec, window)
+    x_m = impacts[i, IMPACT_X_M]
+    y_m = impacts[i, IMPACT_Y_M]
+    diameter_m = impacts[i, IMPACT_DIAMETER_M]
+    crater_id = int(impacts[i, IMPACT_ID])
+    form = forms[i]
+    # The union of the stage windows below, all centred on the impact.
+    reach_m = max(form[FORM_REACH_M], footprint_radius_m(diameter_m, pixel_size_m))
+    if do_ejecta and ej_params[i, EJ_MAX_RADIUS_M] > 0.0:
+        reach_m = max(reach_m, ej_params[i, EJ_MAX_RADIUS_M])
+    if do_collapse:
+        reach_m = max(reach_m, diameter_m)
+    window_spec(spec, n, pixel_size_m, x_m, y_m, reach_m, 1)
+    mark_window(dirty_tiles, tile_px, spec[WIN_ROW0], spec[WIN_HEIGHT], spec[WIN_COL0], spec[WIN_WIDTH], n)
+    z0_m, dzdx, dzdy = mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * diameter_m)
+    form[FORM_PLANE] = z0_m
+    form[FORM_PLANE + 1] = dzdx
+    form[FORM_PLANE + 2] = dzdy
+    stats[STAT_UPDATES] += form_crater(elevation_m, ejecta_thickness_m, tag_id,
+                                       tag_baseline_m, pixel_size_m, x_m, y_m, form)
+    if do_ejecta and ej_params[i, EJ_MAX_RADIUS_M] > 0.0:
+        window_spec(spec, n, pixel_size_m, x_m, y_m, ej_params[i, EJ_MAX_RADIUS_M], 1)
+        stats[STAT_EJECTA_PIXELS] += ejecta_window(window, spec, pixel_size_m, x_m, y_m,
+                                                   ej_params[i], profiles[table_index[i]],
+                                                   ray_reach_m[i])
+        if soften > 0.0:
+            h = spec[WIN_HEIGHT]
+            w = spec[WIN_WIDTH]
+            for a in range(h):
+                for b in range(w):
+                    kappa[a, b] = soften * window[a, b] / pixel_size_m
+            stats[STAT_DIFFUSION_SUBSTEPS] += diffuse_window(elevation_m, spec, kappa, work)
+        add_window(elevation_m, ejecta_thickness_m, spec, window)
+    if crater_id > 0:
         tagged, cut, dropped = tag_crater(tag_id, tag_is_rim, tag_baseline_m,
                                           tag_original_depth_m, elevation_m, pixel_size_m,
                                           x_m, y_m, diameter_m, crater_id, z0_m, dzdx, dzdy,
@@ -184,8 +273,8 @@ def form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
         stats[STAT_TAGGED] += tagged
         stats[STAT_CUT] += cut
         stats[STAT_DROPPED] += dropped
-        if do_collapse:
-            window_spec(spec, n, pixel_size_m, x_m, y_m, diameter_m, 1)
-            stats[STAT_COLLAPSE_ITER] += collapse_window(
-                elevation_m, ejecta_thickness_m, spec, pixel_size_m, options[OPT_CRITICAL_TANGENT],
-                options[OPT_COLLAPSE_TOLERANCE_M], int(options[OPT_COLLAPSE_MAX_ITER]), work)
+    if do_collapse:
+        window_spec(spec, n, pixel_size_m, x_m, y_m, diameter_m, 1)
+        stats[STAT_COLLAPSE_ITER] += collapse_window(
+            elevation_m, ejecta_thickness_m, spec, pixel_size_m, options[OPT_CRITICAL_TANGENT],
+            options[OPT_COLLAPSE_TOLERANCE_M], int(options[OPT_COLLAPSE_MAX_ITER]), work)

@@ -30,6 +30,7 @@ from ctem._kernels import ejecta as ek
 from ctem._kernels import stamp
 from ctem.config import SimulationConfig
 from ctem.errors import UserError
+from ctem.run import layers
 
 
 def resolve_target(cfg: SimulationConfig):
@@ -60,11 +61,11 @@ def num_random_impacts(cfg: SimulationConfig) -> int:
     elif imp.npf_per_m2 is not None:
 
         sampler = Sampler(cfg, resolve_target(cfg))
-        d_min = imp.min_diameter_m or float(sampler.sfd.diameters_m[0])
+        d_min = sampler.min_diameter_m or float(sampler.sfd.diameters_m[0])
         mean = production.expected_impactor_count(imp.npf_per_m2 * 1e6, area, sampler.sfd, d_min_m=d_min)
     elif imp.population == "tabulated":
         table = _production_table(imp)
-        d_min = imp.min_diameter_m or float(table.diameters_m[0])
+        d_min = smallest_impactor_m(cfg, resolve_target(cfg)) or float(table.diameters_m[0])
         mean = float(table.number_larger(d_min)) * imp.exposure * area
     else:
         raise UserError("impactors: give num_impacts or density_per_m2")
@@ -82,15 +83,59 @@ def _production_table(imp):
     return production.TabulatedSFD(diameters_m=arr[:, 0], cumulative_number=arr[:, 1])
 
 
+def max_speed_m_s(cfg: SimulationConfig, velocities=None) -> float:
+    """The highest impact speed of a config's population [m/s]: the fixed speed, or the top of
+    the speed table's last non-empty bin (`velocities`, a :class:`ctem.production.VelocityDistribution`)."""
+    if cfg.impactors.velocity == "fixed" or velocities is None:
+        return float(cfg.impactors.velocity_m_s)
+    return float(velocities.quantile_m_s(1.0))
+
+
+def _velocities(imp):
+    """The speed distribution of ``[impactors]`` (None for a fixed speed)."""
+    if imp.velocity == "lunar-mba":
+        return production.VelocityDistribution.from_table()
+    if imp.velocity == "file":
+        arr = np.loadtxt(imp.velocity_file, ndmin=2)
+        return production.VelocityDistribution.from_table(
+            pd.DataFrame({"velocity_m_s": arr[:, 0], "weight": arr[:, 1]}))
+    return None
+
+
+def smallest_impactor_m(cfg: SimulationConfig, target, velocities=None):
+    """The smallest impactor of the population [m]: ``min_diameter_m``, or with
+    ``min_diameter_rule = "one-pixel-crater"`` the original code's cutoff
+    (:func:`ctem.run.layers.one_pixel_impactor_diameter_m` at :func:`max_speed_m_s`, in the
+    weaker of the target's layers); None where the config gives none (a table's first row)."""
+    imp = cfg.impactors
+    if not imp.min_from_rule:
+        return imp.min_diameter_m
+    regolith = layers.regolith_target(cfg.target, target.gravity_m_s2)
+    speed = max_speed_m_s(cfg, _velocities(imp) if velocities is None else velocities)
+    return layers.one_pixel_impactor_diameter_m(cfg.surface.pixel_size_m, speed,
+                                                [target] + ([regolith] if regolith is not None else []),
+                                                impactor_density_kg_m3=cfg.target.impactor_density_kg_m3)
+
+
 class Sampler:
-    """Draws and scales chunks of random impacts of one config (see the module docstring)."""
+    """Draws and scales chunks of random impacts of one config (see the module docstring).
+
+    With a regolith layer (``[target] regolith_*``) every impact is scaled in both layers:
+    the chunk's diameters are the bedrock's (the ``[target]`` material) and
+    ``chunk["regolith"]`` holds the regolith's; the run loop chooses between them
+    (:mod:`ctem.run.layers`).
+    """
 
     def __init__(self, cfg: SimulationConfig, target):
 
         self.cfg, self.target, self.imp = cfg, target, cfg.impactors
         imp = self.imp
+        self.regolith = layers.regolith_target(cfg.target, target.gravity_m_s2)
+        self.velocities = _velocities(imp)
+        #: the smallest impactor [m] (:func:`smallest_impactor_m`)
+        self.min_diameter_m = smallest_impactor_m(cfg, target, self.velocities)
         if imp.population == "power-law":
-            self.sfd = production.PowerLawSFD(exponent=imp.slope, d_min_m=imp.min_diameter_m,
+            self.sfd = production.PowerLawSFD(exponent=imp.slope, d_min_m=self.min_diameter_m,
                                               d_max_m=imp.max_diameter_m)
         elif imp.population == "tabulated":
             self.sfd = _production_table(imp)
@@ -100,19 +145,11 @@ class Sampler:
             rel = production.integer_powers(imp.class_ratio, d.size)
             self.sfd = production.GaultStepPopulation(name="config", k=imp.class_ratio, diameters_m=d,
                                            relative_numbers=rel)
-        self.velocities = None
-        if imp.velocity == "lunar-mba":
-            self.velocities = production.VelocityDistribution.from_table()
-        elif imp.velocity == "file":
-
-            arr = np.loadtxt(imp.velocity_file, ndmin=2)
-            self.velocities = production.VelocityDistribution.from_table(
-                pd.DataFrame({"velocity_m_s": arr[:, 0], "weight": arr[:, 1]}))
         self._inverse = None
 
     def _sizes(self, n, rng):
         if self.imp.population == "tabulated":
-            return self.sfd.sample(n, rng=rng, d_min_m=self.imp.min_diameter_m,
+            return self.sfd.sample(n, rng=rng, d_min_m=self.min_diameter_m,
                                    d_max_m=self.imp.max_diameter_m)
         return self.sfd.sample(n, rng=rng)
 
@@ -156,10 +193,26 @@ class Sampler:
         final = sizes if imp.crater_sizes else sc["final_diameter_m"]
 
         rays_u = rng.random((n, ejecta.NUM_RAYS))
-        return {"x_m": x, "y_m": y, "diameter_m": np.asarray(final, float),
-                "transient_diameter_m": sc["transient_diameter_m"], "impactor_diameter_m": di,
-                "impact_velocity_m_s": vel, "impact_angle_deg": ang,
-                "gravity_transient_radius_m": sc["gravity_transient_radius_m"], "rays_u": rays_u}
+        out = {"x_m": x, "y_m": y, "diameter_m": np.asarray(final, float),
+               "transient_diameter_m": sc["transient_diameter_m"], "impactor_diameter_m": di,
+               "impact_velocity_m_s": vel, "impact_angle_deg": ang,
+               "gravity_transient_radius_m": sc["gravity_transient_radius_m"], "rays_u": rays_u}
+        if self.regolith is not None:  # no draw: a basin keeps the thermal profile drawn above
+            out["regolith"] = regolith_scaling(self.regolith, di, vel, ang, sc, self.cfg)
+        return out
+
+
+def regolith_scaling(regolith, impactor_diameter_m, velocity_m_s, angle_deg, bedrock_scaling: dict,
+                     cfg: SimulationConfig) -> dict:
+    """The regolith's ``diameter_m``, ``transient_diameter_m`` and ``gravity_transient_radius_m`` of
+    impacts already scaled in the bedrock (`bedrock_scaling`, of :func:`ctem.scaling.scale_impactors`),
+    with the same basin thermal profiles; draws nothing."""
+    profile = np.where(bedrock_scaling["thermal_profile"] > 0, bedrock_scaling["thermal_profile"], 1)
+    sc = scaling.scale_impactors(impactor_diameter_m, velocity_m_s, angle_deg, regolith,
+                                 impactor_density_kg_m3=cfg.target.impactor_density_kg_m3, thermal_profile=profile)
+    return {"diameter_m": np.asarray(sc["final_diameter_m"], float),
+            "transient_diameter_m": sc["transient_diameter_m"],
+            "gravity_transient_radius_m": sc["gravity_transient_radius_m"]}
 
 
 def explicit_impacts(cfg: SimulationConfig, target) -> tuple[dict, str]:
@@ -189,6 +242,11 @@ def explicit_impacts(cfg: SimulationConfig, target) -> tuple[dict, str]:
         out["diameter_m"] = np.where(np.isfinite(given), given, sc["final_diameter_m"])
         out["transient_diameter_m"] = sc["transient_diameter_m"]
         out["gravity_transient_radius_m"] = sc["gravity_transient_radius_m"]
+        regolith = layers.regolith_target(cfg.target, target.gravity_m_s2)
+        if regolith is not None:  # a crater given by its diameter has that diameter in either layer
+            reg = regolith_scaling(regolith, np.array(di), np.array(vel), np.array(ang), sc, cfg)
+            reg["diameter_m"] = np.where(np.isfinite(given), given, reg["diameter_m"])
+            out["regolith"] = reg
     else:
         out["diameter_m"] = out["transient_diameter_m"] = out["gravity_transient_radius_m"] = np.zeros(0)
 
@@ -287,9 +345,9 @@ class EjectaModel:
     def _table(self, key):
 
         if key not in self.keys:
-            s_term, ratio = key
+            mu, s_term, ratio = key
             self.keys[key] = len(self.tables)
-            self.tables.append(ejecta.ejecta_table(self.target.mu, strength_term=s_term,
+            self.tables.append(ejecta.ejecta_table(mu, strength_term=s_term,
                                                    transient_to_gravity_ratio=ratio))
         return self.keys[key]
 
@@ -297,8 +355,10 @@ class EjectaModel:
         return np.ascontiguousarray(np.stack([t.profile for t in self.tables])) if self.tables \
             else np.zeros((1, 3))
 
-    def arrays(self, chunk: dict, sel: np.ndarray, forms: np.ndarray):
-        """``(params, table_index, ray_reach_m)`` of the selected impacts."""
+    def arrays(self, chunk: dict, sel: np.ndarray, forms: np.ndarray, target=None):
+        """``(params, table_index, ray_reach_m)`` of the selected impacts, in `target` (default:
+        the model's); `chunk` holds the diameters in that target. The tables of every target
+        share one :meth:`profiles` array."""
 
         m = int(sel.sum())
         params = np.zeros((m, ek.EJ_SIZE))
@@ -306,7 +366,7 @@ class EjectaModel:
         rays = np.zeros((m, chunk["rays_u"].shape[1]))
         if not self.cfg.ejecta.enabled or m == 0:
             return params, index, rays
-        t = self.target
+        t = self.target if target is None else target
         radius = 0.5 * chunk["diameter_m"][sel]
         rt = 0.5 * chunk["transient_diameter_m"][sel]
         rg = chunk["gravity_transient_radius_m"][sel]
@@ -322,7 +382,7 @@ class EjectaModel:
             keys = [(0.0, 1.0) if ls < -3 else (float(sr), float(r)) for ls, sr, r in zip(log_s, s_rounded, ratio)]
         else:
             keys = [(0.0, 1.0)] * m
-        uniq = {k: self._table(k) for k in dict.fromkeys(keys)}
+        uniq = {k: self._table((t.mu,) + k) for k in dict.fromkeys(keys)}
         index[:] = [uniq[k] for k in keys]
         cont = np.maximum(np.asarray(ejecta.continuous_radius_m(radius)), radius)
         trunc = self.cfg.ejecta.truncation_radii
@@ -366,4 +426,5 @@ def drawn_diameters(cfg: SimulationConfig) -> np.ndarray:
 
 
 __all__ = ["resolve_target", "num_random_impacts", "Sampler", "explicit_impacts", "form_vectors",
+           "max_speed_m_s", "smallest_impactor_m", "regolith_scaling",
            "resolvable", "cavity_volume_m3", "EjectaModel", "drawn_diameters"]

@@ -13,6 +13,21 @@ With ``"diffuse"`` its degradation is aggregated as in the 2024 code's
 spectrally on the periodic grid, :func:`ctem.degradation.diffuse_periodic`) with
 ``K t = sum kappa / n^2`` [m^2] plus ``degradation.background_diffusivity_m2``.
 
+Layered targets (``[target] regolith_*``, :mod:`ctem.run.layers`): every impact is
+scaled in both layers in Python, in bulk, and the compiled loop
+(:func:`ctem._kernels.loop.form_batch_layered`) forms each in the layer its excavation
+reaches, from the ejecta cover at its centre at that moment; the crater table's formed
+columns are then set to the layer chosen. An impact is resolvable if it is in either
+layer; one that is not resolvable in the layer chosen is not formed and counts as skipped
+(with its diffusivity under ``"diffuse"``, from its size in that layer). The layer of an
+impact skipped before the loop (unresolvable in both) is taken from the cover at the
+start of its segment, for its diffusivity only.
+
+Untracked craters (``impactors.track_min_diameter_m``): a crater smaller than this in
+every layer is formed (surface, ejecta cover, older tags' baselines) but gets no id, no
+tags and no truth.csv row; ``state.num_untracked`` counts them. A tracked crater is
+always formed, in either layer. The elevation is that of the run tracking every crater.
+
 Cadence. Tallies run every ``tally.cadence`` impacts, adapted after each tally as v1.1
 (:func:`ctem.tally.next_tally_after`) when ``tally.adaptive``, never below
 ``tally.min_cadence``; with ``tally.cadence_grid_size`` both are scaled with the grid's
@@ -37,6 +52,7 @@ from tqdm import tqdm
 
 from ctem import degradation, scaling
 from ctem import tally as tally_mod
+from ctem.run import layers
 from ctem._kernels import ejecta as ek
 from ctem._kernels import loop
 from ctem.config import SimulationConfig, to_toml
@@ -109,6 +125,25 @@ class _Run:
         self.full_tally = bool(full_tally)
         self.min_cadence = tally_mod.area_scaled_cadence(cfg.tally.min_cadence, cfg.surface.grid_size,
                                                          cfg.tally.cadence_grid_size)
+        self.regolith = layers.regolith_target(cfg.target, self.target.gravity_m_s2)
+        self.track_min_m = cfg.impactors.track_min_diameter_m if cfg.impactors is not None else None
+
+    def formable(self, chunk: dict):
+        """``(ok, formable, tracked)`` of a chunk's impacts: whether each leaves a resolvable
+        mark in some layer; with a regolith layer, uint8 flags of the layers it does
+        (bit ``LAYER_REGOLITH``, bit ``LAYER_BEDROCK``; else None); whether it is tracked."""
+        d_b = chunk["diameter_m"]
+        ok_b = resolvable(d_b, self.cfg)
+        if self.regolith is None:
+            tracked = None if self.track_min_m is None else d_b >= self.track_min_m
+            return ok_b, None, tracked
+        d_r = chunk["regolith"]["diameter_m"]
+        ok_r = resolvable(d_r, self.cfg)
+        tracked = None if self.track_min_m is None else np.maximum(d_b, d_r) >= self.track_min_m
+        flags = (ok_r.astype(np.uint8) << loop.LAYER_REGOLITH) | (ok_b.astype(np.uint8) << loop.LAYER_BEDROCK)
+        if tracked is not None:  # a tracked crater is always formed, in either layer
+            flags[tracked & (flags > 0)] = (1 << loop.LAYER_REGOLITH) | (1 << loop.LAYER_BEDROCK)
+        return flags > 0, flags, tracked
 
     def _grow_after_resume(self):
         """A checkpoint holds the crater ids formed so far: make room for the whole run."""
@@ -140,41 +175,114 @@ class _Run:
         return min(s for s in stops if s > pos)
 
     # -- one segment of impacts between two boundaries
-    def form_segment(self, chunk: dict, ok: np.ndarray, a: int, b: int) -> None:
-        """Form the resolvable impacts ``a:b`` of `chunk` (positions within the chunk);
-        count the others as skipped (and add their diffusivity with ``"diffuse"``)."""
+    def skip(self, diameter_m: np.ndarray) -> None:
+        """Count impacts that leave no resolvable mark; add their diffusivity with ``"diffuse"``."""
+        self.state.num_skipped += int(diameter_m.size)
+        if self.kappa_on and diameter_m.size:
+            deg = self.cfg.degradation
+            self.state.kappa_sum_m2 += float(np.sum(deg.subresolution_factor
+                                                    * (0.5 * diameter_m) ** deg.subresolution_slope))
+
+    def form_segment(self, chunk: dict, prep: tuple, a: int, b: int) -> None:
+        """Form the resolvable impacts ``a:b`` of `chunk` (positions within the chunk; `prep`
+        is :meth:`formable` of the chunk); count the others as skipped (and add their
+        diffusivity with ``"diffuse"``)."""
         cfg, state, px = self.cfg, self.state, self.cfg.surface.pixel_size_m
+        ok, flags, tracked_all = prep
         sel = np.zeros(chunk["x_m"].size, dtype=bool)
         sel[a:b] = ok[a:b]
         skipped = np.zeros_like(sel)
         skipped[a:b] = ~ok[a:b]
-        state.num_skipped += int(skipped.sum())
-        if self.kappa_on and skipped.any():
-            d_sk = chunk["diameter_m"][skipped]
-            state.kappa_sum_m2 += float(np.sum(cfg.degradation.subresolution_factor
-                                               * (0.5 * d_sk) ** cfg.degradation.subresolution_slope))
-        ids = state.add_craters(chunk, sel)
-        if not ids.size:
-            return
-        impacts = np.empty((ids.size, loop.IMPACT_SIZE))
+        if self.regolith is None:
+            self.skip(chunk["diameter_m"][skipped])
+        else:  # the layer of an impact that is not formed: from the cover now (its diffusivity only)
+            reg = chunk["regolith"]
+            cover = layers.centre_cover_m(state.surface.ejecta_thickness_m, chunk["x_m"][skipped],
+                                          chunk["y_m"][skipped], px)
+            bedrock = layers.scaled_in_bedrock(layers.burial_depth_m(reg["transient_diameter_m"][skipped]), cover)
+            self.skip(np.where(bedrock, chunk["diameter_m"][skipped], reg["diameter_m"][skipped]))
+        tracked = sel if tracked_all is None else sel & tracked_all
+        m = int(sel.sum())
+        impacts = np.empty((m, loop.IMPACT_SIZE))
         impacts[:, loop.IMPACT_X_M] = chunk["x_m"][sel]
         impacts[:, loop.IMPACT_Y_M] = chunk["y_m"][sel]
+        impacts[:, loop.IMPACT_ID] = 0.0
+        if self.regolith is not None:
+            if m:
+                impacts[tracked[sel], loop.IMPACT_ID] = 1.0  # to be tracked if formed: the loop gives the ids
+                self._form_layered(chunk, sel, flags[sel], impacts)
+            return
+        ids = state.add_craters(chunk, tracked)
+        if not m:
+            return
+        state.num_untracked += m - ids.size
+        impacts[tracked[sel], loop.IMPACT_ID] = ids
         impacts[:, loop.IMPACT_DIAMETER_M] = chunk["diameter_m"][sel]
-        impacts[:, loop.IMPACT_ID] = ids
-        forms = form_vectors(chunk["diameter_m"][sel], transition_diameter_m=self.transition_m,
-                             pixel_size_m=px, side_m=cfg.surface.side_m,
-                             blend_exponent=cfg.degradation.rim_blend_exponent)
-        ej_params, ej_index, rays = self.ejecta_model.arrays(chunk, sel, forms)
-        reach = np.maximum(ej_params[:, ek.EJ_MAX_RADIUS_M], chunk["diameter_m"][sel])
-        n = cfg.surface.grid_size
-        size = int(min(n, 2 * np.ceil(reach.max() / px) + 6))
-        scratch = (np.zeros((size, size)), np.zeros((size, size)), np.zeros((3, size, size)))
+        forms, (ej_params, ej_index, rays) = self._vectors(chunk, sel, None)
         lay, cache = state.layers, state.tally_cache
         loop.form_batch_marking(state.surface.elevation_m, state.surface.ejecta_thickness_m,
                                 (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
                                 lay.crater_diameter_m, px, impacts, forms,
                                 (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options,
-                                scratch, state.stats, cache.dirty_tiles, cache.tile_px)
+                                self._scratch(ej_params, chunk["diameter_m"][sel]), state.stats,
+                                cache.dirty_tiles, cache.tile_px)
+
+    def _vectors(self, chunk: dict, sel: np.ndarray, target):
+        """Form vectors and ejecta arrays of the selected impacts, sized by `chunk` in `target`."""
+        forms = form_vectors(chunk["diameter_m"][sel], transition_diameter_m=self.transition_m,
+                             pixel_size_m=self.cfg.surface.pixel_size_m, side_m=self.cfg.surface.side_m,
+                             blend_exponent=self.cfg.degradation.rim_blend_exponent)
+        return forms, self.ejecta_model.arrays(chunk, sel, forms, target)
+
+    def _scratch(self, *reaches):
+        """Kernel scratch as large as the widest ejecta or collapse window of `reaches`
+        (ejecta parameter arrays and diameters [m])."""
+        px, n = self.cfg.surface.pixel_size_m, self.cfg.surface.grid_size
+        reach = max(float(np.max(r[:, ek.EJ_MAX_RADIUS_M] if r.ndim == 2 else r)) for r in reaches)
+        size = int(min(n, 2 * np.ceil(reach / px) + 6))
+        return np.zeros((size, size)), np.zeros((size, size)), np.zeros((3, size, size))
+
+    def _form_layered(self, chunk: dict, sel: np.ndarray, flags: np.ndarray, impacts: np.ndarray) -> None:
+        """The selected impacts of `chunk` on the two-layer target (module docstring); `impacts`
+        has its id column 1 where an impact is to be tracked."""
+        state, px = self.state, self.cfg.surface.pixel_size_m
+        m = impacts.shape[0]
+        state.layers.ensure_capacity(state.num_craters + m)
+        reg = chunk["regolith"]
+        reg_chunk = {**chunk, **reg}
+        impacts[:, loop.IMPACT_DIAMETER_M] = reg["diameter_m"][sel]
+        forms, (ej_params, ej_index, rays) = self._vectors(reg_chunk, sel, self.regolith)
+        alt_forms, (alt_params, alt_index, alt_rays) = self._vectors(chunk, sel, None)
+        scratch = self._scratch(ej_params, alt_params, reg["diameter_m"][sel], chunk["diameter_m"][sel])
+        layer_out = np.zeros(m, dtype=np.int8)
+        next_id = np.array([state.num_craters + 1], dtype=np.int64)
+        layered = (np.ascontiguousarray(chunk["diameter_m"][sel]), alt_forms, alt_params, alt_index, alt_rays,
+                   layers.burial_depth_m(reg["transient_diameter_m"][sel]), np.ascontiguousarray(flags), layer_out,
+                   next_id)
+        lay, cache = state.layers, state.tally_cache
+        loop.form_batch_layered(state.surface.elevation_m, state.surface.ejecta_thickness_m,
+                                (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
+                                lay.crater_diameter_m, px, impacts, forms,
+                                (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options,
+                                scratch, state.stats, cache.dirty_tiles, cache.tile_px, layered)
+        bedrock = (layer_out & 1) == loop.LAYER_BEDROCK
+        formed = layer_out < loop.LAYER_NOT_FORMED
+        self.skip(impacts[~formed, loop.IMPACT_DIAMETER_M])
+        state.num_bedrock += int((bedrock & formed).sum())
+        state.num_regolith += int((~bedrock & formed).sum())
+        tracked = impacts[:, loop.IMPACT_ID] > 0  # formed and tracked, with the ids the loop gave
+        state.num_untracked += int((formed & ~tracked).sum())
+        rows = np.zeros_like(sel)
+        rows[np.flatnonzero(sel)[tracked]] = True
+        ids = state.add_craters(chunk, rows)
+        if not np.array_equal(ids, impacts[tracked, loop.IMPACT_ID]):
+            raise RuntimeError("the layered loop's crater ids are out of step with the crater table")
+        # the crater table holds what was formed, in the layer chosen
+        d_formed = impacts[tracked, loop.IMPACT_DIAMETER_M]
+        state.craters["diameter_m"][ids] = d_formed
+        state.layers.crater_diameter_m[ids] = d_formed
+        state.craters["transient_diameter_m"][ids] = np.where(bedrock[tracked], chunk["transient_diameter_m"][sel][tracked],
+                                                              reg["transient_diameter_m"][sel][tracked])
 
     # -- tallies
     def tally(self, final: bool = False):
@@ -294,13 +402,13 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
         chunk_id, c0, c1 = run.chunk_bounds(state.position)
         t0 = time.perf_counter()
         chunk = run.explicit if chunk_id < 0 else run.sampler.chunk(chunk_id, c1 - c0)
-        ok = resolvable(chunk["diameter_m"], cfg)
+        prep = run.formable(chunk)
         run.timings["draw_scale"] += time.perf_counter() - t0
         while state.position < c1 and not stopped:
             pos = state.position
             end = run.next_stop(pos, c1, stop_after)
             t0 = time.perf_counter()
-            run.form_segment(chunk, ok, pos - c0, end - c0)
+            run.form_segment(chunk, prep, pos - c0, end - c0)
             run.timings["form_tag"] += time.perf_counter() - t0
             state.position = end
             stopped = stop_after is not None and end >= stop_after and end < run.total

@@ -205,13 +205,18 @@ def surface_meta(cfg: SimulationConfig) -> io.SurfaceMeta:
 
 def run_summary(cfg: SimulationConfig, result) -> dict:
     """The ``run.json`` of a finished loop (without the completion marker)."""
-    t = result.truth
-    return {"surface_id": surface_id_for(base_config(cfg)), "num_impacts": int(result.num_impacts),
-            "num_craters": int(result.state.num_craters), "num_skipped": int(result.state.num_skipped),
-            "num_tallies": int(result.state.num_tallies),
-            "num_countable": int(t["countable"].sum()), "num_tracked": int((~t["erased"]).sum()),
-            "timings_s": {k: round(v, 4) for k, v in result.timings_s.items()},
-            "crater_inversion": result.inversion_note}
+    t, st = result.truth, result.state
+    out = {"surface_id": surface_id_for(base_config(cfg)), "num_impacts": int(result.num_impacts),
+           "num_craters": int(st.num_craters), "num_skipped": int(st.num_skipped),
+           "num_tallies": int(st.num_tallies),
+           "num_countable": int(t["countable"].sum()), "num_tracked": int((~t["erased"]).sum())}
+    if cfg.impactors is not None and cfg.impactors.track_min_diameter_m is not None:
+        out["num_untracked"] = int(st.num_untracked)  # formed below the tracking size: no truth.csv row
+    if cfg.target.layered:
+        out.update(num_formed_regolith=int(st.num_regolith), num_formed_bedrock=int(st.num_bedrock))
+    out.update(timings_s={k: round(v, 4) for k, v in result.timings_s.items()},
+               crater_inversion=result.inversion_note)
+    return out
 
 
 def truth_name(cfg: SimulationConfig, num_craters: int) -> str:

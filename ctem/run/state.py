@@ -51,6 +51,11 @@ class RunState:
     snapshot_index: int = 0
     stats: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7, dtype=np.int64))
     tally_cache: object = None
+    #: craters formed without being tracked (below ``impactors.track_min_diameter_m``)
+    num_untracked: int = 0
+    #: craters formed in the regolith and in the bedrock (layered targets, ctem.run.layers)
+    num_regolith: int = 0
+    num_bedrock: int = 0
 
     @classmethod
     def fresh(cls, cfg: SimulationConfig, capacity: int = 1024) -> "RunState":
@@ -61,7 +66,10 @@ class RunState:
         craters = {k: np.zeros(int(capacity) + 1) for k in FORMED_COLUMNS}
         cadence = area_scaled_cadence(cfg.tally.cadence, n, cfg.tally.cadence_grid_size)
         cache = TallyCache.empty(n, cfg.surface.pixel_size_m, num_ids=int(capacity) + 1)
-        return cls(surface=Surface.flat(n, cfg.surface.pixel_size_m), layers=layers, craters=craters,
+        surface = Surface.flat(n, cfg.surface.pixel_size_m)
+        if cfg.target.regolith_thickness_m:
+            surface.ejecta_thickness_m[:] = cfg.target.regolith_thickness_m
+        return cls(surface=surface, layers=layers, craters=craters,
                    cadence=cadence, next_tally=cadence, tally_cache=cache)
 
     def add_craters(self, chunk: dict, sel: np.ndarray) -> np.ndarray:
@@ -100,6 +108,7 @@ class RunState:
                               self.last_countable, self.snapshot_index, self.layers.num_cut,
                               self.layers.num_dropped], dtype=np.int64),
             kappa_sum_m2=np.array([self.kappa_sum_m2]),
+            layer_counts=np.array([self.num_untracked, self.num_regolith, self.num_bedrock], dtype=np.int64),
             config=np.array(cfg_text),
         )
         cache = self.tally_cache
@@ -160,6 +169,8 @@ class RunState:
                  num_skipped=int(s[5]), num_too_large=int(s[6]), last_countable=int(s[7]),
                  snapshot_index=int(s[8]), kappa_sum_m2=float(z["kappa_sum_m2"][0]),
                  stats=z["stats"].copy(), tally_cache=cls._cache_from_arrays(z, cfg, n))
+        if "layer_counts" in z:  # older checkpoints: no untracked craters, one layer
+            st.num_untracked, st.num_regolith, st.num_bedrock = (int(v) for v in z["layer_counts"])
         if craters["x_m"].size != n:
             raise UserError(f"resume: {path} is inconsistent (crater table of {craters['x_m'].size - 1} "
                             f"rows for {n - 1} craters)")

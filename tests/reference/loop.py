@@ -11,7 +11,8 @@ arrays to rounding.
 import numpy as np
 
 from ctem._kernels.ejecta import EJ_MAX_RADIUS_M
-from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M,
+from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M, LAYER_BEDROCK,
+                                LAYER_NOT_FORMED, LAYER_REGOLITH,
                                 OPT_COLLAPSE, OPT_COLLAPSE_MAX_ITER, OPT_COLLAPSE_TOLERANCE_M,
                                 OPT_COOKIE_CUT_RATIO, OPT_CRITICAL_TANGENT, OPT_EJECTA,
                                 OPT_SOFTEN_FACTOR, STAT_COLLAPSE_ITER, STAT_CUT,
@@ -42,33 +43,72 @@ def form_batch(elevation_m, ejecta_thickness_m, tag_layers, crater_diameter_m, p
                forms, ejecta_arrays, options, scratch, stats):
     """Same arguments and effects as :func:`ctem._kernels.loop.form_batch` (scratch unused;
     ``STAT_UPDATES``, the form kernel's count of pixel updates, is not counted)."""
+    for i in range(impacts.shape[0]):
+        _form_impact(i, elevation_m, ejecta_thickness_m, tag_layers, crater_diameter_m, pixel_size_m, impacts,
+                     forms, ejecta_arrays, options, stats)
+    return np.asarray(stats)
+
+
+def form_batch_layered(elevation_m, ejecta_thickness_m, tag_layers, crater_diameter_m, pixel_size_m, impacts,
+                       forms, ejecta_arrays, options, scratch, stats, layered):
+    """Same arguments and effects as :func:`ctem._kernels.loop.form_batch_layered` without the
+    tile grid: the layer of each impact from the cover at its centre pixel at that moment."""
+    alt_d, alt_forms, alt_params, alt_index, alt_rays, burial_m, formable, layer_out, next_id = layered
+    params, index, _, rays = ejecta_arrays
+    n = elevation_m.shape[0]
+    for i in range(impacts.shape[0]):
+        row = int(np.floor(impacts[i, IMPACT_Y_M] / pixel_size_m + 0.5)) % n
+        col = int(np.floor(impacts[i, IMPACT_X_M] / pixel_size_m + 0.5)) % n
+        layer = LAYER_BEDROCK if burial_m[i] > ejecta_thickness_m[row, col] else LAYER_REGOLITH
+        if layer == LAYER_BEDROCK:
+            impacts[i, IMPACT_DIAMETER_M] = alt_d[i]
+            forms[i] = alt_forms[i]
+            params[i] = alt_params[i]
+            index[i] = alt_index[i]
+            rays[i] = alt_rays[i]
+        if not (int(formable[i]) >> layer) & 1:
+            layer_out[i] = layer + LAYER_NOT_FORMED
+            impacts[i, IMPACT_ID] = 0
+            continue
+        layer_out[i] = layer
+        if impacts[i, IMPACT_ID] > 0:
+            impacts[i, IMPACT_ID] = next_id[0]
+            next_id[0] += 1
+            crater_diameter_m[int(impacts[i, IMPACT_ID])] = impacts[i, IMPACT_DIAMETER_M]
+        _form_impact(i, elevation_m, ejecta_thickness_m, tag_layers, crater_diameter_m, pixel_size_m, impacts,
+                     forms, ejecta_arrays, options, stats)
+    return np.asarray(stats)
+
+
+def _form_impact(i, elevation_m, ejecta_thickness_m, tag_layers, crater_diameter_m, pixel_size_m, impacts,
+                 forms, ejecta_arrays, options, stats):
+    """Impact `i`: plane, form, ejecta with blanketing diffusion, tag (id > 0 only), collapse."""
     tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m = tag_layers
     params, index, profiles, rays = ejecta_arrays
     n = elevation_m.shape[0]
-    for i in range(impacts.shape[0]):
-        x_m, y_m, d_m = impacts[i, IMPACT_X_M], impacts[i, IMPACT_Y_M], impacts[i, IMPACT_DIAMETER_M]
-        plane = stamp.mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * d_m)
-        forms[i, FORM_PLANE:FORM_PLANE + 3] = plane
-        stamp.form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, x_m, y_m,
-                          forms[i])
-        if options[OPT_EJECTA] > 0 and params[i, EJ_MAX_RADIUS_M] > 0:
-            spec = window_spec(n, pixel_size_m, x_m, y_m, params[i, EJ_MAX_RADIUS_M], 1)
-            window = np.zeros((spec[WIN_HEIGHT], spec[WIN_WIDTH]))
-            stats[STAT_EJECTA_PIXELS] += ejecta.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[i],
-                                                              profiles[index[i]], rays[i])
-            if options[OPT_SOFTEN_FACTOR] > 0:
-                kappa = options[OPT_SOFTEN_FACTOR] * window / pixel_size_m
-                stats[STAT_DIFFUSION_SUBSTEPS] += diffusion.diffuse_window(elevation_m, spec, kappa, None)
-            ejecta.add_window(elevation_m, ejecta_thickness_m, spec, window)
+    x_m, y_m, d_m = impacts[i, IMPACT_X_M], impacts[i, IMPACT_Y_M], impacts[i, IMPACT_DIAMETER_M]
+    plane = stamp.mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * d_m)
+    forms[i, FORM_PLANE:FORM_PLANE + 3] = plane
+    stamp.form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, x_m, y_m,
+                      forms[i])
+    if options[OPT_EJECTA] > 0 and params[i, EJ_MAX_RADIUS_M] > 0:
+        spec = window_spec(n, pixel_size_m, x_m, y_m, params[i, EJ_MAX_RADIUS_M], 1)
+        window = np.zeros((spec[WIN_HEIGHT], spec[WIN_WIDTH]))
+        stats[STAT_EJECTA_PIXELS] += ejecta.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[i],
+                                                          profiles[index[i]], rays[i])
+        if options[OPT_SOFTEN_FACTOR] > 0:
+            kappa = options[OPT_SOFTEN_FACTOR] * window / pixel_size_m
+            stats[STAT_DIFFUSION_SUBSTEPS] += diffusion.diffuse_window(elevation_m, spec, kappa, None)
+        ejecta.add_window(elevation_m, ejecta_thickness_m, spec, window)
+    if int(impacts[i, IMPACT_ID]) > 0:
         t, c, d = tags.tag_crater(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m,
                                   elevation_m, pixel_size_m, x_m, y_m, d_m, int(impacts[i, IMPACT_ID]),
                                   *plane, crater_diameter_m, options[OPT_COOKIE_CUT_RATIO])
         stats[STAT_TAGGED] += t
         stats[STAT_CUT] += c
         stats[STAT_DROPPED] += d
-        if options[OPT_COLLAPSE] > 0:
-            spec = window_spec(n, pixel_size_m, x_m, y_m, d_m, 1)
-            stats[STAT_COLLAPSE_ITER] += collapse.collapse_window(
-                elevation_m, ejecta_thickness_m, spec, pixel_size_m, options[OPT_CRITICAL_TANGENT],
-                options[OPT_COLLAPSE_TOLERANCE_M], int(options[OPT_COLLAPSE_MAX_ITER]), None)
-    return np.asarray(stats)
+    if options[OPT_COLLAPSE] > 0:
+        spec = window_spec(n, pixel_size_m, x_m, y_m, d_m, 1)
+        stats[STAT_COLLAPSE_ITER] += collapse.collapse_window(
+            elevation_m, ejecta_thickness_m, spec, pixel_size_m, options[OPT_CRITICAL_TANGENT],
+            options[OPT_COLLAPSE_TOLERANCE_M], int(options[OPT_COLLAPSE_MAX_ITER]), None)
