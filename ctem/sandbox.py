@@ -180,19 +180,21 @@ SINUS_MEDII_PAPER_GRID = 2000
 SINUS_MEDII_PIXEL_SIZE_M = 3.6
 SINUS_MEDII_SLOPE = 3.25
 #: Exposure of the test (our choice): impactors larger than 1 m per km^2. In the regolith this
-#: makes about 12 craters larger than 60 m per km^2, 1.5 times Gault's equilibrium density there
-#: (R 0.057: N(>60 m) = R / (2 D^2) = 8 per km^2), and the 11-30 m craters tens of times it;
-#: from the two-layer cutoff (0.030 m) it is 6e6 impacts per km^2, 3e8 on the paper's 2000^2.
-SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2 = 70.0
+#: makes about 50 craters larger than 60 m per km^2, 6 times Gault's equilibrium density there
+#: (R 0.057: N(>60 m) = R / (2 D^2) = 8 per km^2); from the two-layer cutoff (0.030 m) it is
+#: 2.4e7 impacts per km^2, 1.2e9 on the paper's 2000^2. A quarter of it leaves the mean R over
+#: 11-62.5 m still rising at the end (docs/validation.md).
+SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2 = 280.0
 #: Craters below this final diameter [m] (2 px, in the layer that makes them largest) are formed
-#: but not tracked: the test counts from 11 m, and a 2000^2 run forms some 3e8 craters.
+#: but not tracked: the test counts from 11 m, and a 2000^2 run forms some 8e8 craters.
 SINUS_MEDII_TRACK_MIN_DIAMETER_M = 7.2
 #: Tallies over a run (a fixed cadence: our choice).
 SINUS_MEDII_NUM_TALLIES = 200
 
 
 def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SINUS_MEDII_PIXEL_SIZE_M,
-                       num_impacts: int | None = None, seed: int = 1, layered: bool = True) -> SimulationConfig:
+                       num_impacts: int | None = None, seed: int = 1, layered: bool = True,
+                       impactors_over_1m_per_km2: float = SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2) -> SimulationConfig:
     """The Sinus Medii equilibrium test: ``N(>D_i) ~ D_i^-3.25`` impactors on the stored input's target.
 
     MRF15 Sec. 2.4 (2000^2 px at 3.6 m/px, ``N(>D_i) ~ D_i^-3.25``, "a dry soil model for
@@ -211,8 +213,9 @@ def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SI
     (``impfile MintonLunarProduction.dat``) is not used: the paper states the power law.
     Craters below :data:`SINUS_MEDII_TRACK_MIN_DIAMETER_M` are formed but not tracked; the
     tallies run at a fixed cadence, :data:`SINUS_MEDII_NUM_TALLIES` over the run. The
-    default `num_impacts` gives :data:`SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2` over the
-    grid's area (the same exposure on either target and any `grid`, at the same pixel size).
+    default `num_impacts` gives `impactors_over_1m_per_km2` (default
+    :data:`SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2`) over the grid's area: the same exposure
+    on either target and any `grid`, at the same pixel size.
     """
     from ctem.production import PowerLawSFD  # noqa: PLC0415
     from ctem.run.impacts import smallest_impactor_m  # noqa: PLC0415 (the run's own cutoff)
@@ -238,7 +241,7 @@ def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SI
         cfg = config(0)
         sfd = PowerLawSFD(exponent=SINUS_MEDII_SLOPE, d_min_m=smallest_impactor_m(cfg, cfg.target.resolve()),
                           d_max_m=side_m / 200.0)
-        num_impacts = round(SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2 * side_m * side_m / 1e6
+        num_impacts = round(float(impactors_over_1m_per_km2) * side_m * side_m / 1e6
                             / float(sfd.fraction_larger(1.0)))
     return config(num_impacts)
 

@@ -207,10 +207,10 @@ class _Run:
         impacts[:, loop.IMPACT_X_M] = chunk["x_m"][sel]
         impacts[:, loop.IMPACT_Y_M] = chunk["y_m"][sel]
         impacts[:, loop.IMPACT_ID] = 0.0
-        if self.regolith is not None:
+        if self.regolith is not None or tracked_all is not None:
             if m:
                 impacts[tracked[sel], loop.IMPACT_ID] = 1.0  # to be tracked if formed: the loop gives the ids
-                self._form_layered(chunk, sel, flags[sel], impacts)
+                self._form_layered(chunk, sel, None if flags is None else flags[sel], impacts)
             return
         ids = state.add_craters(chunk, tracked)
         if not m:
@@ -242,23 +242,33 @@ class _Run:
         size = int(min(n, 2 * np.ceil(reach / px) + 6))
         return np.zeros((size, size)), np.zeros((size, size)), np.zeros((3, size, size))
 
-    def _form_layered(self, chunk: dict, sel: np.ndarray, flags: np.ndarray, impacts: np.ndarray) -> None:
-        """The selected impacts of `chunk` on the two-layer target (module docstring); `impacts`
-        has its id column 1 where an impact is to be tracked."""
+    def _form_layered(self, chunk: dict, sel: np.ndarray, flags, impacts: np.ndarray) -> None:
+        """The selected impacts of `chunk` through :func:`ctem._kernels.loop.form_batch_layered`
+        (module docstring); `impacts` has its id column 1 where an impact is to be tracked. A
+        one-layer target (untracked craters only, `flags` None) is given as a "regolith" that is
+        the target itself, with the bedrock never chosen (excavation depth -1 m)."""
         state, px = self.state, self.cfg.surface.pixel_size_m
         m = impacts.shape[0]
         state.layers.ensure_capacity(state.num_craters + m)
-        reg = chunk["regolith"]
+        one_layer = self.regolith is None
+        if one_layer:
+            reg = {k: chunk[k] for k in ("diameter_m", "transient_diameter_m", "gravity_transient_radius_m")}
+            flags = np.full(m, 1 << loop.LAYER_REGOLITH, dtype=np.uint8)
+        else:
+            reg = chunk["regolith"]
         reg_chunk = {**chunk, **reg}
         impacts[:, loop.IMPACT_DIAMETER_M] = reg["diameter_m"][sel]
-        forms, (ej_params, ej_index, rays) = self._vectors(reg_chunk, sel, self.regolith)
-        alt_forms, (alt_params, alt_index, alt_rays) = self._vectors(chunk, sel, None)
+        forms, (ej_params, ej_index, rays) = self._vectors(reg_chunk, sel, self.regolith or self.target)
+        if one_layer:  # never read: the bedrock is never chosen
+            alt_forms, alt_params, alt_index, alt_rays = forms, ej_params, ej_index, rays
+        else:
+            alt_forms, (alt_params, alt_index, alt_rays) = self._vectors(chunk, sel, None)
         scratch = self._scratch(ej_params, alt_params, reg["diameter_m"][sel], chunk["diameter_m"][sel])
         layer_out = np.zeros(m, dtype=np.int8)
         next_id = np.array([state.num_craters + 1], dtype=np.int64)
         layered = (np.ascontiguousarray(chunk["diameter_m"][sel]), alt_forms, alt_params, alt_index, alt_rays,
-                   layers.burial_depth_m(reg["transient_diameter_m"][sel]), np.ascontiguousarray(flags), layer_out,
-                   next_id)
+                   np.full(m, -1.0) if one_layer else layers.burial_depth_m(reg["transient_diameter_m"][sel]),
+                   np.ascontiguousarray(flags), layer_out, next_id)
         lay, cache = state.layers, state.tally_cache
         loop.form_batch_layered(state.surface.elevation_m, state.surface.ejecta_thickness_m,
                                 (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
@@ -268,8 +278,9 @@ class _Run:
         bedrock = (layer_out & 1) == loop.LAYER_BEDROCK
         formed = layer_out < loop.LAYER_NOT_FORMED
         self.skip(impacts[~formed, loop.IMPACT_DIAMETER_M])
-        state.num_bedrock += int((bedrock & formed).sum())
-        state.num_regolith += int((~bedrock & formed).sum())
+        if not one_layer:
+            state.num_bedrock += int((bedrock & formed).sum())
+            state.num_regolith += int((~bedrock & formed).sum())
         tracked = impacts[:, loop.IMPACT_ID] > 0  # formed and tracked, with the ids the loop gave
         state.num_untracked += int((formed & ~tracked).sum())
         rows = np.zeros_like(sel)

@@ -1,10 +1,11 @@
 """Validation section of the Sinus Medii equilibrium test (MRF15 Sec. 2.4, Fig. 8; issue 15).
 
 The test is ``ctem validate sinus-medii`` (:func:`ctem.validate.validate_sinus_medii`) on the
-preset :func:`ctem.sandbox.sinus_medii_config`, at 512^2 px (3.6 m/px, the issue's smallest
-size) on two seeds, for the default target (the stored input's regolith over bedrock) and
-for the one-layer reading of the paper (dry soil, Ybar 0.18 MPa). A run takes tens of
-minutes, so the run directories are kept under ``build/validation/`` (or
+preset :func:`ctem.sandbox.sinus_medii_config` (3.6 m/px) on two seeds, for the default target
+(the stored input's regolith over bedrock) and for the one-layer reading of the paper (dry
+soil, Ybar 0.18 MPa): at the default exposure on 256^2 px, and at 512^2 px (the issue's
+smallest size) with a quarter of it (and the one-layer reading with three quarters). A run
+takes tens of minutes, so the run directories are kept under ``build/validation/`` (or
 ``$CTEM_VALIDATION_RUNS``) and reused when their config.toml is the config of this script;
 a missing one is run. Every number below is read from those runs' validation.json and
 run.json. Figures: ``docs/figures/sinus_medii_*.png``.
@@ -22,26 +23,34 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 FIGURES = ROOT / "docs" / "figures"
-GRID = 512
+GRID = 256
 SEEDS = (1, 2)
 #: (key, label, layered)
 TARGETS = (("two-layer", "regolith over bedrock (the stored input; default)", True),
            ("one-layer", "one dry-soil layer, Ybar 0.18 MPa (the paper's wording)", False))
+#: Other exposures on 512^2, to show whether the level has settled: (target key, layered, grid,
+#: seed, impactors > 1 m per km^2).
+OTHERS = tuple((key, layered, 512, seed, exposure) for key, layered, exposure in
+               (("two-layer", True, 70.0), ("one-layer", False, 70.0), ("one-layer", False, 210.0))
+               for seed in (1, 2))
 
 
 def runs_dir() -> Path:
     return Path(os.environ.get("CTEM_VALIDATION_RUNS", ROOT / "build" / "validation"))
 
 
-def _run(layered: bool, seed: int):
-    """``(report, run.json, config)`` of one run, reused from its directory or made now."""
+def _run(layered: bool, seed: int, grid: int = GRID, exposure=None):
+    """``(report, run.json, config)`` of one run (`exposure`: impactors > 1 m per km^2; default:
+    the preset's), reused from its directory or made now."""
     from ctem.config import load_config
     from ctem.run.outputs import base_config
     from ctem.sandbox import sinus_medii_config
     from ctem.validate import validate_sinus_medii
 
-    cfg = sinus_medii_config(grid=GRID, seed=seed, layered=layered)
-    out = runs_dir() / f"sinus-medii-{'two' if layered else 'one'}-layer-{GRID}-s{seed}"
+    kw = {} if exposure is None else {"impactors_over_1m_per_km2": exposure}
+    cfg = sinus_medii_config(grid=grid, seed=seed, layered=layered, **kw)
+    tag = "" if exposure is None else f"-e{exposure:g}"
+    out = runs_dir() / f"sinus-medii-{'two' if layered else 'one'}-layer-{grid}{tag}-s{seed}"
     same = False
     if (out / "validation.json").is_file() and (out / "run.json").is_file():
         same = base_config(load_config(out / "config.toml")).to_dict() == base_config(cfg).to_dict()
@@ -92,13 +101,17 @@ def _figures(results) -> None:
 def section() -> str:
     """Markdown section; every number is read from the runs (made here if missing)."""
     from ctem.run import Sampler, resolve_target
+    from ctem.sandbox import SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2
 
     FIGURES.mkdir(parents=True, exist_ok=True)
-    results = []
+    results, longer = [], []
     for key, label, layered in TARGETS:
         for seed in SEEDS:
             rep, info, cfg = _run(layered, seed)
             results.append((key, label, seed, rep, info, cfg))
+    for key, layered, grid, seed, exposure in OTHERS:
+        rep, info, cfg = _run(layered, seed, grid, exposure)
+        longer.append((f"{key}, {grid}^2, {exposure:g} per km^2", key, seed, rep, info, cfg))
     gault = results[0][3]["R_10_60_gault"]
     band = results[0][3]["band"]
     lines = [
@@ -119,14 +132,20 @@ def section() -> str:
         "cover starts at 0 and grows with the ejecta. The paper's words (\"a dry soil model for the regolith "
         "... Ybar = 0.18 MPa\") read as one layer. Both are run here. The impactors start at the original "
         "cutoff, the smallest impactor that makes a 1 px crater at the top speed (69.5 km/s), vertical, in the "
-        "weaker layer (init_domain.f90).",
+        "weaker layer (init_domain.f90). The exposure is our choice: "
+        f"{SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2:g} impactors larger than 1 m per km^2 (the same on both targets); "
+        f"the table gives {GRID}^2 runs at it and 512^2 runs at less, to show whether the level has settled "
+        "(512^2 runs at the default exposure take over an hour each on this machine and were not made). Craters "
+        "below 7.2 m (2 px) in the weaker layer are formed but not tracked; tallies run at a fixed cadence, "
+        "200 per run.",
         "",
     ]
-    lines += ["| target | seed | smallest impactor [m] | impacts | craters tracked | formed untracked (< 7.2 m) | "
+    lines += ["| run | seed | smallest impactor [m] | impacts | craters tracked | formed untracked (< 7.2 m) | "
               "formed in regolith | skipped | R_10_60 (last half) | spread over tallies | quarters | settled | "
               "wall [min] |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     per_target = {}
-    for key, label, seed, rep, info, cfg in results:
+    rows = [(r[0], r) for r in results] + [(r[0], r) for r in longer]
+    for key, (_, label, seed, rep, info, cfg) in rows:
         half = _last_half(rep)
         per_target.setdefault(key, []).append(half)
         d_min = Sampler(cfg, resolve_target(cfg)).min_diameter_m
@@ -137,13 +156,30 @@ def section() -> str:
                      f"{info.get('num_untracked', 0)} | {reg} | {info['num_skipped']} | {half.mean():.3f} | "
                      f"{half.std(ddof=1):.3f} | {q} | {'yes' if rep['settled'] else 'no'} | "
                      f"{info['timings_s']['total'] / 60:.0f} |")
-    lines += ["", "| target | R_10_60, mean of the seeds | spread between seeds | Gault | verdict (band) |",
+    lines += ["", "| run | R_10_60, mean of the seeds | spread between seeds | Gault | verdict (band) |",
               "|---|---|---|---|---|"]
-    for key, label, _ in TARGETS:
-        means = np.array([h.mean() for h in per_target[key]])
+    labels = {key: label for key, label, _ in TARGETS}
+    for k, halves in per_target.items():
+        means = np.array([h.mean() for h in halves])
         level = means.mean()
         verdict = "within" if band[0] <= level <= band[1] else ("above" if level > band[1] else "below")
-        lines.append(f"| {label} | {level:.3f} | {np.ptp(means):.3f} | {gault:.3f} | {verdict} |")
+        spread = f"{np.ptp(means):.3f}" if means.size > 1 else "one seed"
+        lines.append(f"| {labels.get(k, k)} | {level:.3f} | {spread} | {gault:.3f} | {verdict} |")
+    level = {k: float(np.mean([h.mean() for h in v])) for k, v in per_target.items()}
+    settled = {k: [r[3]["settled"] for r in results + longer if r[0] == k] for k in per_target}
+    lines += ["", f"At the same exposure the one-layer reading gives R_10_60 = {level['one-layer']:.3f} "
+              f"({level['one-layer'] / gault:.1f} times Gault's) and the two layers {level['two-layer']:.3f} "
+              f"({level['two-layer'] / gault:.1f} times). The default is the stored input's two layers: that input "
+              "is the one stored with Gault's counts for this test, and it is the reading whose level is near "
+              "Gault's (the one-layer surface's 11-30 m bins lie at about twice Gault's R; table below). "
+              + ("At the default exposure the level has settled in every run."
+                 if all(settled["two-layer"] + settled["one-layer"]) else
+                 "At the default exposure the level has not settled: in "
+                 f"{sum(not x for x in settled['two-layer'] + settled['one-layer'])} of "
+                 f"{len(settled['two-layer'] + settled['one-layer'])} runs the last quarter lies above the third by "
+                 "more than their scatter, so the default exposure is too short for the issue's settling test.")
+              + " Other exposures: " + "; ".join(f"{k}: {level[k]:.3f} ({'settled' if all(settled[k]) else 'not settled'})"
+                                            for k in per_target if k not in ("two-layer", "one-layer")) + "."]
     lines += ["", "R per bin at the final tally (seed 1):", "",
               "| D bin [m] | Gault (1970) | " + " | ".join(k for k, _, _ in TARGETS) + " |",
               "|---|---|" + "---|" * len(TARGETS)]
