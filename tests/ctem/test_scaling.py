@@ -177,7 +177,7 @@ def test_inverse_round_trip_basins():
         dc = scaling.scale_impactors(d_imp, 15e3, 60.0, STRENGTHLESS, thermal_profile=tp)["final_diameter_m"]
         back = scaling.impactor_diameter_for_crater_m(dc, 15e3, 60.0, STRENGTHLESS, thermal_profile=tp)
         np.testing.assert_allclose(back, d_imp, rtol=1e-9)
-    with pytest.raises(UserError, match="thermal-profile"):
+    with pytest.raises(UserError, match="thermal_profile"):
         scaling.impactor_diameter_for_crater_m(2000e3, 15e3, 60.0, STRENGTHLESS)
 
 
