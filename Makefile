@@ -1,8 +1,9 @@
 # Two commands on a fresh Debian machine with Python 3.11 (README):
 #   make demo   - create .venv, install the toolkit, run the main job (ctem demo)
 #   make test   - create .venv if needed, install the test extras (napari, PyQt6,
-#                 pytest-xvfb, ...), install the Debian packages headless napari
-#                 needs (when missing and we are root), run the test suite.
+#                 pytest-xvfb, pytest-xdist, ...), install the Debian packages headless
+#                 napari needs (when missing and we are root), run the test suite on
+#                 2 workers (the CI machine has 2 cores).
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -42,7 +43,7 @@ demo: $(VENV)/.core-installed
 	$(BIN)/ctem demo --out $(DEMO_OUT) --overwrite
 
 test: $(VENV)/.test-installed system-deps
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache
