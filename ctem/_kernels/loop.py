@@ -36,13 +36,15 @@ tagged footprint and the collapse window (half-width ``D``), all centred on the 
 plus the one-pixel margin of ``window_spec``. Outside it no elevation, ejecta cover, tag
 or tag baseline changes. :func:`form_batch` is the same loop without the tile grid.
 
-Layered targets and untracked craters: :func:`form_batch_layered` chooses, impact by
-impact, between two precomputed crater sizes (regolith and bedrock) from the ejecta cover
-at the centre pixel at that moment (:mod:`ctem.run.layers` for the rule), then runs the
-same stages (:func:`form_impact`); an impact it is told not to track goes through every
-stage but tagging (no tags, no cookie cutting; its rim still lifts older craters' tag
-baselines). A one-layer run with untracked craters uses it too, with the bedrock never
-chosen.
+Untracked craters: an impact of id 0 goes through every stage but tagging (no tags, no
+cookie cutting); its rim still lifts older craters' tag baselines. Layered targets:
+:func:`form_batch_layered` chooses, impact by impact, between two precomputed crater
+sizes (regolith and bedrock) from the ejecta cover at the centre pixel at that moment,
+then runs the same stages (:func:`form_impact`); see :mod:`ctem.run.layers` for the rule.
+It also gives the ids of tracked craters as it forms them, so :mod:`ctem.run` sends a
+one-layer run with untracked craters through it too, with the bedrock never chosen.
+Moving the stages into :func:`form_impact` left the shipped presets' bits unchanged
+(mare-nostrum 300^2 seed 2, compiled afresh).
 """
 
 import numpy as np
@@ -121,7 +123,9 @@ def form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     pixel_size_m : float
         Pixel side [m].
     impacts : (m, IMPACT_SIZE) float64 ndarray
-        One row per impact (``IMPACT_*`` columns).
+        One row per impact (``IMPACT_*`` columns). An impact of id 0 is formed but not
+        tracked: no tags, no cookie cutting (it could only cut craters smaller than
+        itself, and none of those is tracked either).
     forms : (m, FORM_SIZE) float64 ndarray
         Crater form vectors of ``ctem._kernels.stamp.form_crater``; the plane entries
         are overwritten with each impact's pre-impact mean plane.
@@ -148,60 +152,10 @@ def form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     ``form_crater``'s ``2 * blend * R <= n * pixel_size_m``; ids index
     `crater_diameter_m`; scratch is large enough.
     """
-    tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m = tags
-    ej_params, table_index, profiles, ray_reach_m = ejecta
-    window, kappa, work = scratch
-    n = elevation_m.shape[0]
     spec = np.zeros(WIN_SIZE, dtype=np.int64)
-    cookie = options[OPT_COOKIE_CUT_RATIO]
-    soften = options[OPT_SOFTEN_FACTOR]
-    do_ejecta = options[OPT_EJECTA] > 0.0
-    do_collapse = options[OPT_COLLAPSE] > 0.0
     for i in range(impacts.shape[0]):
-        x_m = impacts[i, IMPACT_X_M]
-        y_m = impacts[i, IMPACT_Y_M]
-        diameter_m = impacts[i, IMPACT_DIAMETER_M]
-        crater_id = int(impacts[i, IMPACT_ID])
-        form = forms[i]
-        # The union of the stage windows below, all centred on the impact.
-        reach_m = max(form[FORM_REACH_M], footprint_radius_m(diameter_m, pixel_size_m))
-        if do_ejecta and ej_params[i, EJ_MAX_RADIUS_M] > 0.0:
-            reach_m = max(reach_m, ej_params[i, EJ_MAX_RADIUS_M])
-        if do_collapse:
-            reach_m = max(reach_m, diameter_m)
-        window_spec(spec, n, pixel_size_m, x_m, y_m, reach_m, 1)
-        mark_window(dirty_tiles, tile_px, spec[WIN_ROW0], spec[WIN_HEIGHT], spec[WIN_COL0], spec[WIN_WIDTH], n)
-        z0_m, dzdx, dzdy = mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * diameter_m)
-        form[FORM_PLANE] = z0_m
-        form[FORM_PLANE + 1] = dzdx
-        form[FORM_PLANE + 2] = dzdy
-        stats[STAT_UPDATES] += form_crater(elevation_m, ejecta_thickness_m, tag_id,
-                                           tag_baseline_m, pixel_size_m, x_m, y_m, form)
-        if do_ejecta and ej_params[i, EJ_MAX_RADIUS_M] > 0.0:
-            window_spec(spec, n, pixel_size_m, x_m, y_m, ej_params[i, EJ_MAX_RADIUS_M], 1)
-            stats[STAT_EJECTA_PIXELS] += ejecta_window(window, spec, pixel_size_m, x_m, y_m,
-                                                       ej_params[i], profiles[table_index[i]],
-                                                       ray_reach_m[i])
-            if soften > 0.0:
-                h = spec[WIN_HEIGHT]
-                w = spec[WIN_WIDTH]
-                for a in range(h):
-                    for b in range(w):
-                        kappa[a, b] = soften * window[a, b] / pixel_size_m
-                stats[STAT_DIFFUSION_SUBSTEPS] += diffuse_window(elevation_m, spec, kappa, work)
-            add_window(elevation_m, ejecta_thickness_m, spec, window)
-        tagged, cut, dropped = tag_crater(tag_id, tag_is_rim, tag_baseline_m,
-                                          tag_original_depth_m, elevation_m, pixel_size_m,
-                                          x_m, y_m, diameter_m, crater_id, z0_m, dzdx, dzdy,
-                                          crater_diameter_m, cookie)
-        stats[STAT_TAGGED] += tagged
-        stats[STAT_CUT] += cut
-        stats[STAT_DROPPED] += dropped
-        if do_collapse:
-            window_spec(spec, n, pixel_size_m, x_m, y_m, diameter_m, 1)
-            stats[STAT_COLLAPSE_ITER] += collapse_window(
-                elevation_m, ejecta_thickness_m, spec, pixel_size_m, options[OPT_CRITICAL_TANGENT],
-                options[OPT_COLLAPSE_TOLERANCE_M], int(options[OPT_COLLAPSE_MAX_ITER]), work)
+        form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
+                    ejecta, options, scratch, stats, dirty_tiles, tile_px, spec)
 
 
 @jit
@@ -274,13 +228,7 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
 def form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
                 ejecta, options, scratch, stats, dirty_tiles, tile_px, spec):
     """Form impact `i` of a batch (the stages of the module docstring) and mark its tiles;
-    arguments as :func:`form_batch_marking`, `spec` a (WIN_SIZE,) int64 scratch; an impact of
-    id 0 is not tagged.
-
-    The loop body of :func:`form_batch_marking`, which keeps its own copy: with its body moved
-    into this called function, two craters' r_sigma of mare-nostrum 300^2 seed 2 changed in
-    their last digit, and the shipped presets' outputs must keep their bits.
-    """
+    arguments as :func:`form_batch_marking`, `spec` a (WIN_SIZE,) int64 scratch."""
     tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m = tags
     ej_params, table_index, profiles, ray_reach_m = ejecta
     window, kappa, work = scratch
