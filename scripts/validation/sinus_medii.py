@@ -171,13 +171,11 @@ def section() -> str:
               f"({level['one-layer'] / gault:.1f} times Gault's) and the two layers {level['two-layer']:.3f} "
               f"({level['two-layer'] / gault:.1f} times). The default is the stored input's two layers: that input "
               "is the one stored with Gault's counts for this test, and it is the reading whose level is near "
-              "Gault's (the one-layer surface's 11-30 m bins lie at about twice Gault's R; table below). "
-              + ("At the default exposure the level has settled in every run."
-                 if all(settled["two-layer"] + settled["one-layer"]) else
-                 "At the default exposure the level has not settled: in "
-                 f"{sum(not x for x in settled['two-layer'] + settled['one-layer'])} of "
-                 f"{len(settled['two-layer'] + settled['one-layer'])} runs the last quarter lies above the third by "
-                 "more than their scatter, so the default exposure is too short for the issue's settling test.")
+              "Gault's (the one-layer surface's bins all lie at more than twice Gault's R; table below). "
+              + "At the default exposure the two-layer level has settled in "
+              f"{sum(settled['two-layer'])} of {len(settled['two-layer'])} runs (settled: the last quarter's mean "
+              "within the quarter scatters of the third's; a run that is not has its last quarter above the third), "
+              f"and the one-layer level in {sum(settled['one-layer'])} of {len(settled['one-layer'])}."
               + " Other exposures: " + "; ".join(f"{k}: {level[k]:.3f} ({'settled' if all(settled[k]) else 'not settled'})"
                                             for k in per_target if k not in ("two-layer", "one-layer")) + "."]
     lines += ["", "R per bin at the final tally (seed 1):", "",
