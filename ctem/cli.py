@@ -33,6 +33,7 @@ PARAMETER_FLAGS = {
     "sandbox": {"out_dir": "--out", "crater_density_per_m2": "--crater-density"},
     "ensemble": {"num_workers": "--workers", "out_dir": "--out"},
     "validate": {"out_dir": "--out"},
+    "demo": {"out_dir": "--out"},
 }
 #: Unit suffixes a parameter carries and its flag may not (``velocity_m_s`` -> ``--velocity``).
 _UNIT_SUFFIX = re.compile(r"_(m|m_s|m_s2|m2|kg_m3|deg|pa|s)$")

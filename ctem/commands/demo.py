@@ -60,27 +60,12 @@ DEMO_ENTRIES = ("runs", "packages", "counts", "calibration", "loop", "report.md"
 
 
 def prepare_demo_dir(out: Path, *, overwrite: bool) -> Path:
-    """A new or empty demo folder, or an earlier demo's folder emptied when `overwrite`.
+    """A new or empty demo folder, or an earlier demo's folder emptied when `overwrite`
+    (:func:`ctem.io.prepare_output_folder`)."""
+    from ctem.io import prepare_output_folder
 
-    Refuses (one line) a file, a non-empty folder without `overwrite`, and a folder that
-    holds anything a demo does not write.
-    """
-    import shutil
-
-    from ctem.errors import UserError
-
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out: {out} is a file, not a folder")
-    entries = sorted(os.listdir(out)) if out.is_dir() else []
-    if entries and not overwrite:
-        raise UserError(f"--out: {out} is not empty; give --overwrite to replace the demo it holds")
-    foreign = [e for e in entries if e not in DEMO_ENTRIES]
-    if foreign:
-        raise UserError(f"--overwrite: {out} holds {foreign[0]!r}, which a demo does not write; refusing")
-    for e in entries:
-        shutil.rmtree(out / e) if (out / e).is_dir() else (out / e).unlink()
-    out.mkdir(parents=True, exist_ok=True)
-    return out
+    return prepare_output_folder(out, ours=DEMO_ENTRIES.__contains__, overwrite=overwrite,
+                                 hint="give --overwrite to replace the demo it holds")
 
 
 def _say(msg):

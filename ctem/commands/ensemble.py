@@ -36,29 +36,13 @@ ENSEMBLE_FILES = ("summary.csv", "summary.json")
 
 def prepare_ensemble_dir(out, *, resume: bool, overwrite: bool):
     """A new or empty ensemble folder; with `overwrite` an earlier ensemble's is emptied
-    (refusing anything an ensemble does not write); with `resume` it is kept as it is."""
-    import os
-    import shutil
-    from pathlib import Path
+    (refusing anything an ensemble does not write); with `resume` it is kept as it is
+    (:func:`ctem.io.prepare_output_folder`)."""
+    from ctem.io import prepare_output_folder
 
-    from ctem.errors import UserError
-
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out: {out} is a file, not a folder")
-    entries = sorted(os.listdir(out)) if out.is_dir() else []
-    if entries and not (resume or overwrite):
-        raise UserError(f"--out: {out} is not empty; give --resume to finish the ensemble it holds "
-                        "or --overwrite to replace it")
-    if overwrite:
-        foreign = [e for e in entries if e not in ENSEMBLE_FILES and not e.startswith("run_")]
-        if foreign:
-            raise UserError(f"--overwrite: {out} holds {foreign[0]!r}, which an ensemble does not write; "
-                            "refusing")
-        for e in entries:
-            shutil.rmtree(out / e) if (out / e).is_dir() else (out / e).unlink()
-    out.mkdir(parents=True, exist_ok=True)
-    return out
+    return prepare_output_folder(out, ours=lambda e: e in ENSEMBLE_FILES or e.startswith("run_"),
+                                 overwrite=overwrite, keep=resume,
+                                 hint="give --resume to finish the ensemble it holds or --overwrite to replace it")
 
 
 def one_run(config_text: str, seed: int, out_dir: str, resume: bool = False) -> dict:

@@ -237,6 +237,31 @@ def check_output_dir(path, *, what: str = "out") -> Path:
     return path
 
 
+def prepare_output_folder(out, *, ours, overwrite: bool, keep: bool = False, hint: str) -> Path:
+    """A new or empty output folder of a command that writes several things into it.
+
+    Refuses (one line) a path that is a file, and a non-empty folder unless `overwrite`
+    (its entries for which ``ours(name)`` is true are removed; anything else is refused)
+    or `keep` (it is used as it is, e.g. to resume). `hint` ends the "not empty" message.
+    """
+    import shutil
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"out_dir: {out} is a file, not a folder")
+    entries = sorted(os.listdir(out)) if out.is_dir() else []
+    if entries and not (overwrite or keep):
+        raise UserError(f"out_dir: {out} is not empty; {hint}")
+    if overwrite:
+        foreign = [e for e in entries if not ours(e)]
+        if foreign:
+            raise UserError(f"overwrite: {out} holds {foreign[0]!r}, which this command does not write; refusing")
+        for e in entries:
+            shutil.rmtree(out / e) if (out / e).is_dir() else (out / e).unlink()
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
 def looks_like_run_directory(path) -> bool:
     """True if `path` is an engine run directory (it holds a truth file or config.toml).
 

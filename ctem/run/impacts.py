@@ -34,18 +34,8 @@ from ctem.run import layers
 
 
 def resolve_target(cfg: SimulationConfig):
-    """The :class:`ctem.scaling.Target` of a config (preset, then explicit overrides)."""
-
-    t = cfg.target
-    values = {}
-    if t.preset is not None:
-        base = scaling.get_target(t.preset)
-        values = {k: getattr(base, k) for k in ("gravity_m_s2", "density_kg_m3", "k1", "mu", "strength_pa")}
-    for k in ("gravity_m_s2", "density_kg_m3", "k1", "mu", "strength_pa"):
-        if getattr(t, k) is not None:
-            values[k] = getattr(t, k)
-    name = t.preset if t.preset and all(getattr(t, k) is None for k in values) else "custom"
-    return scaling.Target(name=name, **values)
+    """The :class:`ctem.scaling.Target` of a config (:meth:`ctem.config.TargetConfig.resolve`)."""
+    return cfg.target.resolve()
 
 
 def num_random_impacts(cfg: SimulationConfig) -> int:
