@@ -12,23 +12,25 @@ Fassett 2015, hereafter MRF15, Sections 2.1-2.2):
   maximum floor depth ``h_max = 1.044 D_c^0.301`` km (Eq. 11);
 * basins (impactors larger than 35 km) through the crustal-annulus relations of
   Potter et al. (2012) (Eqs. 12-14);
-* the ejection-velocity constants of Richardson (2007, 2009, 2011) (Eqs. 1-5),
-  used by :mod:`ctem.ejecta`.
+* the transition strength between gravity and strength cratering (Eq. 5).
+
+The targets (:class:`Target`, :data:`TARGETS`) live in :mod:`ctem.targets` and the
+ejection velocities of Richardson (2007, 2009, 2011) (Eqs. 1-4) in
+:mod:`ctem.ejection_velocity`; both are re-exported here.
 
 Everything is SI (m, s, kg, Pa) and vectorised over NumPy arrays; angles are in
 degrees from the horizontal (90 = vertical).
 """
 
 import math
-from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from ctem import portable
+from ctem.ejection_velocity import C_TG, EJECTION_EXPONENTS, c_vpg, c_vps, ejection_velocity_m_s
 from ctem.errors import UserError
+from ctem.targets import LUNAR_GRAVITY_M_S2, TARGETS, Target, check_range, get_target
 
-#: Lunar surface gravity [m s^-2] (MRF15 Fig. 1 caption).
-LUNAR_GRAVITY_M_S2 = 1.62
 #: Impactor density [kg m^-3] (MRF15 Section 2.5, S-type asteroids, Britt et al. 2002).
 DEFAULT_IMPACTOR_DENSITY_KG_M3 = 2500.0
 #: ``D_s / D_t`` for simple craters (MRF15 Eq. 8; ctem-as-coded ``TRSIM``).
@@ -42,8 +44,6 @@ COMPLEX_EXPONENT = 0.179
 COMPLEX_EXPONENT_AS_CODED = 1.0 / 0.85 - 1.0
 #: Impactor diameter [m] above which basin scaling applies (MRF15 Section 2.2).
 BASIN_IMPACTOR_DIAMETER_M = 35e3
-#: Richardson (2009) constant ``C_Tg`` (the paper gives 0.8-0.9; ctem-as-coded ``KT = 0.85``).
-C_TG = 0.85
 
 #: Integer codes of the crater regimes returned by :func:`scale_impactors`.
 REGIME_SIMPLE, REGIME_COMPLEX, REGIME_BASIN = 0, 1, 2
@@ -52,96 +52,6 @@ REGIME_NAMES = ("simple", "complex", "basin")
 #: Potter et al. (2012) crustal-annulus relations of MRF15 Eqs. 12-13 (diameters in km):
 #: ``D_ca = a * D_t^b``, and MRF15 Eq. 14 ``D_c = f * D_ca``: ``{profile: (a, b, f)}``.
 POTTER_BASIN_CONSTANTS = {1: (0.0469, 1.613, 1.2), 2: (0.103, 1.389, 1.56)}
-
-
-@dataclass(frozen=True, kw_only=True)
-class Target:
-    """Target body and material for crater scaling (MRF15 Eq. 6).
-
-    Values are checked in ``__post_init__``; a bad value raises
-    :class:`ctem.errors.UserError` naming the field and its allowed range.
-    """
-
-    name: str
-    """Preset name, or ``"custom"``."""
-    gravity_m_s2: float
-    """Surface gravitational acceleration ``g`` [m s^-2]."""
-    density_kg_m3: float
-    """Target bulk density ``rho_t`` [kg m^-3]."""
-    k1: float
-    """Holsapple (1993) volume-scaling coefficient ``K_1`` [dimensionless]."""
-    mu: float
-    """Holsapple (1993) velocity exponent ``mu`` [dimensionless], 0 < mu < 1."""
-    strength_pa: float
-    """Effective target strength ``Ybar`` [Pa]; 0 for a strengthless target."""
-    source: str = ""
-    """Where the values come from."""
-
-    def __post_init__(self):
-        _check_range("gravity_m_s2", self.gravity_m_s2, 0.0, 1e4, low_open=True)
-        _check_range("density_kg_m3", self.density_kg_m3, 0.0, 3e4, low_open=True)
-        _check_range("k1", self.k1, 0.0, 100.0, low_open=True)
-        _check_range("mu", self.mu, 0.0, 1.0, low_open=True, high_open=True)
-        _check_range("strength_pa", self.strength_pa, 0.0, 1e11)
-
-    def to_dict(self) -> dict:
-        """Plain dict of every field (JSON/TOML-safe)."""
-        return asdict(self)
-
-
-def _check_range(name, value, low, high, *, low_open=False, high_open=False):
-    ok_low = value > low if low_open else value >= low
-    ok_high = value < high if high_open else value <= high
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and ok_low and ok_high):
-        lo, hi = ("(" if low_open else "["), (")" if high_open else "]")
-        raise UserError(f"{name}: must be in {lo}{low:g}, {high:g}{hi} (got {value!r})")
-
-
-_HOLSAPPLE = "Holsapple (1993), as tabulated in Richardson (2009) Icarus 204, Table 1"
-#: The Sinus Medii input stored with the original code ("compatible with v. 1.1").
-_SINUS_MEDII_INPUT = "MintonGroup/CTEM trunk/idl/ctem.in@8630aab (the Sinus Medii input)"
-TARGETS: dict[str, Target] = {
-    t.name: t
-    for t in (
-        Target(name="lunar-hard-rock", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2700.0,
-               k1=0.22, mu=0.55, strength_pa=18.0e6,
-               source="MRF15 Sec. 2.1 (K1 0.22, mu 0.55, 'hard rock'); density 2700 of the MRF15 "
-                      "Fig. 1/2 tests; Ybar 18 MPa = Holsapple (1993) hard rock (irrelevant above 20 km)"),
-        Target(name="ctem-lunar", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2250.0,
-               k1=0.20, mu=0.55, strength_pa=0.0,
-               source="original CTEM example inputs (MintonGroup/CTEM examples/*/ctem.in): "
-                      "KV 0.20, mu 0.55, rho 2250, Ybar 0"),
-        Target(name="dry-soil", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=1500.0,
-               k1=0.24, mu=0.41, strength_pa=0.18e6,
-               source=f"MRF15 Sec. 2.4 Sinus Medii test; {_HOLSAPPLE}"),
-        Target(name="sinus-medii-bedrock", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2250.0,
-               k1=0.24, mu=0.41, strength_pa=0.18e6,
-               source=f"{_SINUS_MEDII_INPUT} bedrock: mu_b 0.41, kv_b 0.24, trho_b 2250, ybar_b 0.18d6"),
-        Target(name="sinus-medii-regolith", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=1500.0,
-               k1=0.24, mu=0.41, strength_pa=0.0,
-               source=f"{_SINUS_MEDII_INPUT} regolith: mu_r 0.41, kv_r 0.24, trho_r 1500, ybar_r 0"),
-        Target(name="sand", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=1750.0,
-               k1=0.24, mu=0.41, strength_pa=0.0, source=_HOLSAPPLE),
-        Target(name="wet-soil", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2000.0,
-               k1=0.20, mu=0.55, strength_pa=1.14e6, source=_HOLSAPPLE),
-        Target(name="soft-rock", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2250.0,
-               k1=0.20, mu=0.55, strength_pa=7.6e6, source=_HOLSAPPLE),
-        Target(name="hard-rock", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=2500.0,
-               k1=0.20, mu=0.55, strength_pa=18.0e6, source=_HOLSAPPLE),
-        Target(name="water", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=1000.0,
-               k1=2.30, mu=0.55, strength_pa=0.0, source=_HOLSAPPLE),
-        Target(name="ice", gravity_m_s2=LUNAR_GRAVITY_M_S2, density_kg_m3=900.0,
-               k1=15.625, mu=0.48, strength_pa=0.0, source="Kraus et al. (2011), as in cratermaker"),
-    )
-}
-
-
-def get_target(name: str) -> Target:
-    """Return the preset called `name`; unknown names raise :class:`UserError`."""
-    try:
-        return TARGETS[name]
-    except KeyError:
-        raise UserError(f"target: must be one of {', '.join(TARGETS)} (got {name!r})") from None
 
 
 def _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_density_kg_m3):
@@ -157,7 +67,7 @@ def _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_densit
         bad = ~(np.isfinite(arr) & cond(arr))
         if np.any(bad):
             raise UserError(f"{name}: must be {rng_text} (got {arr[bad].flat[0]!r})")
-    _check_range("impactor_density_kg_m3", float(impactor_density_kg_m3), 0.0, 3e4, low_open=True)
+    check_range("impactor_density_kg_m3", float(impactor_density_kg_m3), 0.0, 3e4, low_open=True)
     vertical_m_s = v * portable.sin(np.radians(ang))
     return d / 2.0, vertical_m_s, float(impactor_density_kg_m3)
 
@@ -396,7 +306,7 @@ def scale_impactors(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
     """
     a, u, rho_i = _impact_arrays(impactor_diameter_m, velocity_m_s, angle_deg, impactor_density_kg_m3)
     a, u = np.broadcast_arrays(a, u)
-    _check_range("basin_impactor_diameter_m", float(basin_impactor_diameter_m), 0.0, math.inf,
+    check_range("basin_impactor_diameter_m", float(basin_impactor_diameter_m), 0.0, math.inf,
                  low_open=True)
     rs = _radius_from_volume_m(_volume_m3(a, u, rho_i, target, target.strength_pa))
     rg = _radius_from_volume_m(_volume_m3(a, u, rho_i, target, 0.0))
@@ -469,7 +379,7 @@ def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, ta
     dc, v, ang = np.broadcast_arrays(dc, np.asarray(velocity_m_s, float), np.asarray(angle_deg, float))
     _impact_arrays(1.0, v, ang, impactor_density_kg_m3)  # validate once
     bound_m = float(basin_impactor_diameter_m)
-    _check_range("basin_impactor_diameter_m", bound_m, 0.0, 1e8, low_open=True)
+    check_range("basin_impactor_diameter_m", bound_m, 0.0, 1e8, low_open=True)
     lo_m, hi_m = 1e-9, 1e8
     kw = dict(impactor_density_kg_m3=impactor_density_kg_m3, complex_exponent=complex_exponent,
               basin_variant=basin_variant)
@@ -503,25 +413,6 @@ def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, ta
     return np.where(non_basin, out, bisect(bound_m, hi_m, thermal_profile))
 
 
-# --- Ejection velocities (MRF15 Eqs. 1-5; Richardson 2007, 2009, 2011) ------------------
-
-#: Ejection-velocity exponent conventions of :func:`ejection_velocity_m_s`.
-EJECTION_EXPONENTS = {"paper": 2.0, "as-coded": 6.0}
-
-
-def c_vpg(mu, *, c_tg=C_TG):
-    """Gravity ejection-velocity constant ``C_vpg = sqrt(2)/C_Tg * mu/(mu+1)`` (MRF15 Eq. 3).
-
-    Dimensionless (Richardson 2007, Sec. 2.2). For mu = 0.55 and C_Tg = 0.85 this is 0.5904.
-
-    Examples
-    --------
-    >>> round(c_vpg(0.55), 4)
-    0.5904
-    """
-    return math.sqrt(2.0) / c_tg * mu / (mu + 1.0)
-
-
 def transition_strength_pa(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
                            impactor_density_kg_m3=DEFAULT_IMPACTOR_DENSITY_KG_M3):
     """Transition strength ``Y_t`` between gravity and strength cratering [Pa] (MRF15 Eq. 5).
@@ -534,78 +425,6 @@ def transition_strength_pa(impactor_diameter_m, velocity_m_s, angle_deg, target,
     rho_t, mu = target.density_kg_m3, target.mu
     pi2 = target.gravity_m_s2 * a / (u * u) * portable.power(rho_i / rho_t, 1.0 / 3.0)
     return rho_t * (u * u) * portable.power(pi2, 2.0 / (2.0 + mu))
-
-
-def c_vps(target, *, gravity_transient_radius_m, transient_radius_m, transition_strength_pa,
-          c_tg=C_TG, convention="paper"):
-    """Strength ejection-velocity constant ``C_vps`` (MRF15 Eq. 4), dimensionless.
-
-    ``C_vps = C_vpg [rho_t g R_g / (Ybar + Y_t)]^(1/2) (R_g / R_s)^(n/(2 mu))`` with
-    ``n = 2`` (``convention="paper"``, Eq. 4 as printed) or ``n = 6`` (``"as-coded"``,
-    ctem-as-coded 2.4). See :func:`ejection_velocity_m_s` for the evidence.
-    """
-    n = _exponent(convention)
-    rg = np.asarray(gravity_transient_radius_m, dtype=float)
-    rs = np.asarray(transient_radius_m, dtype=float)
-    bracket = target.density_kg_m3 * target.gravity_m_s2 * rg / (target.strength_pa + transition_strength_pa)
-    return c_vpg(target.mu, c_tg=c_tg) * np.sqrt(bracket) * portable.power(rg / rs, n / (2.0 * target.mu))
-
-
-def _exponent(convention):
-    if convention not in EJECTION_EXPONENTS:
-        raise UserError(f"ejection_convention: must be one of {', '.join(EJECTION_EXPONENTS)} "
-                        f"(got {convention!r})")
-    return EJECTION_EXPONENTS[convention]
-
-
-def ejection_velocity_m_s(launch_radius_m, *, gravity_transient_radius_m, transient_radius_m,
-                          target, transition_strength_pa, c_tg=C_TG, convention="paper"):
-    """Effective ejection speed at launch radius ``r`` [m s^-1] (MRF15 Eqs. 1-2).
-
-    ``v_ef = [v_e^2 - C_vpg^2 g r - C_vps^2 Ybar / rho_t]^(1/2)``, 0 where the
-    bracket is negative, with ``v_e = C_vpg sqrt(g R_g) (r / R_g)^(-1/mu)``
-    (Housen et al. 1983).
-
-    Parameters
-    ----------
-    launch_radius_m : float or array_like
-        Distance ``r`` of the launch point from the impact centre [m], > 0.
-    gravity_transient_radius_m, transient_radius_m : float
-        ``R_g`` and ``R_s`` [m] (:func:`gravity_transient_radius_m`, :func:`transient_radius_m`).
-    target : Target
-    transition_strength_pa : float
-        ``Y_t`` [Pa] (:func:`transition_strength_pa`).
-    c_tg : float
-        ``C_Tg`` (MRF15: 0.8-0.9).
-    convention : {"paper", "as-coded"}
-        ``"paper"`` (default): ``v_e^2 ~ (R_g/r)^(2/mu)``, Eq. 2 as printed.
-        ``"as-coded"``: ``v_e^2 ~ (R_g/r)^(6/mu)``, as the Fortran does
-        (``p = 6.0_DP / mu`` in ``MintonGroup/CTEM:src/ejecta/ejecta_blanket.f90@10db508``,
-        used for ``vej1sq`` and for ``ce2sq``; ctem-as-coded 2.4).
-
-    Notes
-    -----
-    Why the paper's exponent is the default: (1) point-source scaling gives
-    ``v / sqrt(g R) ~ (r / R)^(-1/mu)`` (Housen, Schmidt & Holsapple 1983;
-    Housen & Holsapple 2011, whose Eq. 14 has the same ``-1/mu``), so
-    ``v^2 ~ r^(-2/mu)``; the as-coded power makes ``v ~ r^(-3/mu)`` (``r^-5.5``
-    for mu = 0.55), far steeper than any measured ejecta-velocity law. (2) With
-    ``2/mu`` and ``Ybar = 0`` the speed falls exactly to zero at the rim,
-    ``v_ef(R_g) = 0``, and with strength Eq. 4 is built so that ``v_ef`` is
-    close to zero at ``R_s`` (exactly zero when ``(2+mu)/2 -> 1``); with ``6/mu``
-    the strength term no longer matches Eq. 6. Both conventions agree at ``r = R_g``.
-    """
-    n = _exponent(convention)
-    r = np.asarray(launch_radius_m, dtype=float)
-    if np.any(~(r > 0)):
-        raise UserError("launch_radius_m: must be > 0")
-    g, rg = target.gravity_m_s2, float(gravity_transient_radius_m)
-    c1 = c_vpg(target.mu, c_tg=c_tg)
-    c2 = c_vps(target, gravity_transient_radius_m=rg, transient_radius_m=transient_radius_m,
-               transition_strength_pa=transition_strength_pa, c_tg=c_tg, convention=convention)
-    ve2 = c1 * c1 * g * rg * portable.power(rg / r, n / target.mu)
-    bracket = ve2 - c1 * c1 * g * r - c2 * c2 * target.strength_pa / target.density_kg_m3
-    return np.sqrt(np.maximum(bracket, 0.0))
 
 
 __all__ = [
