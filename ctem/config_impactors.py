@@ -29,6 +29,9 @@ MIN_DIAMETER_RULES = ("given", "one-pixel-crater")
 #: rms speed of the shipped lunar main-belt impact speeds (datasets, 18.3 km/s); the default
 #: stated speed at which craters given by diameter are inverted to impactors.
 LUNAR_RMS_VELOCITY_M_S = 18300.0
+#: Basin scalings of ``[impactors] basin_variant`` (:func:`ctem.scaling.basin_final_diameter_m`):
+#: MRF15 Eqs. 12-14 as printed, or as the original code evaluates them.
+BASIN_VARIANTS = ("paper", "as-coded")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -106,6 +109,20 @@ class ImpactorsConfig(Section):
                                                "them largest) are formed but not tracked: no id, tags or "
                                                "truth.csv row, counted in run.json (num_untracked); default: "
                                                "track every crater", unit="m", gt=0.0)
+    max_crater_diameter_m: float | None = param(None, doc="random impacts whose final crater is larger than "
+                                                "this (in the layer that makes it largest) are not formed: no "
+                                                "crater, no truth.csv row, counted in run.json "
+                                                "(num_over_max_crater); MRF15 Sec. 3.1's regional runs: 628e3; "
+                                                "default: no limit", unit="m", gt=0.0)
+    basin_variant: str | None = param(None, doc="basin scaling of impactors above 35 km (MRF15 Eqs. 12-14), "
+                                      "random and [[craters]] alike: 'paper' as printed (the default), "
+                                      "'as-coded' as the original code evaluates them, about 1.4 times larger "
+                                      "basins (ctem.scaling.basin_final_diameter_m)", choices=BASIN_VARIANTS)
+    velocity_median_m_s: float | None = param(None, doc="shift the speed distribution ('lunar-mba' or 'file') "
+                                              "by a constant, its shape kept, so that its median is this "
+                                              "(ctem.production.VelocityDistribution.with_median; MRF15 Sec. "
+                                              "3.3's E-belt: 21000); default: the distribution as given",
+                                              unit="m/s", gt=0.0, le=1e6)
 
     def validate(self):
         given = [k for k in ("num_impacts", "density_per_m2", "npf_per_m2") if getattr(self, k) is not None]
@@ -140,6 +157,9 @@ class ImpactorsConfig(Section):
             raise UserError("impactors.file: only for population = 'tabulated'")
         if self.velocity == "file" and self.velocity_file is None:
             raise UserError("impactors.velocity_file: required with velocity = 'file'")
+        if self.velocity_median_m_s is not None and (self.velocity == "fixed" or self.crater_sizes):
+            raise UserError("impactors.velocity_median_m_s: needs a speed distribution (velocity = 'lunar-mba' or "
+                            "'file') and a population of impactor sizes (size_of = 'impactor', not gault-steps)")
         self._check_tables()
 
     def _check_tables(self):
@@ -159,6 +179,21 @@ class ImpactorsConfig(Section):
                                          what="impactors.velocity_file")
             _table_check("impactors.velocity_file", self.velocity_file, lambda: production.VelocityDistribution(
                 velocity_m_s=arr[:, 0], weight=arr[:, 1]))
+        if self.velocity_median_m_s is not None:  # the shifted speeds must stay > 0
+            try:
+                if self.velocity == "file":
+                    production.VelocityDistribution(velocity_m_s=arr[:, 0], weight=arr[:, 1]).with_median(
+                        self.velocity_median_m_s)
+                else:
+                    production.VelocityDistribution.from_table(median_m_s=self.velocity_median_m_s)
+            except UserError as exc:
+                raise UserError(f"impactors.velocity_median_m_s: {self.velocity_median_m_s:g} m/s shifts the "
+                                f"speeds below 0 ({exc})") from None
+
+    @property
+    def basin_scaling(self) -> str:
+        """The ``basin_variant`` of :func:`ctem.scaling.scale_impactors` (``"paper"`` unless given)."""
+        return self.basin_variant or "paper"
 
     @property
     def min_from_rule(self) -> bool:

@@ -376,6 +376,24 @@ class RunSection(Section):
     batch_size: int = param(20000, doc="impacts per compiled batch (progress granularity)", ge=1,
                             le=10**8)
     progress: bool = param(True, doc="show a progress bar on stderr")
+    stop_crater_diameter_m: float | None = param(None, doc="end the run right after the impact that forms the "
+                                                 "stop_crater_count-th crater larger than this (in the layer that "
+                                                 "makes it largest; MRF15 Sec. 3.2 ended a global run at such a "
+                                                 "basin); run.json records each one's position and N_pf and where "
+                                                 "the run stopped (stop_rule); default: no stop", unit="m", gt=0.0)
+    stop_crater_count: int | None = param(None, doc="the number of craters larger than stop_crater_diameter_m "
+                                          "after which the run ends (default 1)", ge=1, le=10**9)
+
+    def validate(self):
+        if self.stop_crater_count is not None and self.stop_crater_diameter_m is None:
+            raise UserError("run.stop_crater_count: needs run.stop_crater_diameter_m")
+
+    @property
+    def stop_count(self) -> int | None:
+        """Craters larger than ``stop_crater_diameter_m`` after which the run ends (None: no stop rule)."""
+        if self.stop_crater_diameter_m is None:
+            return None
+        return 1 if self.stop_crater_count is None else int(self.stop_crater_count)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -82,13 +82,14 @@ def max_speed_m_s(cfg: SimulationConfig, velocities=None) -> float:
 
 
 def _velocities(imp):
-    """The speed distribution of ``[impactors]`` (None for a fixed speed)."""
+    """The speed distribution of ``[impactors]`` (None for a fixed speed), shifted to the median
+    ``velocity_median_m_s`` when given."""
     if imp.velocity == "lunar-mba":
-        return production.VelocityDistribution.from_table()
+        return production.VelocityDistribution.from_table(median_m_s=imp.velocity_median_m_s)
     if imp.velocity == "file":
         arr = np.loadtxt(imp.velocity_file, ndmin=2)
         return production.VelocityDistribution.from_table(
-            pd.DataFrame({"velocity_m_s": arr[:, 0], "weight": arr[:, 1]}))
+            pd.DataFrame({"velocity_m_s": arr[:, 0], "weight": arr[:, 1]}), median_m_s=imp.velocity_median_m_s)
     return None
 
 
@@ -179,7 +180,8 @@ class Sampler:
             else:
                 ang = np.full(n, 90.0 if imp.angle == "vertical" else imp.angle_deg)
         sc = scaling.scale_impactors(di, vel, ang, self.target,
-                                     impactor_density_kg_m3=self.cfg.target.impactor_density_kg_m3, rng=rng)
+                                     impactor_density_kg_m3=self.cfg.target.impactor_density_kg_m3, rng=rng,
+                                     basin_variant=imp.basin_scaling)
         final = sizes if imp.crater_sizes else sc["final_diameter_m"]
 
         rays_u = rng.random((n, ejecta.NUM_RAYS))
@@ -192,6 +194,38 @@ class Sampler:
         return out
 
 
+def basin_variant(cfg: SimulationConfig) -> str:
+    """The basin scaling of a run's impacts (``[impactors] basin_variant``; ``"paper"`` without
+    ``[impactors]``)."""
+    return cfg.impactors.basin_scaling if cfg.impactors is not None else "paper"
+
+
+def largest_diameter_m(chunk: dict) -> np.ndarray:
+    """Final diameter [m] of each impact of `chunk` in the layer that makes it largest (the
+    ``[target]`` material's on a one-layer target)."""
+    d = chunk["diameter_m"]
+    return d if "regolith" not in chunk else np.maximum(d, chunk["regolith"]["diameter_m"])
+
+
+def over_max_crater(chunk: dict, cfg: SimulationConfig):
+    """True for the impacts of a random chunk that ``[impactors] max_crater_diameter_m`` keeps
+    from forming (final diameter above it in the layer that makes it largest); None without
+    the key."""
+    cap = cfg.impactors.max_crater_diameter_m if cfg.impactors is not None else None
+    return None if cap is None else largest_diameter_m(chunk) > cap
+
+
+def npf_at_index(index, num_impacts: int, npf):
+    """Expected N_pf at which random impact `index` (0-based) of `num_impacts` forms, in the
+    unit of `npf` (the run's whole N_pf): ``npf (index + 1) / (num_impacts + 1)``.
+
+    The run's impacts are a Poisson process in N_pf on ``[0, npf]`` (MRF15 Sec. 3: the
+    bombardment is measured by N_pf); impact `index` is the ``(index + 1)``-th order statistic
+    of ``num_impacts`` uniform times, whose expectation this is.
+    """
+    return npf * (np.asarray(index, dtype=float) + 1.0) / (num_impacts + 1.0)
+
+
 def regolith_scaling(regolith, impactor_diameter_m, velocity_m_s, angle_deg, bedrock_scaling: dict,
                      cfg: SimulationConfig) -> dict:
     """The regolith's ``diameter_m``, ``transient_diameter_m`` and ``gravity_transient_radius_m`` of
@@ -199,7 +233,8 @@ def regolith_scaling(regolith, impactor_diameter_m, velocity_m_s, angle_deg, bed
     with the same basin thermal profiles; draws nothing."""
     profile = np.where(bedrock_scaling["thermal_profile"] > 0, bedrock_scaling["thermal_profile"], 1)
     sc = scaling.scale_impactors(impactor_diameter_m, velocity_m_s, angle_deg, regolith,
-                                 impactor_density_kg_m3=cfg.target.impactor_density_kg_m3, thermal_profile=profile)
+                                 impactor_density_kg_m3=cfg.target.impactor_density_kg_m3, thermal_profile=profile,
+                                 basin_variant=basin_variant(cfg))
     return {"diameter_m": np.asarray(sc["final_diameter_m"], float),
             "transient_diameter_m": sc["transient_diameter_m"],
             "gravity_transient_radius_m": sc["gravity_transient_radius_m"]}
@@ -227,7 +262,7 @@ def explicit_impacts(cfg: SimulationConfig, target) -> tuple[dict, str]:
     if n:
         sc = scaling.scale_impactors(np.array(di), np.array(vel), np.array(ang), target,
                                      impactor_density_kg_m3=cfg.target.impactor_density_kg_m3,
-                                     thermal_profile="TP1")
+                                     thermal_profile="TP1", basin_variant=basin_variant(cfg))
         given = np.array([c.diameter_m if c.diameter_m is not None else np.nan for c in cr])
         out["diameter_m"] = np.where(np.isfinite(given), given, sc["final_diameter_m"])
         out["transient_diameter_m"] = sc["transient_diameter_m"]
@@ -409,12 +444,15 @@ def drawn_diameters(cfg: SimulationConfig) -> np.ndarray:
         sampler = Sampler(cfg, target)
         b = cfg.run.batch_size
         for j in range((n_rand + b - 1) // b):
-            d = sampler.chunk(j, min(b, n_rand - j * b))["diameter_m"]
-            parts.append(d[resolvable(d, cfg)])
+            ch = sampler.chunk(j, min(b, n_rand - j * b))
+            d = ch["diameter_m"]
+            over = over_max_crater(ch, cfg)
+            parts.append(d[resolvable(d, cfg) & (True if over is None else ~over)])
     return np.concatenate(parts)
 
 
 
 __all__ = ["resolve_target", "num_random_impacts", "Sampler", "explicit_impacts", "form_vectors",
            "max_speed_m_s", "smallest_impactor_m", "regolith_scaling",
-           "resolvable", "cavity_volume_m3", "EjectaModel", "drawn_diameters"]
+           "resolvable", "cavity_volume_m3", "EjectaModel", "drawn_diameters", "basin_variant",
+           "largest_diameter_m", "over_max_crater", "npf_at_index"]

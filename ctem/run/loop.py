@@ -28,6 +28,14 @@ every layer is formed (surface, ejecta cover, older tags' baselines) but gets no
 tags and no truth.csv row; ``state.num_untracked`` counts them. A tracked crater is
 always formed, in either layer. The elevation is that of the run tracking every crater.
 
+Rules on the sequence (MRF15 Secs. 3.1-3.2). ``impactors.max_crater_diameter_m``: a random
+impact whose crater is larger (in the layer that makes it largest) is not formed and
+counts in run.json's ``num_over_max_crater``, not as skipped. ``run.stop_crater_diameter_m``
+with ``run.stop_crater_count`` N: the run ends right after the impact that forms the N-th
+crater larger than that diameter, with its final tally; run.json's ``stop_rule`` lists those
+craters (position, diameter, N_pf) and where it stopped. Neither rule changes a draw: the
+impacts before the stop are those of the run without it.
+
 Cadence. Tallies run every ``tally.cadence`` impacts, adapted after each tally as v1.1
 (:func:`ctem.tally.next_tally_after`) when ``tally.adaptive``, never below
 ``tally.min_cadence``; with ``tally.cadence_grid_size`` both are scaled with the grid's
@@ -57,8 +65,8 @@ from ctem._kernels import ejecta as ek
 from ctem._kernels import loop
 from ctem.config import SimulationConfig, to_toml
 from ctem.io import write_dem
-from ctem.run.impacts import (EjectaModel, Sampler, explicit_impacts, form_vectors,
-                                  num_random_impacts, resolvable, resolve_target)
+from ctem.run.impacts import (EjectaModel, Sampler, explicit_impacts, form_vectors, largest_diameter_m,
+                               npf_at_index, num_random_impacts, over_max_crater, resolvable, resolve_target)
 from ctem.run.state import CHECKPOINT_NAME, RunState, truth_table
 
 
@@ -71,6 +79,9 @@ class LoopResult:
     timings_s: dict
     num_impacts: int
     inversion_note: str
+    rules: dict = dataclasses.field(default_factory=dict)
+    """run.json entries of the run's rules (:meth:`_Run.rules_summary`): the craters kept from
+    forming by ``impactors.max_crater_diameter_m``, the craters and position of the stop rule."""
 
 
 def loop_options(cfg: SimulationConfig, pixel_size_m: float) -> np.ndarray:
@@ -127,11 +138,27 @@ class _Run:
                                                          cfg.tally.cadence_grid_size)
         self.regolith = layers.regolith_target(cfg.target, self.target.gravity_m_s2)
         self.track_min_m = cfg.impactors.track_min_diameter_m if cfg.impactors is not None else None
+        self.num_random = n_rand
+        self.stop_d_m, self.stop_n = cfg.run.stop_crater_diameter_m, cfg.run.stop_count
+        self.large = []  # (position, diameter_m) of the stop rule's craters formed so far
+        if self.stop_n is not None and self.state.position > 0:
+            self._recount_large(self.state.position)
 
-    def formable(self, chunk: dict):
-        """``(ok, formable, tracked)`` of a chunk's impacts: whether each leaves a resolvable
-        mark in some layer; with a regolith layer, uint8 flags of the layers it does
-        (bit ``LAYER_REGOLITH``, bit ``LAYER_BEDROCK``; else None); whether it is tracked."""
+    def formable(self, chunk: dict, random: bool = False):
+        """``(ok, formable, tracked, over)`` of a chunk's impacts: whether each leaves a resolvable
+        mark in some layer and may form; with a regolith layer, uint8 flags of the layers it does
+        (bit ``LAYER_REGOLITH``, bit ``LAYER_BEDROCK``; else None); whether it is tracked; for a
+        `random` chunk, whether ``impactors.max_crater_diameter_m`` keeps it from forming (None
+        without the key)."""
+        over = over_max_crater(chunk, self.cfg) if random else None
+        ok, flags, tracked = self._formable(chunk)
+        if over is not None:
+            ok = ok & ~over
+            if flags is not None:
+                flags = np.where(over, 0, flags).astype(np.uint8)
+        return ok, flags, tracked, over
+
+    def _formable(self, chunk: dict):
         d_b = chunk["diameter_m"]
         ok_b = resolvable(d_b, self.cfg)
         if self.regolith is None:
@@ -155,6 +182,64 @@ class _Run:
         self.state.tally_cache.ensure_capacity(self.total + 1)
 
     # -- the sequence
+    def chunk_at(self, chunk_id: int, c0: int, c1: int):
+        """``(chunk, formable)`` of chunk `chunk_id` (-1: the explicit craters) at positions ``c0:c1``."""
+        chunk = self.explicit if chunk_id < 0 else self.sampler.chunk(chunk_id, c1 - c0)
+        return chunk, self.formable(chunk, random=chunk_id >= 0)
+
+    def watch_stop(self, chunk: dict, ok: np.ndarray, c0: int, first: int, end: int) -> None:
+        """The stop rule (``run.stop_crater_diameter_m``, ``run.stop_crater_count``): note the craters
+        larger than the stop diameter (in the layer that makes them largest) among the formable
+        impacts at positions ``first:end`` of a chunk that starts at `c0`; at the ``stop_count``-th
+        the run ends right after it (``self.total``). The chunk is drawn whole either way, so the
+        impacts before the stop are those of the run without the rule."""
+        if self.stop_n is None or len(self.large) >= self.stop_n:
+            return
+        d = largest_diameter_m(chunk)
+        a, b = first - c0, end - c0
+        for i in np.flatnonzero(ok[a:b] & (d[a:b] > self.stop_d_m)) + a:
+            self.large.append((c0 + int(i), float(d[i])))
+            if len(self.large) == self.stop_n:
+                self.total = c0 + int(i) + 1
+                return
+
+    def _recount_large(self, position: int) -> None:
+        """A resumed run: the stop rule's craters before `position`, from the chunks drawn again."""
+        pos = 0
+        while pos < position:
+            j, c0, c1 = self.chunk_bounds(pos)
+            chunk, prep = self.chunk_at(j, c0, c1)
+            self.watch_stop(chunk, prep[0], c0, c0, min(c1, position))
+            pos = c1
+
+    def rules_summary(self) -> dict:
+        """run.json entries of the run's rules: ``num_over_max_crater`` (with
+        ``impactors.max_crater_diameter_m``); ``stop_rule`` (with ``run.stop_crater_diameter_m``): the
+        stop rule's craters formed (position in the sequence, 0-based with the ``[[craters]]``
+        first; diameter; for a random impact of an ``npf_per_m2`` population the expected N_pf
+        at which it formed, :func:`ctem.run.impacts.npf_at_index`), whether the run stopped and
+        where, and the impacts it would have had without the rule."""
+        out, imp = {}, self.cfg.impactors
+        if imp is not None and imp.max_crater_diameter_m is not None:
+            out["num_over_max_crater"] = int(self.state.num_too_large)
+        if self.stop_n is None:
+            return out
+        npf = imp.npf_per_m2 if imp is not None else None
+        craters = []
+        for pos, d in self.large:
+            if pos >= self.state.position:  # drawn, not formed yet (a run stopped by stop_after)
+                continue
+            row = {"position": pos, "diameter_m": d}
+            if npf is not None and pos >= self.num_explicit:
+                row["npf_per_m2"] = float(npf_at_index(pos - self.num_explicit, self.num_random, npf))
+            craters.append(row)
+        stopped = len(craters) >= self.stop_n
+        out["stop_rule"] = {"crater_diameter_m": self.stop_d_m, "crater_count": self.stop_n, "craters": craters,
+                            "stopped": stopped, "stopped_at_position": craters[-1]["position"] if stopped else None,
+                            "stopped_npf_per_m2": craters[-1].get("npf_per_m2") if stopped else None,
+                            "num_impacts_planned": self.num_explicit + self.num_random}
+        return out
+
     def chunk_bounds(self, pos: int):
         """``(chunk_id, first, end)`` of the chunk holding position `pos`: -1 for the
         explicit craters, else the index of the random chunk."""
@@ -188,11 +273,14 @@ class _Run:
         is :meth:`formable` of the chunk); count the others as skipped (and add their
         diffusivity with ``"diffuse"``)."""
         cfg, state, px = self.cfg, self.state, self.cfg.surface.pixel_size_m
-        ok, flags, tracked_all = prep
+        ok, flags, tracked_all, over = prep
         sel = np.zeros(chunk["x_m"].size, dtype=bool)
         sel[a:b] = ok[a:b]
         skipped = np.zeros_like(sel)
         skipped[a:b] = ~ok[a:b]
+        if over is not None:  # above impactors.max_crater_diameter_m: not formed, counted apart
+            skipped[a:b] &= ~over[a:b]
+            state.num_too_large += int(over[a:b].sum())
         if self.regolith is None:
             self.skip(chunk["diameter_m"][skipped])
         else:  # the layer of an impact that is not formed: from the cover now (its diffusivity only)
@@ -412,8 +500,9 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
     while state.position < run.total and not stopped:
         chunk_id, c0, c1 = run.chunk_bounds(state.position)
         t0 = time.perf_counter()
-        chunk = run.explicit if chunk_id < 0 else run.sampler.chunk(chunk_id, c1 - c0)
-        prep = run.formable(chunk)
+        chunk, prep = run.chunk_at(chunk_id, c0, c1)
+        run.watch_stop(chunk, prep[0], c0, state.position, c1)
+        c1 = min(c1, run.total)  # the stop rule may end the run inside this chunk
         run.timings["draw_scale"] += time.perf_counter() - t0
         while state.position < c1 and not stopped:
             pos = state.position
@@ -431,7 +520,7 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
     truth = truth_table(state, res)
     run.timings["total"] = time.perf_counter() - run.t_start
     return LoopResult(state=state, truth=truth, timings_s=run.timings, num_impacts=run.total,
-                      inversion_note=run.note)
+                      inversion_note=run.note, rules=run.rules_summary())
 
 
 __all__ = ["simulate", "LoopResult", "loop_options"]

@@ -214,6 +214,7 @@ def run_summary(cfg: SimulationConfig, result) -> dict:
         out["num_untracked"] = int(st.num_untracked)  # formed below the tracking size: no truth.csv row
     if cfg.target.layered:
         out.update(num_formed_regolith=int(st.num_regolith), num_formed_bedrock=int(st.num_bedrock))
+    out.update(result.rules)  # max_crater_diameter_m, stop rule (ctem.run.loop.LoopResult.rules)
     out.update(timings_s={k: round(v, 4) for k, v in result.timings_s.items()},
                crater_inversion=result.inversion_note)
     return out
