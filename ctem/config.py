@@ -46,8 +46,8 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ctem.config_impactors import (ANGLE_MODELS, LUNAR_RMS_VELOCITY_M_S, MIN_DIAMETER_RULES, POPULATIONS,
-                                   SUBRESOLUTION_MODES, VELOCITY_MODELS, ImpactorsConfig)
+from ctem.config_impactors import (ANGLE_MODELS, BASIN_VARIANTS, LUNAR_RMS_VELOCITY_M_S, MIN_DIAMETER_RULES,
+                                   POPULATIONS, SUBRESOLUTION_MODES, VELOCITY_MODELS, ImpactorsConfig)
 from ctem.config_sections import (MIN_PIXEL_SIZE_M, CountabilityConfig, CraterSpec, DegradationConfig, EjectaConfig,
                                   OutputConfig, ProvenanceSection, RunSection, Section, SurfaceConfig, TallyConfig,
                                   TargetConfig, fields_to_dict)
@@ -294,7 +294,7 @@ __all__ = [
     "param", "suggest", "check_value", "Section", "SurfaceConfig", "TargetConfig", "CraterSpec",
     "CountabilityConfig", "RunSection", "read_toml", "parse_sections", "ImpactorsConfig",
     "EjectaConfig", "DegradationConfig", "TallyConfig", "OutputConfig", "ProvenanceSection",
-    "POPULATIONS", "VELOCITY_MODELS", "ANGLE_MODELS", "SUBRESOLUTION_MODES", "MIN_DIAMETER_RULES", "to_toml",
+    "POPULATIONS", "VELOCITY_MODELS", "ANGLE_MODELS", "SUBRESOLUTION_MODES", "MIN_DIAMETER_RULES", "BASIN_VARIANTS", "to_toml",
     "describe_all", "MIN_PIXEL_SIZE_M", "run_memory_bytes", "available_memory_bytes", "check_memory",
     "check_keys",
 ]

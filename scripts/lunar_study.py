@@ -26,6 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from ctem import datasets, production, scaling  # noqa: E402
+from ctem.config import describe_all  # noqa: E402
 from ctem.io import atomic_write_text, save_figure  # noqa: E402
 from ctem.rplot import bin_edge_m, rplot_table  # noqa: E402
 from ctem.study import configs, driver, fastpath, results, sequence, stats  # noqa: E402
@@ -90,8 +91,7 @@ def run_replay(root, seeds=150):
         counts = []
         for s in range(seeds):
             cfg = configs.study_config(reg, level, inputs=inputs, seed=1 + s)
-            rp = sequence.replay(cfg, level, megabasin_m=configs.MEGABASIN_DIAMETER_M,
-                                 max_crater_m=reg.max_crater_m, keep_ranges_m=[(lo, hi)])
+            rp = sequence.replay(cfg, level, megabasin_m=configs.MEGABASIN_DIAMETER_M, keep_ranges_m=[(lo, hi)])
             counts.append(int(rp["kept"][0]["diameter_m"].size))
         produced[f"{level:.3e}"] = counts
     glob_kind = configs.study_kind("global")
@@ -328,6 +328,7 @@ def write_docs(root):
           "(keep that Python process alive while the study runs; each worker needs this package installed and the "
           "study folder on a shared file system). `scripts/lunar_study.py ensembles|fastpath|replay|docs` reruns "
           "what this page shows.", ""]
+    md += _keys_section()
     # --- sizes
     md += ["## Ensembles actually run here", ""]
     rows = []
@@ -352,6 +353,23 @@ def write_docs(root):
     md += _cost_section(studies)
     atomic_write_text(DOCS / "lunar-study.md", "\n".join(md) + "\n")
 
+
+
+#: The engine's config keys that carry the study's rules (ctem.study.configs sets them per kind).
+STUDY_KEYS = ("impactors.max_crater_diameter_m", "impactors.velocity_median_m_s", "impactors.basin_variant",
+              "run.stop_crater_diameter_m", "run.stop_crater_count")
+
+
+def _keys_section():
+    """The engine keys of :data:`STUDY_KEYS`, their units, ranges and meanings (``ctem.config.describe_all``)."""
+    rows = {r[0]: r for r in describe_all()}
+    return ["### The engine's config keys for the study's rules", "",
+            "Each study kind's rules are ordinary config keys of `ctem run` (set per kind by `ctem/study/configs.py`: "
+            "regional and E-belt runs `max_crater_diameter_m = 628e3`, E-belt runs `velocity_median_m_s = 21000`, "
+            "global runs `stop_crater_diameter_m = 1.2e6` with `stop_crater_count = 2`; `ctem study --basin-variant` "
+            "sets `basin_variant`). Each is range-checked with a one-line error naming it; the table is "
+            "`ctem.config.describe_all()`:", "",
+            _table(["key", "unit", "allowed", "meaning"], [[c.replace(" | ", " or ") for c in rows[k]] for k in STUDY_KEYS]), ""]
 
 
 def _level(studies, kind, key):
@@ -423,7 +441,8 @@ def _summary_section(studies, fp, rep):
 
 def _regional_section(studies, rep, hl, area):
     md = ["## Regional runs (MRF15 Sec. 3.1, Figs. 13-14)", "",
-          "2.0e7 km^2 (the paper's 2000^2 px at 2.24 km/px), craters below 628 km only, the Marchi et al. (2014) "
+          "2.0e7 km^2 (the paper's 2000^2 px at 2.24 km/px), craters below 628 km only (`[impactors] "
+          "max_crater_diameter_m = 628e3`; run.json counts the impacts kept from forming), the Marchi et al. (2014) "
           "main-belt SFD, lunar main-belt speeds, Eq. 18 angles, impactors of 2500 kg/m^3, the paper's "
           "countability. Per run: the countable craters in 90.5-128 km; the constraint is at least 198 (the "
           f"highlands catalog in `datasets/` has {stats.count_in_bin(hl)}).", ""]
@@ -522,8 +541,9 @@ def _reduction_section(studies):
 def _global_section(studies, fp, lola):
     md = ["## Global runs and the basin constraint (MRF15 Sec. 3.2, Figs. 14-15)", "",
           "3.6e7 km^2 (2000^2 px at 3 km/px), no crater cap; the constraint is at most one basin above 1200 km "
-          "(SPA allowed). A terrain run records the N_pf at which each such basin forms and stops after the one "
-          "that breaks the constraint. The fast path (`ctem.study.fastpath`) draws only the impactors that can "
+          "(SPA allowed). A terrain run stops right after the basin that breaks the constraint (`[run] "
+          "stop_crater_diameter_m = 1.2e6`, `stop_crater_count = 2`) and its run.json records the position and N_pf "
+          "at which each such basin formed. The fast path (`ctem.study.fastpath`) draws only the impactors that can "
           "make one (D_i > 35 km, checked), with speeds, angles and TP1/TP2, and scales them without a terrain.", ""]
     glob_terrain = {key: lv for st in studies.values() if st["kind"] == "global" for key, lv in st["levels"].items()}
     rows = []
@@ -590,8 +610,8 @@ def _poisson_mean_for(p_target, allowed):
 
 def _ebelt_section(studies, fp):
     md = ["## E-belt runs (MRF15 Sec. 3.3, Fig. 16)", "",
-          "Speeds shifted to a median of 21 km/s (a constant shift; the paper does not say how it changed the "
-          "distribution). Regional-type terrain runs for the Nectaris densities N(64) = 17 +- 5 and N(20) = 135 +- 14 "
+          "Speeds shifted to a median of 21 km/s (`[impactors] velocity_median_m_s = 21000`: a constant shift of the "
+          "lunar main-belt table, its shape kept; the paper does not say how it changed the distribution). Regional-type terrain runs for the Nectaris densities N(64) = 17 +- 5 and N(20) = 135 +- 14 "
           "per 10^6 km^2 (Fassett et al. 2012); the basin constraint (no basin above 1200 km) at the global "
           "geometry from the fast path.", ""]
     rows = []
@@ -697,9 +717,9 @@ def _scaling_verdict(fp):
             f"{fp['global/paper']['mean_first_npf_per_km2']:.2e}, against the paper's 9.2e-7. The paper's numbers need "
             "the as-coded relation "
             "(or a still smaller megabasin impactor, or an SFD richer in > 60 km bodies relative to 10 km ones than the "
-            "Marchi et al. 2014 table): neither variant with this SFD gives the paper's 0.8 %. The terrain runs use "
-            "the engine's default (printed equations); the engine has no config key to run them with the as-coded "
-            "relation (`ctem.scaling.scale_impactors(basin_variant=...)` exists, `[impactors]` does not pass it).", ""]
+            "Marchi et al. 2014 table): neither variant with this SFD gives the paper's 0.8 %. The terrain runs here use "
+            "the engine's default (printed equations); `ctem study ... --basin-variant as-coded` runs them with the "
+            "as-coded relation (the config key `[impactors] basin_variant`).", ""]
 
 
 def _cost_section(studies):

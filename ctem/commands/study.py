@@ -26,6 +26,8 @@ def register(subparsers):
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="dask.distributed scheduler address (default: a LocalCluster)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: cores)")
+    p.add_argument("--basin-variant", choices=("paper", "as-coded"), default=None,
+                   help="basin scaling of every run ([impactors] basin_variant; default: the engine's, 'paper')")
     p.add_argument("--fast-runs", type=int, default=0, metavar="N",
                    help="also draw the terrain-free basin statistics with N runs per level (global, ebelt)")
     p.add_argument("--threads", action="store_true",
@@ -36,7 +38,8 @@ def register(subparsers):
 
 
 #: Library parameters of :func:`ctem.study.driver.run_study` whose flag is not their name.
-FLAGS = {"grid_size": "--grid", "out_dir": "--out", "runs": "--runs", "levels": "--levels", "seed": "--seed"}
+FLAGS = {"grid_size": "--grid", "out_dir": "--out", "runs": "--runs", "levels": "--levels", "seed": "--seed",
+         "basin_variant": "--basin-variant"}
 
 
 def parse_levels(text):
@@ -68,7 +71,7 @@ def run(args) -> int:
     try:
         res = driver.run_study(args.kind, levels, args.runs, args.out, grid_size=args.grid, seed=args.seed,
                                scheduler=args.scheduler, workers=args.workers, processes=not args.threads,
-                               progress=not args.no_progress)
+                               progress=not args.no_progress, basin_variant=args.basin_variant)
     except UserError as exc:  # the library names its parameters; name the flags
         msg = str(exc)
         for param, flag in FLAGS.items():
@@ -88,7 +91,8 @@ def run(args) -> int:
         geom = configs.study_kind(configs.EBELT_BASIN_GEOMETRY)
         allowed = configs.ALLOWED_MEGABASINS[args.kind]
         fp = fastpath.basin_statistics(levels, args.fast_runs, kind_name=args.kind, area_m2=geom.area_m2,
-                                       allowed=allowed, megabasin_m=configs.MEGABASIN_DIAMETER_M, seed=args.seed)
+                                       allowed=allowed, megabasin_m=configs.MEGABASIN_DIAMETER_M, seed=args.seed,
+                                       basin_variant=args.basin_variant or "paper")
         atomic_write_text(Path(args.out) / "fastpath.json", json.dumps(fp, indent=1, sort_keys=True) + "\n")
         for row in fp["levels"]:
             print(f"fast path N_pf {row['level_per_km2']:.3e}: {row['runs']} runs, <= {allowed} megabasin "

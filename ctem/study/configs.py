@@ -5,11 +5,14 @@ Three kinds of run (``ctem study {regional,global,ebelt}``):
 * ``regional`` (MRF15 Sec. 3.1): 2000^2 px at 2.24 km/px (about 2e7 km^2, the highlands
   outside the maria and SPA); only craters below 628 km (the largest crater of that
   catalog; "we deliberately restricted our cratering model to produce only craters less
-  than this maximum size"); levels 3.5e-6 to 6e-6 per km^2 (Fig. 13: 4, 4.5, 5, 5.5e-6).
+  than this maximum size": ``[impactors] max_crater_diameter_m = 628e3``); levels 3.5e-6 to
+  6e-6 per km^2 (Fig. 13: 4, 4.5, 5, 5.5e-6).
 * ``global`` (Sec. 3.2): 2000^2 px at 3 km/px (3.6e7 km^2), levels 5e-7 to 6e-6; a run
-  ends when its second basin larger than 1200 km forms (the first is SPA, allowed).
+  ends when its second basin larger than 1200 km forms (the first is SPA, allowed): the
+  engine's stop rule, ``[run] stop_crater_diameter_m = 1.2e6``, ``stop_crater_count = 2``.
 * ``ebelt`` (Sec. 3.3): the regional runs "similar to those of Sec. 3.1" with the speeds
-  shifted to a median of 21 km/s, for the Nectaris densities N(20) and N(64); their
+  shifted by a constant to a median of 21 km/s (``[impactors] velocity_median_m_s = 21000``;
+  the paper does not say how it changed them), for the Nectaris densities N(20) and N(64); their
   basin constraint (no basin above 1200 km) is a global one and comes from the fast path
   (:mod:`ctem.study.fastpath`) at the global geometry.
 
@@ -18,8 +21,9 @@ in ``datasets/`` (tabulated, 0.41-913 km; the bombardment set by N_pf(D_i > 10 k
 km^2, so its normalisation cancels), the lunar main-belt speeds (RMS 18.3 km/s), angles
 from Eq. 18 (``isotropic``), impactor density 2500 kg/m^3, the ``lunar-hard-rock`` target
 (K1 0.22, mu 0.55), the paper's countability (Eqs. 15-16) in ``remove`` mode, basin
-scaling above D_i = 35 km with TP1/TP2 drawn 50/50 (the engine's default: Eqs. 12-14 as
-printed; the engine has no config key for the as-coded variant).
+scaling above D_i = 35 km with TP1/TP2 drawn 50/50 (``[impactors] basin_variant``: the
+engine's default, Eqs. 12-14 as printed, unless the study is given ``basin_variant =
+"as-coded"``).
 
 ``grid_size`` other than 2000 keeps the paper's area and scales the pixel size (a
 reduced ensemble); the impacts drawn for a seed are then the same (same side, same
@@ -34,8 +38,10 @@ from pathlib import Path
 import numpy as np
 
 from ctem import datasets
-from ctem.production import EBELT_MEDIAN_VELOCITY_M_S, M2_PER_KM2
+from ctem.config import BASIN_VARIANTS, SimulationConfig, parse_config
 from ctem.errors import UserError
+from ctem.io import atomic_write_text
+from ctem.production import EBELT_MEDIAN_VELOCITY_M_S, M2_PER_KM2
 
 #: The three study kinds.
 KINDS = ("regional", "global", "ebelt")
@@ -64,6 +70,15 @@ class StudyKind:
     """Craters above this final diameter are not formed [m] (None: no limit)."""
     ebelt_speeds: bool
     section: str
+
+    @property
+    def stop_megabasins(self) -> int | None:
+        """A run ends right after this many basins above :data:`MEGABASIN_DIAMETER_M` (the one
+        that breaks "at most :data:`ALLOWED_MEGABASINS`"): global runs only; None otherwise (the
+        E-belt's basin constraint is the fast path's, at the global geometry)."""
+        if self.max_crater_m is None and self.name in ALLOWED_MEGABASINS:
+            return ALLOWED_MEGABASINS[self.name] + 1
+        return None
 
     @property
     def area_m2(self) -> float:
@@ -97,25 +112,18 @@ def pixel_size_for_grid_m(kind: StudyKind, grid_size: int) -> float:
     return PAPER_GRID_SIZE * kind.pixel_size_m / int(grid_size)
 
 
-#: File names of the study's derived inputs (written by :func:`write_inputs`).
+#: File name of the study's derived input (written by :func:`write_inputs`).
 SFD_FILE = "main_belt_sfd_m.txt"
-EBELT_VELOCITY_FILE = "ebelt_velocities.txt"
 
 
 def write_inputs(folder) -> dict:
-    """Write the derived input tables into `folder`; return their paths by name.
+    """Write the derived input table into `folder`; return its path by name (``sfd``).
 
-    * ``main_belt_sfd_m.txt``: the Marchi et al. (2014) table of ``datasets/`` in the
-      engine's production-file units (diameter in m; N(>D) for the whole belt, a shape
-      only: N_pf sets the number);
-    * ``ebelt_velocities.txt``: the lunar main-belt speed histogram shifted by a constant
-      to a median of 21 km/s (:meth:`ctem.production.VelocityDistribution.with_median`).
-
-    Written atomically, byte-identical on every call.
+    ``main_belt_sfd_m.txt``: the Marchi et al. (2014) table of ``datasets/`` in the engine's
+    production-file units (diameter in m; N(>D) for the whole belt, a shape only: N_pf sets
+    the number). Written atomically, byte-identical on every call. (The E-belt speeds are
+    the config key ``[impactors] velocity_median_m_s``, not a file.)
     """
-    from ctem import production
-    from ctem.io import atomic_write_text
-
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     sfd = datasets.marchi2014_sfd()
@@ -124,29 +132,34 @@ def write_inputs(folder) -> dict:
     lines += [f"{float(d)!r} {float(n)!r}" for d, n in zip(sfd["asteroid_diameter_m"].to_numpy(float),
                                               sfd["cumulative_number"].to_numpy(float))]
     atomic_write_text(folder / SFD_FILE, "\n".join(lines) + "\n")
-    vel = production.VelocityDistribution.from_table().with_median(EBELT_MEDIAN_VELOCITY_M_S)
-    lines = [f"# lunar main-belt speeds shifted by {float(vel.shift_m_s)!r} m/s to a median of "
-             f"{EBELT_MEDIAN_VELOCITY_M_S:g} m/s (MRF15 Sec. 3.3)", "# velocity_m_s  weight"]
-    lines += [f"{float(v + vel.shift_m_s)!r} {float(w)!r}" for v, w in zip(vel.velocity_m_s, vel.weight)]
-    atomic_write_text(folder / EBELT_VELOCITY_FILE, "\n".join(lines) + "\n")
-    return {"sfd": folder / SFD_FILE, "ebelt_velocities": folder / EBELT_VELOCITY_FILE}
+    return {"sfd": folder / SFD_FILE}
 
 
 def study_config_dict(kind: StudyKind, level_per_km2: float, *, inputs: dict, grid_size: int = PAPER_GRID_SIZE,
-                      seed: int = 1) -> dict:
+                      seed: int = 1, basin_variant: str | None = None) -> dict:
     """The TOML-ready config dict of one run (a :func:`ctem.config.parse_config` input).
 
-    `inputs` are the paths of :func:`write_inputs`. The crater cap ``kind.max_crater_m``
-    is not a config key (the engine has none); :mod:`ctem.study.driver` applies it.
+    `inputs` are the paths of :func:`write_inputs`. The kind's rules are engine keys (module
+    docstring): the crater cap ``[impactors] max_crater_diameter_m``, the E-belt speeds
+    ``velocity_median_m_s``, the global runs' stop ``[run] stop_crater_diameter_m`` /
+    ``stop_crater_count``; `basin_variant` (None: the engine's default, ``"paper"``) is
+    ``[impactors] basin_variant``.
     """
     if not (np.isfinite(level_per_km2) and level_per_km2 > 0):
         raise UserError(f"level_per_km2: must be > 0 (got {level_per_km2!r})")
+    if basin_variant is not None and basin_variant not in BASIN_VARIANTS:
+        raise UserError(f"basin_variant: must be one of {', '.join(BASIN_VARIANTS)} (got {basin_variant!r})")
     impactors = {"population": "tabulated", "file": str(inputs["sfd"]),
-                 "npf_per_m2": float(level_per_km2) / M2_PER_KM2, "angle": "isotropic"}
+                 "npf_per_m2": float(level_per_km2) / M2_PER_KM2, "angle": "isotropic", "velocity": "lunar-mba"}
     if kind.ebelt_speeds:
-        impactors.update(velocity="file", velocity_file=str(inputs["ebelt_velocities"]))
-    else:
-        impactors["velocity"] = "lunar-mba"
+        impactors["velocity_median_m_s"] = EBELT_MEDIAN_VELOCITY_M_S
+    if kind.max_crater_m is not None:
+        impactors["max_crater_diameter_m"] = kind.max_crater_m
+    if basin_variant is not None:
+        impactors["basin_variant"] = basin_variant
+    run = {"seed": int(seed), "progress": False}
+    if kind.stop_megabasins is not None:
+        run.update(stop_crater_diameter_m=MEGABASIN_DIAMETER_M, stop_crater_count=kind.stop_megabasins)
     return {
         "surface": {"grid_size": int(grid_size), "pixel_size_m": pixel_size_for_grid_m(kind, grid_size)},
         "target": {"preset": "lunar-hard-rock", "impactor_density_kg_m3": 2500.0},
@@ -157,19 +170,17 @@ def study_config_dict(kind: StudyKind, level_per_km2: float, *, inputs: dict, gr
         # at about the same impacts (the default 1e-4 on 2000^2 px is unchanged)
         "tally": {"target_kills_per_px2": 1e-4 * (PAPER_GRID_SIZE / int(grid_size)) ** 2},
         "output": {"rplots": False},
-        "run": {"seed": int(seed), "progress": False},
+        "run": run,
     }
 
 
 def study_config(kind: StudyKind, level_per_km2: float, *, inputs: dict, grid_size: int = PAPER_GRID_SIZE,
-                 seed: int = 1):
+                 seed: int = 1, basin_variant: str | None = None) -> SimulationConfig:
     """The :class:`ctem.config.SimulationConfig` of one run (see :func:`study_config_dict`)."""
-    from ctem.config import parse_config
-
-    return parse_config(study_config_dict(kind, level_per_km2, inputs=inputs, grid_size=grid_size, seed=seed))
+    return parse_config(study_config_dict(kind, level_per_km2, inputs=inputs, grid_size=grid_size, seed=seed,
+                                          basin_variant=basin_variant))
 
 
 __all__ = ["KINDS", "STUDY_KINDS", "StudyKind", "study_kind", "PAPER_GRID_SIZE", "REGIONAL_MAX_CRATER_M",
            "MEGABASIN_DIAMETER_M", "ALLOWED_MEGABASINS", "EBELT_BASIN_GEOMETRY",
-           "pixel_size_for_grid_m", "write_inputs", "study_config_dict", "study_config", "SFD_FILE",
-           "EBELT_VELOCITY_FILE"]
+           "pixel_size_for_grid_m", "write_inputs", "study_config_dict", "study_config", "SFD_FILE"]

@@ -14,9 +14,10 @@ seed, so a resumed study gives the same results as an uninterrupted one (tested)
 ``DIR/study.json`` records the kind, grid and seed; a rerun with another kind, grid or
 seed is refused (levels and runs may be added).
 
-Rules the engine's config cannot express (:mod:`ctem.study.sequence`): the regional and
-E-belt runs form no crater above 628 km; a global run forms nothing after the megabasin
-that breaks "at most one" (SPA).
+The kinds' rules are engine config keys (:mod:`ctem.study.configs`): the regional and
+E-belt runs form no crater above 628 km (``[impactors] max_crater_diameter_m``); a global
+run ends right after the megabasin that breaks "at most one" (SPA; ``[run]
+stop_crater_diameter_m``, ``stop_crater_count``), and its run.json records where.
 """
 
 from __future__ import annotations
@@ -24,9 +25,17 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import tomllib
 from pathlib import Path
 
+from tqdm import tqdm
+
+from ctem.config import parse_config, to_toml
 from ctem.errors import UserError
+from ctem.io import atomic_write_text, read_truth, require_complete_run
+from ctem.run import run_config
+from ctem.study import configs, sequence, stats
+from ctem.study.results import aggregate
 
 log = logging.getLogger(__name__)
 
@@ -51,13 +60,6 @@ def study_member(spec: dict) -> dict:
     `spec` holds ``kind``, ``level_per_km2``, ``index``, ``seed``, ``config_text``,
     ``run_dir`` and ``row_path`` (plain data, so that it travels to a Dask worker).
     """
-    import tomllib
-
-    from ctem.config import parse_config
-    from ctem.io import atomic_write_text, read_truth, require_complete_run
-    from ctem.run import run_config
-    from ctem.study import configs, sequence, stats
-
     row = _read_row(spec)
     if row is not None:
         return row
@@ -66,41 +68,41 @@ def study_member(spec: dict) -> dict:
     kind = configs.study_kind(spec["kind"])
     cfg = parse_config(tomllib.loads(spec["config_text"]))
     level = float(spec["level_per_km2"])
-    rp = sequence.replay(cfg, level, megabasin_m=configs.MEGABASIN_DIAMETER_M, max_crater_m=kind.max_crater_m)
-    allowed = configs.ALLOWED_MEGABASINS.get(kind.name) if kind.max_crater_m is None else None
-    stop = sequence.stop_position(rp["megabasins"], allowed) if allowed is not None else None
+    rp = sequence.replay(cfg, level, megabasin_m=configs.MEGABASIN_DIAMETER_M)
     try:
         summary = require_complete_run(run_dir)
     except UserError:
         summary = None
     if summary is None:
         again = run_dir.is_dir() and any(run_dir.iterdir())
-        with sequence.study_sampler(max_crater_m=kind.max_crater_m, stop_at=None if stop is None else stop + 1):
-            run_config(cfg, run_dir, overwrite=again, progress=False, command="ctem study")
+        run_config(cfg, run_dir, overwrite=again, progress=False, command="ctem study")
         summary = require_complete_run(run_dir)
     truth = read_truth(run_dir)
     area = cfg.surface.side_m ** 2
-    formed = rp["megabasins"] if stop is None else rp["megabasins"][: allowed + 1]
+    rule = summary.get("stop_rule")  # global runs: the megabasins formed and where the run stopped
+    if rule is not None:
+        formed, stop = rule["craters"], rule["stopped_at_position"]
+        # the replayed draws' N_pf of that basin (the engine's stopped_npf_per_m2, in km^-2)
+        stop_npf = next((m["npf_per_km2"] for m in rp["megabasins"] if m["position"] == stop), None)
+    else:
+        formed, stop, stop_npf = rp["megabasins"], None, None
     terrain_mega = int((truth["diameter_m"] > configs.MEGABASIN_DIAMETER_M).sum())
     row = {"kind": kind.name, "level_per_km2": level, "index": int(spec["index"]), "seed": int(spec["seed"]),
            "config_hash": digest, "grid_size": cfg.surface.grid_size, "pixel_size_m": cfg.surface.pixel_size_m,
-           "num_impacts": rp["num_impacts"], "num_capped": rp["num_capped"],
+           "num_impacts": rp["num_impacts"], "num_capped": int(summary.get("num_over_max_crater", 0)),
            "num_impactors_gt_10km": rp["num_impactors_gt_10km"],
            "megabasins": rp["megabasins"], "num_megabasins_drawn": len(rp["megabasins"]),
            "num_megabasins_formed": len(formed), "num_megabasins_terrain": terrain_mega,
-           "stopped_at": stop, "stopped_npf_per_km2": None if stop is None else formed[-1]["npf_per_km2"],
+           "stopped_at": stop, "stopped_npf_per_km2": stop_npf,
            "wall_s": summary["timings_s"]["total"], "timings_s": summary["timings_s"],
            **stats.run_measures(truth, area)}
     atomic_write_text(row_path, json.dumps(row, indent=1, sort_keys=True) + "\n")
     return row
 
 
-def prepare_study(kind_name: str, levels, runs: int, out_dir, *, grid_size: int, seed: int) -> list[dict]:
+def prepare_study(kind_name: str, levels, runs: int, out_dir, *, grid_size: int, seed: int,
+                  basin_variant: str | None = None) -> list[dict]:
     """Check or create ``DIR`` (``study.json``, inputs, configs) and return the member specs."""
-    from ctem.config import to_toml
-    from ctem.io import atomic_write_text
-    from ctem.study import configs
-
     kind = configs.study_kind(kind_name)
     levels = [float(x) for x in levels]
     if not levels or any(not (x > 0 and x < 1) for x in levels):
@@ -113,12 +115,14 @@ def prepare_study(kind_name: str, levels, runs: int, out_dir, *, grid_size: int,
         raise UserError(f"out_dir: {out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
     meta = {"kind": kind.name, "grid_size": int(grid_size), "seed": int(seed), "section": kind.section}
+    if basin_variant is not None:  # absent: the engine's default ("paper"), as in studies made before the key
+        meta["basin_variant"] = basin_variant
     sj = out / STUDY_JSON
     if sj.is_file():
         old = json.loads(sj.read_text(encoding="utf-8"))
-        for key in ("kind", "grid_size", "seed"):
-            if old.get(key) != meta[key]:
-                raise UserError(f"{key}: {out} holds a study with {key} = {old.get(key)!r}, not {meta[key]!r}; "
+        for key in ("kind", "grid_size", "seed", "basin_variant"):
+            if old.get(key) != meta.get(key):
+                raise UserError(f"{key}: {out} holds a study with {key} = {old.get(key)!r}, not {meta.get(key)!r}; "
                                 "use another out_dir")
     elif any(out.iterdir()):
         raise UserError(f"out_dir: {out} is not empty and holds no {STUDY_JSON}; use an empty folder")
@@ -130,7 +134,8 @@ def prepare_study(kind_name: str, levels, runs: int, out_dir, *, grid_size: int,
         for level in levels:
             folder = out / level_name(level)
             folder.mkdir(exist_ok=True)
-            cfg = configs.study_config(kind, level, inputs=inputs, grid_size=grid_size, seed=seed + k)
+            cfg = configs.study_config(kind, level, inputs=inputs, grid_size=grid_size, seed=seed + k,
+                                       basin_variant=basin_variant)
             text = to_toml(cfg.to_dict())
             if k == 0:
                 atomic_write_text(folder / "config.toml", text)
@@ -141,7 +146,7 @@ def prepare_study(kind_name: str, levels, runs: int, out_dir, *, grid_size: int,
 
 
 def _client(scheduler, workers, processes):
-    try:
+    try:  # function-local: dask.distributed is an optional extra (pyproject "distributed")
         from dask.distributed import Client, LocalCluster
     except ImportError:  # pragma: no cover
         raise UserError("study: needs dask.distributed (pip install 'dask[distributed]')") from None
@@ -159,20 +164,18 @@ def _client(scheduler, workers, processes):
 
 def run_study(kind_name: str, levels, runs: int, out_dir, *, grid_size: int = 2000, seed: int = 1,
               scheduler=None, workers=None, processes: bool = True, progress: bool = True,
-              max_runs=None) -> dict:
+              max_runs=None, basin_variant: str | None = None) -> dict:
     """Run (or finish) a study in `out_dir` and write ``results.json``; return the results.
 
-    `max_runs` (tests, benchmarks) stops after that many members have finished in this call,
-    leaving the study unfinished (as a kill would, between runs); the results are then
-    those of the finished rows.
+    `basin_variant` is every run's ``[impactors] basin_variant`` (None: the engine's default,
+    ``"paper"``); a study folder keeps the one it was made with. `max_runs` (tests,
+    benchmarks) stops after that many members have finished in this call, leaving the study
+    unfinished (as a kill would, between runs); the results are then those of the finished
+    rows.
     """
-    from tqdm import tqdm
-
-    from ctem.io import atomic_write_text
-    from ctem.study.results import aggregate
-
     logging.getLogger("distributed").setLevel(logging.WARNING)
-    specs = prepare_study(kind_name, levels, runs, out_dir, grid_size=grid_size, seed=seed)
+    specs = prepare_study(kind_name, levels, runs, out_dir, grid_size=grid_size, seed=seed,
+                          basin_variant=basin_variant)
     rows = []
     todo = []
     for s in specs:  # rows already written are read here, without a worker
@@ -184,7 +187,7 @@ def run_study(kind_name: str, levels, runs: int, out_dir, *, grid_size: int = 20
                disable=not progress, dynamic_ncols=True)
     failed = []
     if todo:
-        from dask.distributed import as_completed
+        from dask.distributed import as_completed  # function-local: an optional extra, as in _client
 
         client, cluster = _client(scheduler, workers, processes)
         try:

@@ -27,6 +27,8 @@ import numpy as np
 
 from ctem import production, scaling
 from ctem.errors import UserError
+from ctem.study.configs import study_kind
+from ctem.study.stats import binomial_fraction
 
 def _fastest_m_s(vel) -> float:
     """Speed of the fastest impactor of a velocity distribution [m/s]: its last bin's upper edge."""
@@ -36,8 +38,6 @@ def _fastest_m_s(vel) -> float:
 def population(kind_name: str):
     """``(sfd, velocities)`` of a study kind: the Marchi et al. (2014) SFD and the lunar
     main-belt speeds (shifted to a 21 km/s median for ``ebelt``), as the terrain runs use."""
-    from ctem.study.configs import study_kind
-
     kind = study_kind(kind_name)
     vel = production.VelocityDistribution.from_table()
     if kind.ebelt_speeds:
@@ -156,8 +156,6 @@ def basin_statistics(levels_per_km2, num_runs: int, *, kind_name: str, area_m2: 
     Each level has its own stream ``default_rng(SeedSequence([seed, 7, i]))``; the
     unbounded runs use ``[seed, 8]``.
     """
-    from ctem.study.stats import binomial_fraction
-
     levels = [float(x) for x in levels_per_km2]
     rows = []
     for i, level in enumerate(levels):

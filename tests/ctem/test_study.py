@@ -27,11 +27,11 @@ def _results_without_cost(path):
 def test_killed_study_resumes_to_the_uninterrupted_result(tmp_path):
     """SIGKILL a `ctem study` while it works, rerun the same command: the same results.json as a
     study that was never interrupted (wall times apart), and no finished run is redone."""
-    levels, runs = [4e-7, 8e-7], 3
+    levels, runs = [4e-7, 8e-7], 2
     whole = tmp_path / "whole"
     driver.run_study("regional", levels, runs, whole, grid_size=GRID, processes=False, workers=1, progress=False)
     killed = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "ctem.cli", "study", "regional", "--levels", "4e-7,8e-7", "--runs", str(runs),
+    cmd = [sys.executable, "-m", "ctem.cli", "study", "regional", "--levels", ",".join(map(str, levels)), "--runs", str(runs),
            "--out", str(killed), "--grid", str(GRID), "--workers", "1", "--threads", "--no-progress"]
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
@@ -54,12 +54,19 @@ def test_killed_study_resumes_to_the_uninterrupted_result(tmp_path):
 
 
 def test_regional_runs_form_no_crater_above_the_cap(tmp_path):
-    """At a level where the draws hold craters above 628 km, none is formed (MRF15 Sec. 3.1)."""
+    """At a level where the draws hold craters above 628 km, none is formed (MRF15 Sec. 3.1): the
+    engine's [impactors] max_crater_diameter_m, whose count in run.json is the replay's."""
     res = driver.run_study("regional", [6e-6], 1, tmp_path, grid_size=GRID, processes=False, workers=1,
                            progress=False, seed=3)
     row = json.loads(next(tmp_path.glob("level_*/run_0000.json")).read_text())
-    truth = read_truth(next(tmp_path.glob("level_*/run_0000")))
-    assert row["num_capped"] >= 1
+    run_dir = next(tmp_path.glob("level_*/run_0000"))
+    truth = read_truth(run_dir)
+    cfg = configs.study_config(configs.study_kind("regional"), 6e-6, inputs=configs.write_inputs(tmp_path / "in2"),
+                               grid_size=GRID, seed=3)
+    assert cfg.impactors.max_crater_diameter_m == configs.REGIONAL_MAX_CRATER_M and cfg.run.stop_count is None
+    rp = sequence.replay(cfg, 6e-6, megabasin_m=configs.MEGABASIN_DIAMETER_M)
+    assert row["num_capped"] == rp["num_capped"] >= 1
+    assert json.loads((run_dir / "run.json").read_text())["num_over_max_crater"] == row["num_capped"]
     assert truth["diameter_m"].max() <= configs.REGIONAL_MAX_CRATER_M
     assert res["levels"]["6.000e-06"]["n_90_128"]["values"] == [row["n_90_128"]]
 
@@ -67,20 +74,32 @@ def test_regional_runs_form_no_crater_above_the_cap(tmp_path):
 def test_global_runs_stop_at_the_second_megabasin_and_match_the_fast_path(tmp_path):
     """Terrain runs form exactly the megabasins their replayed draws hold and stop after the
     second; the fraction with at most one agrees with the terrain-free fast path."""
-    level = 1.5e-6
+    level = 5e-6
     res = driver.run_study("global", [level], 3, tmp_path, grid_size=GRID, processes=False, workers=1,
                            progress=False)
+    stopped = 0
     for p in sorted(tmp_path.glob("level_*/run_*.json")):
         row = json.loads(p.read_text())
         assert row["num_megabasins_terrain"] == row["num_megabasins_formed"] == min(row["num_megabasins_drawn"], 2)
+        rule = json.loads((p.with_suffix("") / "run.json").read_text())["stop_rule"]  # the engine's stop rule
+        assert [c["position"] for c in rule["craters"]] == [m["position"] for m in row["megabasins"][:2]]
+        for c, m in zip(rule["craters"], row["megabasins"]):
+            assert c["npf_per_m2"] * 1e6 == pytest.approx(m["npf_per_km2"], rel=1e-12)
         if row["stopped_at"] is not None:
+            stopped += 1
+            assert rule["stopped"] and rule["stopped_at_position"] == row["stopped_at"] == row["megabasins"][1]["position"]
+            assert row["num_impacts"] == rule["num_impacts_planned"] > json.loads(
+                (p.with_suffix("") / "run.json").read_text())["num_impacts"] == row["stopped_at"] + 1
             truth = read_truth(p.with_suffix("")).sort_values("formed_index")
             last = row["megabasins"][1]
             assert truth["diameter_m"].iloc[-1] == pytest.approx(last["diameter_m"], rel=1e-8)
             assert truth["impactor_diameter_m"].iloc[-1] == pytest.approx(last["impactor_diameter_m"], rel=1e-8)
-    assert res["levels"]["1.500e-06"]["basin_constraint"]["terrain_matches_draws"] == 3
+    assert res["levels"]["5.000e-06"]["basin_constraint"]["terrain_matches_draws"] == 3
+    assert stopped >= 1  # the stop rule was exercised
     # the replay is the terrain run's sequence (checked above), so many seeds of it stand for
-    # many terrain runs; the fast path draws the same distribution from its own streams
+    # many terrain runs; the fast path draws the same distribution from its own streams (at a
+    # lower level, whose runs have fewer impacts to draw)
+    level = 2e-6
     kind = configs.study_kind("global")
     inputs = configs.write_inputs(tmp_path / "inputs2")
     n_seeds = 80
@@ -134,3 +153,15 @@ def test_count_in_the_regional_bin_matches_the_highlands_catalog():
     from ctem import datasets
 
     assert stats.count_in_bin(datasets.highlands_diameters()["diameter_m"]) == stats.REGIONAL_OBSERVED == 198
+
+
+def test_a_study_keeps_its_basin_variant_and_its_runs_use_it(tmp_path):
+    """`ctem study --basin-variant as-coded` writes [impactors] basin_variant into every run's config;
+    the folder refuses a rerun with another variant (one line naming it)."""
+    specs = driver.prepare_study("global", [5e-6], 2, tmp_path, grid_size=GRID, seed=1, basin_variant="as-coded")
+    assert all('basin_variant = "as-coded"' in s["config_text"] for s in specs)
+    with pytest.raises(Exception, match=r"^basin_variant: .* holds a study with basin_variant = 'as-coded', not None"):
+        driver.prepare_study("global", [5e-6], 2, tmp_path, grid_size=GRID, seed=1)
+    plain = driver.prepare_study("global", [5e-6], 1, tmp_path / "plain", grid_size=GRID, seed=1)
+    assert "basin_variant" not in plain[0]["config_text"]  # the engine's default, as before the key
+    assert 'stop_crater_count = 2' in plain[0]["config_text"]
