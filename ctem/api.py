@@ -13,7 +13,7 @@ only when one of them is first used, so ``import ctem`` stays fast)::
     again = ctem.open_run("runs/mn")                   # the same parts, from the files
 
 :func:`match` and :func:`fit` are thin wrappers over :mod:`calibration` (the engine's own
-modules never import it; only this front door does, inside the functions). Errors name
+modules never import it; only this front door does). Errors name
 the Python parameters; the ``ctem`` command line names its flags.
 """
 
@@ -22,7 +22,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
+from calibration import curves, pipeline
+from calibration import match as cmatch
 from ctem.config import (CountabilityConfig, RunSection, SimulationConfig, check_memory, load_config,
                          parse_config)
 from ctem.errors import UserError
@@ -124,11 +127,6 @@ def match(runs, counts, *, position_tolerance: float | None = None, diameter_fac
         Match only marks of these classes (``ctem.catalog.CRATER_CLASSES``, ``"none"`` for
         unclassed marks); default every mark.
     """
-    import pandas as pd
-
-    from calibration import match as cmatch  # the engine's modules never import calibration
-    from calibration import pipeline
-
     surfaces = [cmatch.load_surface(_run_dir(r)) for r in _as_list(runs)]
     tables = [c for c in _as_list(counts) if isinstance(c, pd.DataFrame)]
     files = [c for c in _as_list(counts) if not isinstance(c, pd.DataFrame)]
@@ -167,10 +165,6 @@ def fit(matches, out=None, *, method: str = "binned", num_bootstrap: int = 200, 
     calibration.curves.CountabilityFit
         ``.params`` holds the fitted curves (a :class:`ctem.countability.CountabilityParams`).
     """
-    import pandas as pd
-
-    from calibration import curves, pipeline  # the engine's modules never import calibration
-
     if not isinstance(matches, pd.DataFrame):
         matches = pipeline.read_matches_files(_as_list(matches))
     rng = np.random.default_rng(seed)

@@ -13,7 +13,7 @@
 
 Every sampler takes a keyword-only ``rng`` (:class:`numpy.random.Generator`);
 the same seed gives the same result, bit for bit, on every CPU: the powers, logarithms,
-exponentials and angles go through :mod:`ctem.portable` (issue 13; docs/architecture.md,
+exponentials and angles go through :mod:`ctem.portable` (docs/architecture.md,
 "Same bits on every CPU"). Diameters are in metres.
 """
 
@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ctem import datasets, portable
 from ctem.errors import UserError
-from ctem import portable
 from ctem.portable import decimal_round
 
 #: Reference impactor diameter of ``N_pf`` [m] (MRF15 Section 3: ``N_pf(D_i > 10 km)``).
@@ -259,8 +259,6 @@ def lunar_production_sfd():
 
     ``N(>D_i)`` per m^2 per year (see ``datasets/PROVENANCE.md``).
     """
-    from ctem import datasets  # noqa: PLC0415
-
     t = datasets.lunar_production()
     return TabulatedSFD(diameters_m=t["impactor_diameter_m"].to_numpy(),
                         cumulative_number=t["cumulative_number_per_m2_yr"].to_numpy(),
@@ -269,8 +267,6 @@ def lunar_production_sfd():
 
 def main_belt_sfd():
     """Main-belt asteroid SFD of Marchi et al. (2014): ``N(>D)`` for the whole belt."""
-    from ctem import datasets  # noqa: PLC0415
-
     t = datasets.marchi2014_sfd()
     return TabulatedSFD(diameters_m=t["asteroid_diameter_m"].to_numpy(),
                         cumulative_number=t["cumulative_number"].to_numpy(),
@@ -353,8 +349,6 @@ class VelocityDistribution:
     def from_table(cls, table=None, *, median_m_s=None):
         """From a DataFrame with ``velocity_m_s`` and ``weight`` (default: the shipped table)."""
         if table is None:
-            from ctem import datasets  # noqa: PLC0415
-
             table = datasets.impactor_velocities()
         dist = cls(velocity_m_s=table["velocity_m_s"].to_numpy(), weight=table["weight"].to_numpy())
         return dist if median_m_s is None else dist.with_median(median_m_s)

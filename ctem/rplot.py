@@ -188,7 +188,7 @@ def plot_rplot(series, path, *, title: str = "", reference=None, bin_centre: boo
     import matplotlib  # heavy, and only where a figure is drawn
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # after the backend is chosen
 
     colours = ["tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple"]
     fig, (ax_r, ax_c) = plt.subplots(1, 2, figsize=(11, 4.5))

@@ -39,8 +39,9 @@ import numpy as np
 from ctem.config import (CountabilityConfig, ImpactorsConfig, RunSection, SimulationConfig,
                          SurfaceConfig, TallyConfig, TargetConfig)
 from ctem.errors import UserError
-from ctem.production import gault_step_population
 from ctem.portable import decimal_round
+from ctem.production import PowerLawSFD, gault_step_population
+from ctem.run.impacts import smallest_impactor_m
 
 #: Sandbox terrain names (Gault 1970; MRF15 Sec. 2.4).
 TERRAINS = ("terra-alta", "mare-exemplum", "mare-nostrum")
@@ -217,8 +218,6 @@ def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SI
     :data:`SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2`) over the grid's area: the same exposure
     on either target and any `grid`, at the same pixel size.
     """
-    from ctem.production import PowerLawSFD  # noqa: PLC0415
-    from ctem.run.impacts import smallest_impactor_m  # noqa: PLC0415 (the run's own cutoff)
 
     side_m = grid * pixel_size_m
     target = TargetConfig(preset="sinus-medii-bedrock", regolith_preset="sinus-medii-regolith") if layered \

@@ -105,7 +105,7 @@ def plot_validation(report: dict, path) -> None:
     import matplotlib  # heavy, and only where a figure is drawn
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # after the backend is chosen
 
     fig, (ax_r, ax_t) = plt.subplots(1, 2, figsize=(11, 4.5))
     bins = report["bins"]

@@ -14,6 +14,7 @@ import errno
 import io as _io
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -244,8 +245,6 @@ def prepare_output_folder(out, *, ours, overwrite: bool, keep: bool = False, hin
     (its entries for which ``ours(name)`` is true are removed; anything else is refused)
     or `keep` (it is used as it is, e.g. to resume). `hint` ends the "not empty" message.
     """
-    import shutil
-
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UserError(f"out_dir: {out} is a file, not a folder")

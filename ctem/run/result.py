@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from numba.core import event
 
 from ctem import io
 from ctem.config import SimulationConfig, check_memory, load_config
@@ -143,8 +144,6 @@ def compile_timer():
     """Time numba's compilations inside the block: yields a dict whose ``"s"`` holds the
     seconds the compiler lock was held (numba's ``numba:compiler_lock`` event; loading
     kernels from the on-disk cache takes it only briefly)."""
-    from numba.core import event
-
     total = {"s": 0.0}
 
     def add(seconds):
