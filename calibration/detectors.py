@@ -33,12 +33,13 @@ This module does not own matching, fitting or the image counter's method.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
-from calibration.synthetic import (DEFAULT_MIN_DIAMETER_PX, SCALE_STEP, _counts_frame, image_counts,
-                                   template_crater)
+from calibration.synthetic import (DEFAULT_MIN_DIAMETER_PX, SCALE_STEP, _counts_frame, count_package,
+                                   image_counts, template_crater)
 from ctem.errors import UserError
 
 #: Two detections are the same crater when their centres are closer than this fraction
@@ -420,27 +421,15 @@ def detect_craters(elevation_m, surface_meta, method, *, min_diameter_px=DEFAULT
 
 
 def detect_package(package_dir, method, out_csv, *, min_diameter_m=None, counter=None):
-    """Run a detector on a counting package (``dem.tif`` + ``surface.json`` only); write the counts.
+    """Run the detector `method` on a counting package (``dem.tif`` + ``surface.json`` only).
 
-    Reads nothing else from the folder, so the truth cannot leak in. `min_diameter_m`
-    [m] sets the smallest marked diameter (default :data:`DEFAULT_MIN_DIAMETER_PX` pixels).
-    Returns the table, also written to `out_csv` with :func:`ctem.io.write_counts`.
+    :func:`calibration.synthetic.count_package` with :func:`detect_craters`: reads nothing
+    else from the folder, so the truth cannot leak in. `min_diameter_m` [m] sets the
+    smallest marked diameter (default :data:`DEFAULT_MIN_DIAMETER_PX` pixels). Returns the
+    table, also written to `out_csv` with :func:`ctem.io.write_counts`.
     """
-    from pathlib import Path
-
-    from ctem.io import read_dem, read_surface_json, write_counts
-
-    package_dir = Path(package_dir)
-    if not package_dir.is_dir():
-        raise UserError(f"package: {package_dir} is not a folder")
-    meta = read_surface_json(package_dir / "surface.json")
-    dem = read_dem(package_dir / "dem.tif")
-    if min_diameter_m is not None and not (math.isfinite(min_diameter_m) and min_diameter_m > 0):
-        raise UserError(f"min_diameter_m: must be > 0 (got {min_diameter_m})")
-    min_px = DEFAULT_MIN_DIAMETER_PX if min_diameter_m is None else min_diameter_m / meta["pixel_size_m"]
-    table = detect_craters(dem, meta, method, min_diameter_px=min_px, counter=counter)
-    write_counts(out_csv, table)
-    return table
+    return count_package(package_dir, out_csv, detector=functools.partial(detect_craters, method=method),
+                         min_diameter_m=min_diameter_m, counter=counter)
 
 
 __all__ = ["SAME_CRATER_OFFSET", "SAME_CRATER_RATIO", "DETECTORS", "suppress_duplicates",

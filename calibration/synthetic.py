@@ -52,11 +52,13 @@ craters >= 16 px of 0.87-0.98 at p_score >= 0.5 against 0.06-0.55 below, in abou
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
 from ctem.countability import CountabilityParams, p_score
 from ctem.errors import UserError
+from ctem.io import read_dem, read_surface_json, write_counts
 
 #: Robbins et al. (2014): typical position and diameter errors of professional
 #: counters are 5-10 % of the diameter; the oracle's defaults sit in the middle.
@@ -437,21 +439,26 @@ def image_counts(elevation_m, surface_meta, *, min_diameter_px=DEFAULT_MIN_DIAME
     return _counts_frame(str(surface_meta["surface_id"]), x, y, dm, counter, (nx * px, ny * px))
 
 
-def count_package(package_dir, out_csv=None, **options):
-    """Run :func:`image_counts` on a counting package (``dem.tif`` + ``surface.json``).
+def count_package(package_dir, out_csv=None, *, detector=None, min_diameter_m=None, **options):
+    """Run a crater counter on a counting package (``dem.tif`` + ``surface.json``); write the counts.
 
-    Reads nothing else from the folder, so the truth cannot leak in. Writes the
-    counts CSV to `out_csv` (default ``counts-image-counter.csv`` in the folder) and
-    returns the table.
+    Reads nothing else from the folder, so the truth cannot leak in. `detector` is a
+    function ``(elevation_m, surface_meta, **options) -> counts table``, default
+    :func:`image_counts` (:func:`calibration.detectors.detect_package` passes the others).
+    `min_diameter_m` [m], if given, becomes the detector's ``min_diameter_px``. Writes the
+    counts CSV with :func:`ctem.io.write_counts` to `out_csv` (default
+    ``counts-<counter>.csv`` in the folder) and returns the table.
     """
-    from pathlib import Path
-
-    from ctem.io import read_dem, read_surface_json, write_counts
-
     package_dir = Path(package_dir)
+    if not package_dir.is_dir():
+        raise UserError(f"package: {package_dir} is not a folder")
     meta = read_surface_json(package_dir / "surface.json")
     dem = read_dem(package_dir / "dem.tif")
-    table = image_counts(dem, meta, **options)
+    if min_diameter_m is not None:
+        if not (math.isfinite(min_diameter_m) and min_diameter_m > 0):
+            raise UserError(f"min_diameter_m: must be > 0 (got {min_diameter_m})")
+        options["min_diameter_px"] = min_diameter_m / meta["pixel_size_m"]
+    table = (detector or image_counts)(dem, meta, **options)
     out_csv = Path(out_csv) if out_csv else package_dir / f"counts-{table['counter'].iloc[0] if len(table) else 'image-counter'}.csv"
     write_counts(out_csv, table)
     return table

@@ -17,8 +17,6 @@ Run: ``.venv/bin/python scripts/fig1_cookie_cut.py`` (writes docs/figures/fig1_c
 
 from pathlib import Path
 
-import numpy as np
-
 GRID = 1000
 PIXEL_M = 6.0
 GRAVITY_M_S2 = 1.62
@@ -67,16 +65,6 @@ def simulate(*, offset_m=OFFSET_M, blend_factor=None, blend_exponent=None):
     return out
 
 
-def hillshade(z, px, azimuth_deg=315.0, altitude_deg=30.0):
-    """Lambertian hillshade of a periodic DEM, in [0, 1]."""
-    dzdx = (np.roll(z, -1, 1) - np.roll(z, 1, 1)) / (2 * px)
-    dzdy = (np.roll(z, -1, 0) - np.roll(z, 1, 0)) / (2 * px)
-    az, alt = np.radians(azimuth_deg), np.radians(altitude_deg)
-    normal = np.sqrt(1 + dzdx**2 + dzdy**2)
-    shade = (np.sin(alt) - np.cos(alt) * (dzdx * np.sin(az) - dzdy * np.cos(az))) / normal
-    return np.clip(shade, 0, 1)
-
-
 def make_figure(v11, out, path=FIGURE):
     """Save the three-panel figure (countable craters circled in white, p-scores noted):
     stage A, stage B with v1.1's rim blending (exponent 2), stage B with our default (20)."""
@@ -85,13 +73,15 @@ def make_figure(v11, out, path=FIGURE):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ctem.hillshade import hillshade
+
     fig, axes = plt.subplots(1, 3, figsize=(15, 5.4))
     lo, hi = 250, 750  # the central 3 km
     panels = [("A", out["A"], "A) two 1 km craters"),
               ("B", v11["B"], "B) + 2.48 km crater, v1.1 rim blending (w^2)"),
               ("B", out["B"], "B') same, default rim blending (w^20, CTEM 2024)")]
     for ax, (key, (z, res), title) in zip(axes, panels):
-        ax.imshow(hillshade(z, PIXEL_M)[lo:hi, lo:hi], cmap="gray", origin="upper",
+        ax.imshow(hillshade(z, PIXEL_M, elevation_deg=30.0)[lo:hi, lo:hi], cmap="gray", origin="upper",
                   extent=(lo * PIXEL_M / 1e3, hi * PIXEL_M / 1e3, hi * PIXEL_M / 1e3, lo * PIXEL_M / 1e3))
         for cid, ok, p in zip(res.crater_id, res.countable, res.p_score):
             x, y, d = out["craters"][cid - 1]
