@@ -13,8 +13,8 @@ Conventions
   (minimum-image distance on the periodic grid) and its diameter ``D_mark`` obeys
   ``D_true / diameter_factor <= D_mark <= diameter_factor * D_true``. The paper's
   values are 0.3 and sqrt(2) (the width of an R-plot bin). They are dimensionless,
-  so they do not depend on resolution; the style guide's preference for pixel
-  tolerances (bullet 32) applies to detection curves, not to these relative ones.
+  so they do not depend on resolution: pixel tolerances suit quantities that depend
+  on resolution, such as detection curves, not these relative ones.
 * Both bounds are inclusive (a mark exactly at a tolerance matches).
 * **Assignment and tie-break rule.** Among all one-to-one assignments that respect
   both tolerances, the one with the **most matched pairs** is chosen; among those,
