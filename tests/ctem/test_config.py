@@ -99,3 +99,26 @@ def test_suggest():
 
 def test_default_countability_is_the_paper():
     assert CountabilityConfig().params().threshold == 0.5
+
+
+def test_the_split_config_modules_are_one_public_module_and_stay_light():
+    """ctem.config re-exports the sections of ctem.config_sections and ctem.config_impactors (the
+    same classes), and importing it loads neither numba nor pandas: the reason its few
+    function-local imports of scaling, production, io and countability give (validating a
+    target preset then loads scaling)."""
+    import subprocess
+    import sys
+
+    import ctem.config as config
+    from ctem import config_impactors, config_sections
+
+    for name in config_sections.__all__:
+        assert getattr(config, name) is getattr(config_sections, name)
+    for name in config_impactors.__all__:
+        assert getattr(config, name) is getattr(config_impactors, name)
+    keys = {row[0] for row in config.describe_all()}
+    assert {"impactors.max_crater_diameter_m", "impactors.basin_variant", "impactors.velocity_median_m_s",
+            "run.stop_crater_diameter_m", "run.stop_crater_count", "surface.grid_size"} <= keys
+    code = "import sys, ctem.config; print([m for m in ('numba', 'pandas') if m in sys.modules])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
