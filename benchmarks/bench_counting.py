@@ -6,9 +6,11 @@ comes back). Then, in a real napari viewer (under Xvfb when there is no display)
 
 - ``mark``: ``--new`` marks made by the drag gesture through the marks layer's mouse
   callbacks, as in the widget tests; each is timed from the press to the return of the
-  release, which includes the session's two atomic writes (counts CSV and sidecar), the
-  layer refresh, the table and the count. The panel plot is debounced and not in it.
-- ``save``: the session's save alone (both files) at that number of marks.
+  release (press, one drag step and the release), and the release alone, which
+  includes the counts file's atomic write (the sidecar follows on a background
+  thread), the layer refresh and the count. The table and the panel plot follow once
+  the counter pauses (debounced); their refresh is timed apart.
+- ``save``: the session's save alone (counts file, sidecar queued) at that number of marks.
 - ``shading``: one step of a sun slider: the debounced re-lighting (``update_shading``:
   the cached-slope render, the contrast percentiles and the layer upload), ``--steps``
   times; and, for comparison, the plain :func:`ctem.hillshade.hillshade` of the grid.
@@ -17,7 +19,7 @@ Wall-clock times (the GUI is one thread); median and maximum. Targets of issue 1
 <= 100 ms per mark, <= 150 ms per slider step.
 
 Run: ``xvfb-run -a .venv/bin/python benchmarks/bench_counting.py [--grid N] [--marks M]
-[--new K] [--steps S]``.
+[--new K] [--steps S] [--profile N]``; best of 3 runs for a number to quote.
 """
 
 import argparse
@@ -69,6 +71,8 @@ def main(argv=None):
     parser.add_argument("--marks", type=int, default=3000)
     parser.add_argument("--new", type=int, default=30)
     parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--profile", type=int, default=0, metavar="N",
+                        help="print the N functions taking the most cumulative time in the marks")
     args = parser.parse_args(argv)
 
     import napari
@@ -99,7 +103,13 @@ def main(argv=None):
         widget.set_tool("drag")
         side = args.grid * widget.package.surface.pixel_size_m
         rng = np.random.default_rng(3)
-        times = []
+        times, releases = [], []
+        profiler = None
+        if args.profile:
+            import cProfile
+
+            profiler = cProfile.Profile()
+            profiler.enable()
         for _ in range(args.new):
             y, x = rng.uniform(0.1 * side, 0.9 * side, 2)
             r = rng.uniform(8.0, 40.0)
@@ -109,18 +119,34 @@ def main(argv=None):
             mouse_move_callbacks(layer, ReadOnlyWrapper(_Event("mouse_move", (y, x + r / 2),
                                                                is_dragging=True),
                                                         exceptions=("handled",)))
+            t_release = time.perf_counter()
             mouse_release_callbacks(layer, ReadOnlyWrapper(_Event("mouse_release", (y, x + r)),
                                                            exceptions=("handled",)))
             times.append(time.perf_counter() - t)
+            releases.append(time.perf_counter() - t_release)
             QApplication.processEvents()
+        if profiler is not None:
+            import pstats
+
+            profiler.disable()
+            pstats.Stats(profiler).sort_stats("cumulative").print_stats(args.profile)
         print(f"mark (drag gesture, saved, layers refreshed) at {len(widget.session)} marks: "
               f"{summary(times)}")
+        print(f"  of which the release (the mark saved and drawn): {summary(releases)}")
+        t = time.perf_counter()
+        QApplication.processEvents()
+        widget._panel_timer.stop()
+        widget.update_panel()
+        widget.panel.canvas.draw()
+        print(f"table and panel refresh once the counter pauses (debounced, not in the mark): "
+              f"{1e3 * (time.perf_counter() - t):.0f} ms")
         saves = []
         for _ in range(10):
             t = time.perf_counter()
             widget.session._save()
             saves.append(time.perf_counter() - t)
-        print(f"save alone (counts CSV + sidecar, atomic): {summary(saves)}")
+        widget.session.flush()
+        print(f"save alone (counts CSV atomic, sidecar queued): {summary(saves)}")
         steps = []
         for k in range(args.steps):
             widget.azimuth_slider.value = (315.0 + 7.0 * (k + 1)) % 360.0

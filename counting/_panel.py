@@ -29,13 +29,51 @@ class _MarksModel(QAbstractTableModel):
         super().__init__()
         self.marks = []
         self.rows = []
+        self._cache = {}        # mark_id -> (mark, row): texts and sort keys per mark version
 
     def set_marks(self, marks):
-        # Texts and sort keys once per refill: the view and the sorting ask many times.
+        """Show `marks` (in mark_id order), telling the view only what changed.
+
+        Rows are formatted once per mark version (a :class:`~counting.session.Mark` is
+        frozen, so a changed mark is a new object). One mark more, one fewer or a few
+        changed (what a gesture does) are an insert, a removal or a data change, which the
+        sorting proxy places in O(log n) each; anything else resets the model.
+        """
+        marks = list(marks)
+        old_ids = [m.mark_id for m in self.marks]
+        new_ids = [m.mark_id for m in marks]
+        new_rows = [self._row(m) for m in marks]
+        if new_ids == old_ids:
+            changed = [i for i, (a, b) in enumerate(zip(self.marks, marks)) if a is not b]
+            self.marks, self.rows = marks, new_rows
+            for i in changed:
+                self.dataChanged.emit(self.index(i, 0), self.index(i, len(COLUMNS) - 1))
+            return
+        old_set, new_set = set(old_ids), set(new_ids)
+        if len(old_ids) + 1 == len(new_ids) and old_set < new_set \
+                and all(a is b for a, b in zip(self.marks, (m for m in marks if m.mark_id in old_set))):
+            i = next(k for k, mark_id in enumerate(new_ids) if mark_id not in old_set)
+            self.beginInsertRows(QModelIndex(), i, i)
+            self.marks, self.rows = marks, new_rows
+            self.endInsertRows()
+            return
+        if len(old_ids) == len(new_ids) + 1 and new_set < old_set \
+                and all(a is b for a, b in zip((m for m in self.marks if m.mark_id in new_set), marks)):
+            i = next(k for k, mark_id in enumerate(old_ids) if mark_id not in new_set)
+            self.beginRemoveRows(QModelIndex(), i, i)
+            self.marks, self.rows = marks, new_rows
+            self.endRemoveRows()
+            return
         self.beginResetModel()
-        self.marks = list(marks)
-        self.rows = [tuple((text(m), key(m)) for _, key, text in COLUMNS) for m in self.marks]
+        self.marks, self.rows = marks, new_rows
         self.endResetModel()
+
+    def _row(self, mark):
+        cached = self._cache.get(mark.mark_id)
+        if cached is None or cached[0] is not mark:
+            cached = (mark, tuple((text(mark), key(mark)) for _, key, text in COLUMNS))
+            self._cache[mark.mark_id] = cached
+        return cached[1]
 
     def rowCount(self, parent=QModelIndex()):  # noqa: N802 - Qt's name
         return 0 if parent.isValid() else len(self.marks)
@@ -99,7 +137,11 @@ class MarksTable:
 
 
 class SfdPanel:
-    """The live cumulative SFD and R-plot of the marks (matplotlib in Qt)."""
+    """The live cumulative SFD and R-plot of the marks (matplotlib in Qt).
+
+    The axes, titles and the two curves are made once; a redraw moves the curves' data
+    and rescales (no clearing, no new layout), and the canvas draws when Qt is idle.
+    """
 
     def __init__(self):
         from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
@@ -107,8 +149,20 @@ class SfdPanel:
 
         self.figure = Figure(figsize=(3.4, 2.4), dpi=90)
         self.canvas = FigureCanvasQTAgg(self.figure)
-        self.canvas.setMinimumHeight(200)
+        self.canvas.setMinimumHeight(170)
         self.ax_sfd, self.ax_r = self.figure.subplots(1, 2)
+        self.ax_sfd.set_title("N(≥D) / A [m⁻²]", fontsize=7)
+        self.ax_r.set_title("R", fontsize=7)
+        (self.sfd_line,) = self.ax_sfd.plot([], [], ".", ms=3, color="tab:orange")
+        (self.r_line,) = self.ax_r.plot([], [], "o-", ms=3, color="tab:blue")
+        for ax in (self.ax_sfd, self.ax_r):
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.tick_params(labelsize=6)
+            ax.set_xlabel("D [m]", fontsize=6)
+            ax.set_xlim(1.0, 10.0)              # log axes need positive limits before data
+            ax.set_ylim(0.1, 1.0)
+        self.figure.tight_layout()
         self.num_drawn = None
 
     def draw(self, diameters_m, area_m2):
@@ -116,18 +170,16 @@ class SfdPanel:
         from ctem.rplot import cumulative_sfd, rplot_table
 
         d = np.asarray(diameters_m, dtype=float)
-        for ax in (self.ax_sfd, self.ax_r):
-            ax.clear()
-            ax.tick_params(labelsize=6)
-        self.ax_sfd.set_title("N(≥D) / A [m⁻²]", fontsize=7)
-        self.ax_r.set_title("R", fontsize=7)
         if d.size:
             dd, n = cumulative_sfd(d, area_m2)
-            self.ax_sfd.loglog(dd, n, ".", ms=3, color="tab:orange")
             table = rplot_table(d, area_m2)
-            self.ax_r.loglog(table["diameter_mean_m"], table["r"], "o-", ms=3, color="tab:blue")
-        for ax in (self.ax_sfd, self.ax_r):
-            ax.set_xlabel("D [m]", fontsize=6)
-        self.figure.tight_layout()
+            self.sfd_line.set_data(dd, n)
+            self.r_line.set_data(table["diameter_mean_m"], table["r"])
+            for ax in (self.ax_sfd, self.ax_r):
+                ax.relim()
+                ax.autoscale_view()
+        else:
+            self.sfd_line.set_data([], [])
+            self.r_line.set_data([], [])
         self.canvas.draw_idle()
         self.num_drawn = int(d.size)

@@ -13,6 +13,7 @@ closes): see :data:`KEYS` and docs/counting.md.
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
@@ -76,6 +77,20 @@ HELP_TEXT = ("R rim clicks, D drag, E edit, A area, Z pan; N/P next/previous; 1-
 CLASS_CHOICES = [("(none)", "")] + [(c, c) for c in CRATER_CLASSES]
 
 
+def _cheap_refresh_kwargs():
+    """``Layer.refresh`` arguments that skip the thumbnail and the extent, where napari
+    has them (0.6+): the guide changes with every mouse move, and neither matters for it."""
+    import inspect
+
+    from napari.layers import Layer
+
+    names = inspect.signature(Layer.refresh).parameters
+    return {k: False for k in ("thumbnail", "extent") if k in names}
+
+
+_CHEAP_REFRESH = _cheap_refresh_kwargs()
+
+
 class CountingWidget(Container):
     """Counting controls for one viewer: one package, one session at a time.
 
@@ -97,6 +112,10 @@ class CountingWidget(Container):
         self._renderer = None
         self._bound_keys: list[tuple[object, str, object]] = []
         self._writing_layers = False
+        self._adding_layers = False
+        self._shown = None          # what the marks layer shows (see _refresh)
+        self._guide_key = None
+        self._ring_width_m = 1.0    # RING_WIDTH_PX in world units at the current zoom
         self._panning = False
         self._last_canvas_size = None
         self._released = False
@@ -161,6 +180,7 @@ class CountingWidget(Container):
         viewer.layers.events.inserted.connect(self._on_layer_inserted)
         viewer.layers.events.removed.connect(self._on_layer_removed)
         viewer.layers.selection.events.active.connect(self._on_active_changed)
+        viewer.events.help.connect(self._show_help, position="last")
         viewer.camera.events.zoom.connect(self._on_zoom)
         self.native.destroyed.connect(self._on_destroyed)
         self._watch_canvas_resize()
@@ -222,8 +242,7 @@ class CountingWidget(Container):
             return None
 
     def _report(self, message, *, warning=False):
-        colour = "#ff9a3c" if warning else ""
-        self.status_label.native.setStyleSheet(f"color: {colour}" if colour else "")
+        _set_style(self.status_label, "color: #ff9a3c" if warning else "")
         self.status_label.value = message
         self._viewer.status = message
 
@@ -311,12 +330,12 @@ class CountingWidget(Container):
             if self._readds > 3:
                 self.release()
                 return
-            if self._readds == 1:
-                from qtpy.QtCore import QTimer
+            from qtpy.QtCore import QTimer
 
+            if self._readds == 1:
                 QTimer.singleShot(0, self._reset_readds)
             self._viewer.layers.append(layer)
-            self._viewer.layers.selection.active = self.marks_layer
+            QTimer.singleShot(0, self._select_marks_only)     # once napari's removal is over
             self._report(f"'{layer.name}' cannot be removed while you count; your "
                          f"{len(self.session)} marks are all saved in {self.session.counts_path.name}",
                          warning=True)
@@ -325,12 +344,31 @@ class CountingWidget(Container):
         self._readds = 0
 
     def _on_active_changed(self, event=None):
-        """Keep the marks layer active, so that the mouse and keys always reach the session."""
-        if self._released or self.session is None or self.marks_layer is None:
+        """Keep the marks layer active, so that the mouse and keys always reach the session.
+
+        The marks layer is selected again once napari has finished the selection it is
+        making (the next turn of the event loop, before any further mouse or key event):
+        selecting it from inside napari's own selection event left napari's layer list
+        showing the layer napari had picked as selected (the guide and the counting area
+        looked selected after the start).
+        """
+        if self._released or self.session is None or self.marks_layer is None \
+                or self._adding_layers:
             return
-        if self.marks_layer in self._viewer.layers and \
-                self._viewer.layers.selection.active is not self.marks_layer:
-            self._viewer.layers.selection.active = self.marks_layer
+        if self._viewer.layers.selection.active is not self.marks_layer:
+            from qtpy.QtCore import QTimer
+
+            QTimer.singleShot(0, self._select_marks_only)
+
+    def _select_marks_only(self):
+        """The marks layer the only selected and the active layer (model and layer list)."""
+        if self._released or self.marks_layer is None or self.marks_layer not in self._viewer.layers:
+            return
+        selection = self._viewer.layers.selection
+        if set(selection) != {self.marks_layer}:
+            selection.select_only(self.marks_layer)
+        if selection.active is not self.marks_layer:
+            selection.active = self.marks_layer
 
     def _on_layer_mode(self, event=None):
         """napari's add, select or transform mode on a layer of ours: back to pan_zoom."""
@@ -339,8 +377,22 @@ class CountingWidget(Container):
             if ours is not None and ours.mode != "pan_zoom" and (layer is None or layer is ours):
                 ours.mode = "pan_zoom"
                 self._report(NO_NAPARI_TOOLS, warning=True)
-            if ours is not None:
+        self._show_help()
+
+    def _show_help(self, event=None):
+        """Our keys, not napari's Points help ("use <2> for add points, ..."), in the status bar.
+
+        napari writes a layer's help from its mode (on every mode change, after the
+        layer's own handlers) and copies the active layer's help into the viewer's (on a
+        selection, a mode change, a cursor move); both are put back here, at each of those.
+        """
+        if self._released or self.session is None or self.marks_layer is None:
+            return
+        for ours in (self.marks_layer, self.guide_layer, self.area_layer):
+            if ours is not None and ours.help != HELP_TEXT:
                 ours.help = HELP_TEXT
+        if self._viewer.help != HELP_TEXT:
+            self._viewer.help = HELP_TEXT
 
     def _on_layer_data(self, event=None):
         """A change of a layer's points that did not come from the session: undo it."""
@@ -348,10 +400,12 @@ class CountingWidget(Container):
                                                                                  "changed"):
             return
         self._report(NO_NAPARI_TOOLS, warning=True)
-        self._refresh()
+        self._refresh(rewrite=True)
 
     def _protect(self, layer):
-        layer.events.mode.connect(self._on_layer_mode)
+        # "last": after napari's own handler, which rewrites the layer's help from its mode.
+        layer.events.mode.connect(self._on_layer_mode, position="last")
+        layer.events.help.connect(self._show_help, position="last")
         layer.events.data.connect(self._on_layer_data)
         layer.editable = True      # napari sets it; only pan_zoom is ever reached
         self._hide_napari_controls(layer)
@@ -400,11 +454,16 @@ class CountingWidget(Container):
         if self.marks_layer is None:
             return
         world_per_px = 1.0 / max(self._screen_px_per_m(), 1e-300)
+        self._ring_width_m = RING_WIDTH_PX * world_per_px
+        for layer in (self.marks_layer, self.guide_layer):
+            if len(layer.data):
+                with self._batched(layer):
+                    layer.border_width = self._ring_width_m
+        if self._shown is not None:
+            self._shown["ring"] = self._ring_width_m
         self._writing_layers = True
         try:
-            for layer in (self.marks_layer, self.guide_layer):
-                layer.border_width = RING_WIDTH_PX * world_per_px
-            self.area_layer.edge_width = RING_WIDTH_PX * world_per_px
+            self.area_layer.edge_width = self._ring_width_m
         finally:
             self._writing_layers = False
         if self.gestures is not None:
@@ -424,7 +483,8 @@ class CountingWidget(Container):
                 return self.session
             self.session.close()
             self.session = None
-        session = CountingSession.open(self.package.surface, counter, self.package.directory)
+        session = CountingSession.open(self.package.surface, counter, self.package.directory,
+                                       sidecar_in_background=True)
         self.session = session
         self.gestures = Gestures(session)
         self.counter_edit.enabled = False
@@ -441,6 +501,15 @@ class CountingWidget(Container):
         return session
 
     def _ensure_layers(self):
+        self._adding_layers = True           # napari selects each new layer: not ours to fight
+        try:
+            self._add_layers()
+        finally:
+            self._adding_layers = False
+        self._select_marks_only()
+        self._show_help()
+
+    def _add_layers(self):
         if self.marks_layer is None:
             self.marks_layer = self._viewer.add_points(
                 np.empty((0, 2)), name=MARKS_LAYER, size=1.0, face_color=[0, 0, 0, 0],
@@ -462,55 +531,107 @@ class CountingWidget(Container):
             # The marks on top, so the mouse reaches them first.
             self._viewer.layers.move(self._viewer.layers.index(self.marks_layer),
                                      len(self._viewer.layers))
-        self._viewer.layers.selection.select_only(self.marks_layer)
-        self.marks_layer.help = HELP_TEXT
 
-    def _refresh(self):
-        """Copy the session's marks, the selection, the guides and the area into the layers."""
+    @contextlib.contextmanager
+    def _batched(self, layer):
+        """Write a layer of ours with napari's events held, then redraw it once.
+
+        Held: the layer's data events (the viewer would re-measure every layer's extent and
+        check its dims twice per setter, and our guard would take the write for napari's
+        own tools), its refreshes (each setter re-slices and re-uploads every point) and
+        its colour events (each would upload the points again). One ``refresh`` at the end
+        slices, uploads and redraws once.
+        """
+        self._writing_layers = True
+        try:
+            with contextlib.ExitStack() as stack:
+                stack.enter_context(layer.events.data.blocker())
+                stack.enter_context(layer._block_refresh())
+                for name in ("border_color", "face_color", "border_width", "edge_width"):
+                    emitter = getattr(layer.events, name, None)
+                    if emitter is not None:
+                        stack.enter_context(emitter.blocker())
+                border = getattr(layer, "_border", None)
+                if border is not None:
+                    stack.enter_context(border.events.blocker_all())
+                yield layer
+        finally:
+            self._writing_layers = False
+        layer.refresh(**_CHEAP_REFRESH if layer is self.guide_layer else {})
+
+    def _refresh(self, *, rewrite=False):
+        """Copy the session's marks, the selection, the guides and the area into the layers.
+
+        Only what changed is written (one new mark: one row more, its id text alone
+        formatted; a move: the positions; a new selection: the colours), in one redraw
+        (:meth:`_batched`). ``rewrite=True`` rewrites everything (after napari's own tools
+        touched the layer).
+        """
         if self.marks_layer is None or self.session is None:
             return
         self.gestures.forget_missing_selection()
         marks = self.session.marks
         selected = self.gestures.selected_id
         smallest = self.session.surface.min_countable_diameter_m
-        self._writing_layers = True
         layer = self.marks_layer
-        try:
-            # One redraw for the whole update: each setter would otherwise re-slice and
-            # re-upload all the points (about 4x the work with 3000 marks).
-            if marks:
-                ids = np.fromiter((m.mark_id for m in marks), dtype=np.int64, count=len(marks))
-                xyd = np.array([(m.y_m, m.x_m, m.diameter_m) for m in marks])
-                colours = np.tile(np.array(MARK_COLOUR), (len(marks), 1))
-                colours[xyd[:, 2] < smallest] = SMALL_MARK_COLOUR
-                colours[ids == (selected if selected is not None else -1)] = SELECTED_COLOUR
-            else:
-                ids, xyd = np.empty(0, dtype=np.int64), np.empty((0, 3))
-            layer.data = xyd[:, :2]          # re-slices: the styles below see the new points
-            with layer._block_refresh():
-                layer.features = {"mark_id": ids}
-                if marks:
-                    layer.size = xyd[:, 2]
-                    layer.border_color = colours
-                layer.text.visible = bool(self.ids_check.value)
+        n = len(marks)
+        ids = np.fromiter((m.mark_id for m in marks), dtype=np.int64, count=n)
+        yxd = np.array([(m.y_m, m.x_m, m.diameter_m) for m in marks]).reshape(n, 3)
+        colours = np.tile(np.asarray(MARK_COLOUR, dtype=np.float32), (n, 1))
+        colours[yxd[:, 2] < smallest] = SMALL_MARK_COLOUR
+        colours[ids == (selected if selected is not None else -1)] = SELECTED_COLOUR
+        shown = self._shown if not rewrite and self._shown is not None \
+            and len(layer.data) == len(self._shown["ids"]) else None
+        show_ids = bool(self.ids_check.value)
+        with self._batched(layer):
+            same_ids = shown is not None and np.array_equal(ids, shown["ids"])
+            one_more = (shown is not None and n == len(shown["ids"]) + 1
+                        and np.array_equal(ids[:-1], shown["ids"]))
+            if shown is None or not np.array_equal(yxd[:, :2], shown["yx"]):
+                if one_more:
+                    # The new row takes the defaults: its id alone is formatted for the text.
+                    layer.feature_defaults = {"mark_id": int(ids[-1])}
+                layer.data = yxd[:, :2]
+                layer.set_view_slice()          # the text and styles below index the new points
+                if not (same_ids or one_more):
+                    layer.features = {"mark_id": ids}
+            if n and (shown is None or not np.array_equal(yxd[:, 2], shown["d"])):
+                layer.size = yxd[:, 2]
+            if n and (shown is None or not same_ids or self._ring_width_m != shown["ring"]):
+                layer.border_width = self._ring_width_m
+            if n and (shown is None or not np.array_equal(colours, shown["colours"])):
+                layer.border_color = colours
+            if layer.text.visible != show_ids:
+                layer.text.visible = show_ids
+            if layer.selected_data:
                 layer.selected_data = set()
-            layer.refresh()
-            polygon = self.session.area_polygon_m
-            shapes = [np.array([(y, x) for x, y in polygon])] if polygon else []
-            if len(self.area_layer.data) != len(shapes) or (
-                    shapes and not np.array_equal(self.area_layer.data[0], shapes[0])):
-                self.area_layer.data = []
-                if shapes:
-                    self.area_layer.add_polygons(shapes, edge_color=[AREA_COLOUR],
-                                                 face_color=[0, 0, 0, 0])
-        finally:
-            self._writing_layers = False
+        self._shown = {"ids": ids, "yx": yxd[:, :2].copy(), "d": yxd[:, 2].copy(),
+                       "colours": colours, "ring": self._ring_width_m}
+        self._refresh_area()
         self._refresh_guides()
         self.undo_button.enabled = self.session.can_undo
         self.redo_button.enabled = self.session.can_redo
         self.delete_button.enabled = selected is not None
         self._update_count()
         self._panel_timer.start()          # the table and the plots follow when idle
+
+    def _refresh_area(self):
+        """The counting-area polygon into its Shapes layer (``(y, x)``), edges RING_WIDTH_PX wide."""
+        polygon = self.session.area_polygon_m
+        shapes = [np.array([(y, x) for x, y in polygon])] if polygon else []
+        layer = self.area_layer
+        if len(layer.data) == len(shapes) and all(
+                np.array_equal(a, b) for a, b in zip(layer.data, shapes)):
+            return
+        self._writing_layers = True
+        try:
+            layer.data = []
+            if shapes:
+                layer.add_polygons(shapes, edge_width=self._ring_width_m,
+                                   edge_color=[AREA_COLOUR], face_color=[0, 0, 0, 0])
+                layer.selected_data = set()
+        finally:
+            self._writing_layers = False
 
     def _refresh_guides(self):
         if self.guide_layer is None or self.gestures is None:
@@ -527,17 +648,15 @@ class CountingWidget(Container):
             pts.append(g.preview[:2])
             sizes.append(g.preview[2])
         data = np.array([(y, x) for x, y in pts]) if pts else np.empty((0, 2))
-        key = (data.tobytes(), tuple(sizes))
-        if key != getattr(self, "_guide_key", None):
+        key = (data.tobytes(), tuple(sizes), self._ring_width_m)
+        if key != self._guide_key:
             self._guide_key = key
-            self._writing_layers = True
-            layer = self.guide_layer
-            try:
+            with self._batched(self.guide_layer) as layer:
                 layer.data = data
                 if pts:
+                    layer.set_view_slice()
                     layer.size = np.array(sizes)
-            finally:
-                self._writing_layers = False
+                    layer.border_width = self._ring_width_m
         self._update_readout()
 
     def _update_readout(self):
@@ -555,7 +674,7 @@ class CountingWidget(Container):
         warning = zoom_warning(self.package.surface.min_countable_diameter_m,
                                self._screen_px_per_m())
         self.readout_label.value = "; ".join(parts) + (f"\n{warning}" if warning else "")
-        self.readout_label.native.setStyleSheet("color: #ff9a3c" if warning else "")
+        _set_style(self.readout_label, "color: #ff9a3c" if warning else "")
 
     def _update_count(self):
         s = self.session
@@ -714,10 +833,10 @@ class CountingWidget(Container):
         if self.gestures is not None:
             self.gestures.set_tool(tool)
         if self.marks_layer is not None:
-            self._viewer.layers.selection.select_only(self.marks_layer)
+            self._select_marks_only()
             self.marks_layer.mode = "pan_zoom"
             self.marks_layer.mouse_pan = tool == "pan"
-            self.marks_layer.help = HELP_TEXT
+            self._show_help()
         self._refresh_guides()
         self._save_ui_state()
         self._report(f"tool: {TOOLS[tool]}")
@@ -894,6 +1013,12 @@ class CountingWidget(Container):
         path, _ = QFileDialog.getSaveFileName(self.native, f"Export {suffix}", default)
         if path:
             self.export(path)
+
+
+def _set_style(label, style):
+    """Set a label's style sheet only when it changes (Qt re-polishes on every call, ~5 ms)."""
+    if label.native.styleSheet() != style:
+        label.native.setStyleSheet(style)
 
 
 def _show_scale_bar(viewer):

@@ -42,6 +42,7 @@ import hashlib
 import json
 import math
 import re
+import threading
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -223,10 +224,16 @@ class CountingSession:
         Monotonic clock in seconds (``time.monotonic``); injectable for tests.
     idle_limit_s : float, keyword-only
         Cap on one gap between actions when adding up the time spent [s].
+    sidecar_in_background : bool, keyword-only
+        Write the session sidecar on a background thread (:class:`LatestTextWriter`),
+        so that a change returns once its counts file is on disk; the sidecar follows
+        within milliseconds, atomically, and :meth:`flush` or :meth:`close` wait for
+        it. The counts file is always written before a change returns. Default: both
+        files before returning.
     """
 
     def __init__(self, surface, counter, directory, *, clock=time.monotonic,
-                 idle_limit_s=DEFAULT_IDLE_LIMIT_S):
+                 idle_limit_s=DEFAULT_IDLE_LIMIT_S, sidecar_in_background=False):
         self.surface = surface
         self.counter = validate_counter_name(counter)
         self.directory = Path(directory)
@@ -248,13 +255,16 @@ class CountingSession:
         self._area_polygon_m: tuple[tuple[float, float], ...] | None = None
         self._ui: dict = {}
         self._lock: SessionLock | None = None
+        self._sidecar_writer = LatestTextWriter(self.session_path) if sidecar_in_background else None
+        self._line_cache: dict[int, tuple[Mark, str, str]] = {}
+        self._step_cache: dict[int, tuple[tuple, str]] = {}
         self.history_note = ""
         """Why the undo history of an earlier sitting was not restored ("" if it was, or none)."""
 
     # ------------------------------------------------------------------ opening
     @classmethod
     def open(cls, surface, counter, directory, *, clock=time.monotonic,
-             idle_limit_s=DEFAULT_IDLE_LIMIT_S, lock=True):
+             idle_limit_s=DEFAULT_IDLE_LIMIT_S, lock=True, sidecar_in_background=False):
         """Start a new session, or resume the one saved in `directory` for `counter`.
 
         A new session writes an empty counts file at once, so the file exists from
@@ -275,7 +285,8 @@ class CountingSession:
             window of this one); an existing counts file that does not parse, belongs to
             another surface or counter; an unreadable session sidecar.
         """
-        session = cls(surface, counter, directory, clock=clock, idle_limit_s=idle_limit_s)
+        session = cls(surface, counter, directory, clock=clock, idle_limit_s=idle_limit_s,
+                      sidecar_in_background=sidecar_in_background)
         if lock:
             session._lock = SessionLock(session.directory, session.counter)
         try:
@@ -283,6 +294,7 @@ class CountingSession:
                 session._load()
             session._save()
         except BaseException:
+            session._stop_writer()
             session.release_lock()
             raise
         return session
@@ -584,11 +596,26 @@ class CountingSession:
         self._tick()
 
     def close(self) -> None:
-        """Add the time since the last action, save the sidecar and release the lock (idempotent)."""
+        """Add the time since the last action, save the sidecar (waiting for it) and release
+        the lock (idempotent)."""
         self._tick()
-        if self._lock is None or self._lock.held:
-            self._save_sidecar()
-        self.release_lock()
+        try:
+            if self._lock is None or self._lock.held:
+                self._save_sidecar()
+            self.flush()
+        finally:
+            self._stop_writer()
+            self.release_lock()
+
+    def flush(self) -> None:
+        """Wait until the sidecar written in the background is on disk; raise its write's
+        error (a :class:`UserError`, e.g. disk full), if any. Nothing to wait for otherwise."""
+        if self._sidecar_writer is not None:
+            self._sidecar_writer.flush()
+
+    def _stop_writer(self):
+        if self._sidecar_writer is not None:
+            self._sidecar_writer.stop()
 
     def release_lock(self) -> None:
         """Give the counter's lock back (idempotent); the session should not be changed after."""
@@ -631,18 +658,36 @@ class CountingSession:
         columns, order and ``%.6f`` floats; tested equal), from one cached line per mark:
         with thousands of marks, formatting only the changed one keeps a save in
         milliseconds (pandas takes ~80 ms for 3000 rows)."""
-        cache = self.__dict__.setdefault("_line_cache", {})
-        lines = [_COUNTS_HEADER]
+        return "\n".join([_COUNTS_HEADER] + [c[1] for c in self._cached_lines()]) + "\n"
+
+    def _cached_lines(self):
+        """``(mark, counts line, digest line)`` of every mark in mark_id order; a line is
+        formatted once per mark version (a :class:`Mark` is frozen: a change is a new object)."""
+        cache = self._line_cache
+        out = []
         for mark_id in sorted(self._marks):
             mark = self._marks[mark_id]
             cached = cache.get(mark_id)
             if cached is None or cached[0] is not mark:
-                cached = (mark, self._counts_line(mark))
+                cached = (mark, self._counts_line(mark), _digest_line(mark))
                 cache[mark_id] = cached
-            lines.append(cached[1])
-        for gone in set(cache) - set(self._marks):
-            del cache[gone]
-        return "\n".join(lines) + "\n"
+            out.append(cached)
+        if len(cache) > len(out):
+            for gone in set(cache) - set(self._marks):
+                del cache[gone]
+        return out
+
+    def _steps_json(self, steps):
+        """The JSON of undo/redo steps, each serialised once (steps are never changed)."""
+        cache = self._step_cache
+        texts = []
+        for step in steps:
+            cached = cache.get(id(step))
+            if cached is None or cached[0] is not step:
+                cached = (step, json.dumps(_step_to_json(step), separators=(",", ":")))
+                cache[id(step)] = cached
+            texts.append(cached[1])
+        return "[" + ",".join(texts) + "]"
 
     def _counts_line(self, m) -> str:
         conf = "" if m.confidence is None else f"{m.confidence:.6f}"
@@ -666,13 +711,20 @@ class CountingSession:
             "area_polygon_m": None if self._area_polygon_m is None
             else [list(v) for v in self._area_polygon_m],
             "ui": self._ui,
-            "history": {
-                "marks_digest": _marks_digest(self._marks.values()),
-                "undo": [_step_to_json(step) for step in self._undo[-keep:]],
-                "redo": [_step_to_json(step) for step in self._redo[-keep:]],
-            },
         }
-        ctem_io.atomic_write_text(self.session_path, json.dumps(info, separators=(",", ":")) + "\n")
+        undo, redo = self._undo[-keep:], self._redo[-keep:]
+        if len(self._step_cache) > 2 * (len(undo) + len(redo)) + 16:
+            live = {id(step) for step in undo + redo}
+            self._step_cache = {k: v for k, v in self._step_cache.items() if k in live}
+        digest = hashlib.sha256("\n".join(c[2] for c in self._cached_lines()).encode()).hexdigest()
+        # The same JSON as json.dumps(info | {"history": {...}}), from the cached steps.
+        text = (json.dumps(info, separators=(",", ":"))[:-1]
+                + f',"history":{{"marks_digest":"{digest}","undo":{self._steps_json(undo)},'
+                  f'"redo":{self._steps_json(redo)}}}}}\n')
+        if self._sidecar_writer is not None:
+            self._sidecar_writer.submit(text)
+        else:
+            ctem_io.atomic_write_text(self.session_path, text)
 
     def _checked_position(self, x_m, y_m):
         x_m, y_m = float(x_m), float(y_m)
@@ -746,13 +798,89 @@ def _csv_field(text) -> str:
     return text
 
 
+def _digest_line(m) -> str:
+    """One mark as the digest reads it: as the counts file stores it (floats to 6 decimals)."""
+    return (f"{m.mark_id},{m.x_m:.6f},{m.y_m:.6f},{m.diameter_m:.6f},"
+            f"{'' if m.confidence is None else f'{m.confidence:.6f}'},{m.crater_class or ''}")
+
+
 def _marks_digest(marks) -> str:
     """SHA-256 of the marks as the counts file stores them (floats to 6 decimals), by id."""
-    text = "\n".join(
-        f"{m.mark_id},{m.x_m:.6f},{m.y_m:.6f},{m.diameter_m:.6f},"
-        f"{'' if m.confidence is None else f'{m.confidence:.6f}'},{m.crater_class or ''}"
-        for m in sorted(marks, key=lambda m: m.mark_id))
+    text = "\n".join(_digest_line(m) for m in sorted(marks, key=lambda m: m.mark_id))
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+class LatestTextWriter:
+    """Writes text to one file on a background thread, atomically, the latest text first.
+
+    :meth:`submit` returns at once; the thread writes the most recent text submitted
+    (texts submitted while a write runs replace each other: only the newest is written
+    next), each write through :func:`ctem.io.atomic_write_text`, so the file always holds
+    a whole earlier or later version. :meth:`flush` waits until the newest text is on disk.
+    An error of a write (e.g. a :class:`UserError` for a full disk) is raised by the next
+    :meth:`submit` or :meth:`flush`, so it is never lost silently.
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self._cond = threading.Condition()
+        self._pending = None
+        self._busy = False
+        self._error = None
+        self._stopping = False
+        self._thread = None
+
+    def submit(self, text: str) -> None:
+        """Queue `text` as the next content of the file (replacing a queued one)."""
+        with self._cond:
+            self._raise_error()
+            self._pending = text
+            if self._thread is None or not self._thread.is_alive():
+                self._stopping = False
+                self._thread = threading.Thread(target=self._run, name=f"write {self.path.name}",
+                                                daemon=True)
+                self._thread.start()
+            self._cond.notify_all()
+
+    def flush(self) -> None:
+        """Wait until every submitted text is written; raise a write's error, if any."""
+        with self._cond:
+            while self._pending is not None or self._busy:
+                self._cond.wait()
+            self._raise_error()
+
+    def stop(self) -> None:
+        """Write what is queued, then end the thread (a later :meth:`submit` starts one)."""
+        with self._cond:
+            self._stopping = True
+            self._cond.notify_all()
+        if self._thread is not None:
+            self._thread.join()
+
+    def _raise_error(self):
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+    def _run(self):
+        while True:
+            with self._cond:
+                while self._pending is None and not self._stopping:
+                    self._cond.wait()
+                if self._pending is None:
+                    return
+                text, self._pending = self._pending, None
+                self._busy = True
+            error = None
+            try:
+                ctem_io.atomic_write_text(self.path, text)
+            except BaseException as exc:      # handed to the caller by submit/flush
+                error = exc
+            with self._cond:
+                self._busy = False
+                if error is not None:
+                    self._error = error
+                self._cond.notify_all()
 
 
 def _step_to_json(step):

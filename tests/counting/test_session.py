@@ -424,3 +424,70 @@ def test_the_fast_counts_writer_equals_ctem_io_write_counts(tmp_path):
     assert s.counts_path.read_bytes() == (tmp_path / "ref.csv").read_bytes()
     assert ctem_io.read_counts(s.counts_path)["surface_id"].tolist() == ['odd,"id"'] * 2
     s.close()
+
+
+def test_the_sidecar_from_cached_steps_is_the_plain_json_of_the_history(tmp_path):
+    """The sidecar assembled from cached step texts and cached digest lines holds what a
+    json.dumps of the whole history gives, after every kind of change."""
+    from counting.session import _marks_digest, _step_to_json
+
+    s = CountingSession.open(SURFACE, "xena", tmp_path)
+    for k in range(6):
+        s.add(10.0 * k, 20.0, 100.0 + k, confidence=0.5 if k % 2 else None)
+    s.move(2, 300.0, 310.0)
+    s.set_class(3, "fresh")
+    s.delete(4)
+    s.undo()
+    s.undo()
+    s.redo()
+    s.set_ui_state({"tool": "edit"})
+    info = json.loads(s.session_path.read_text())
+    assert info["history"] == {"marks_digest": _marks_digest(s.marks),
+                               "undo": [_step_to_json(st) for st in s._undo],
+                               "redo": [_step_to_json(st) for st in s._redo]}
+    assert info["ui"] == {"tool": "edit"} and info["num_marks"] == 6
+    s.close()
+    r = CountingSession.open(SURFACE, "xena", tmp_path)      # the digest fits: history kept
+    assert r.history_note == "" and r.can_undo and r.can_redo
+    r.close()
+
+
+def test_a_sidecar_written_in_the_background_is_complete_after_flush_and_close(tmp_path):
+    s = CountingSession.open(SURFACE, "yves", tmp_path, sidecar_in_background=True)
+    for k in range(40):
+        s.add(5.0 * k, 7.0, 100.0)
+        assert len(ctem_io.read_counts(s.counts_path)) == k + 1     # counts: before add returns
+    s.flush()
+    info = json.loads(s.session_path.read_text())
+    assert info["num_marks"] == 40 and info["next_mark_id"] == 41
+    s.delete(40)
+    s.close()                                                       # waits for the last write
+    assert json.loads(s.session_path.read_text())["num_marks"] == 39
+    r = CountingSession.open(SURFACE, "yves", tmp_path)
+    assert r.history_note == "" and r.can_undo and len(r) == 39
+    r.undo()
+    assert len(r) == 40
+    r.close()
+
+
+def test_a_failed_background_write_is_raised_not_lost(tmp_path, monkeypatch):
+    import counting.session as session_module
+
+    s = CountingSession.open(SURFACE, "zoe", tmp_path, sidecar_in_background=True)
+    s.flush()
+    real = session_module.ctem_io.atomic_write_text
+
+    def failing(path, text):
+        if path == s.session_path:
+            raise UserError(f"disk full writing {path}")
+        real(path, text)
+
+    monkeypatch.setattr(session_module.ctem_io, "atomic_write_text", failing)
+    s.add(100.0, 100.0, 100.0)                  # the counts file is written; the sidecar fails
+    assert len(ctem_io.read_counts(s.counts_path)) == 1
+    with pytest.raises(UserError, match="disk full writing .*counts-zoe.session.json"):
+        s.flush()
+    monkeypatch.setattr(session_module.ctem_io, "atomic_write_text", real)
+    s.add(200.0, 200.0, 100.0)
+    s.close()
+    assert json.loads(s.session_path.read_text())["num_marks"] == 2

@@ -393,13 +393,15 @@ def test_napari_point_tools_and_the_trash_lose_no_mark(counting, qtbot):
     # straight back, and marking and saving go on.
     viewer.layers.selection.active = layer
     viewer.layers.remove_selected()
-    assert MARKS_LAYER in viewer.layers and viewer.layers.selection.active is layer
+    assert MARKS_LAYER in viewer.layers
+    qtbot.waitUntil(lambda: viewer.layers.selection.active is layer, timeout=1000)
     assert "cannot be removed while you count" in widget.status_label.value
     drag(layer, (600.0, 600.0), (600.0, 660.0))
     assert len(saved(widget)) == 2 and len(layer.data) == 2
     # Another layer cannot take the mouse away from the marks.
     viewer.layers.selection.active = viewer.layers[HILLSHADE_LAYER]
-    assert viewer.layers.selection.active is layer
+    qtbot.waitUntil(lambda: viewer.layers.selection.active is layer, timeout=1000)
+    assert _qt_selected_layer_names(viewer) == [MARKS_LAYER]
     # Only what means something to a counter in napari's layer controls.
     controls = viewer.window._qt_viewer.controls.widgets[layer]
     for name in ("_symbol_combobox_control", "_current_size_slider_control", "_face_color_control"):
@@ -505,3 +507,161 @@ def test_counter_keys_rings_table_panel_and_exports(counting, tmp_path, qtbot):
     # Exports: .scc with the counting area.
     out = widget.export(tmp_path / "t.scc")
     assert "Total_area = 1.6384 <km^2>" in out.read_text()
+
+
+# ------------------------------------------------------------------ issue 17: what was left
+def _layer_matches_session(layer, widget):
+    """The marks layer shows exactly the session's marks: positions, sizes, ids, texts, colours."""
+    from counting._widget import MARK_COLOUR, SELECTED_COLOUR, SMALL_MARK_COLOUR
+
+    marks = widget.session.marks
+    np.testing.assert_allclose(layer.data, [(m.y_m, m.x_m) for m in marks] or np.empty((0, 2)))
+    np.testing.assert_allclose(layer.size, [m.diameter_m for m in marks])
+    assert list(layer.features["mark_id"]) == [m.mark_id for m in marks]
+    assert [str(t) for t in layer.text.values] == [str(m.mark_id) for m in marks]
+    smallest = widget.session.surface.min_countable_diameter_m
+    expected = [SELECTED_COLOUR if m.mark_id == widget.selected_id else
+                SMALL_MARK_COLOUR if m.diameter_m < smallest else MARK_COLOUR for m in marks]
+    np.testing.assert_allclose(layer.border_color, np.array(expected).reshape(-1, 4), atol=1e-6)
+
+
+def test_incremental_layer_writes_keep_the_layer_equal_to_the_session(counting, qtbot):
+    """Adds append one row, moves and selections rewrite only what changed; every path
+    (add, move, resize, delete in the middle, undo, redo, napari's own edit) ends equal."""
+    viewer, widget = counting
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("drag")
+    for k, (y, x, r) in enumerate(((200.0, 200.0, 80.0), (600.0, 900.0, 30.0),
+                                   (1000.0, 400.0, 120.0), (300.0, 1000.0, 60.0))):
+        drag(layer, (y, x), (y, x + r))
+        _layer_matches_session(layer, widget)
+    widget.select(2)                                           # a middle mark: then delete it
+    widget.delete_selected()
+    _layer_matches_session(layer, widget)
+    assert list(layer.features["mark_id"]) == [1, 3, 4]
+    widget.undo()                                              # back in the middle
+    _layer_matches_session(layer, widget)
+    widget.set_tool("edit")
+    drag(layer, (1000.0, 400.0), (1050.0, 450.0))              # move mark 3
+    _layer_matches_session(layer, widget)
+    widget.redo()                                              # nothing to redo after a move
+    widget.undo()
+    _layer_matches_session(layer, widget)
+    # Ring widths follow the zoom for marks made after a zoom too.
+    viewer.camera.zoom = 3.0
+    widget.set_tool("drag")
+    drag(layer, (700.0, 700.0), (700.0, 740.0))
+    from counting._widget import RING_WIDTH_PX
+
+    assert np.allclose(layer.border_width, RING_WIDTH_PX / 3.0)
+    _layer_matches_session(layer, widget)
+    # The table follows by inserts and removals, in id order, once the counter pauses.
+    qtbot.waitUntil(lambda: widget.table.model.rowCount() == 5, timeout=5000)
+    assert [m.mark_id for m in widget.table.model.marks] == [1, 2, 3, 4, 5]
+    widget.session.delete(1)
+    widget.update_panel()
+    assert [m.mark_id for m in widget.table.model.marks] == [2, 3, 4, 5]
+    assert widget.table.model.rows[0][0][0] == "2"
+
+
+def _blue_pixels(img, rows, cols):
+    """How many pixels of the screenshot block look like the area's blue edge."""
+    block = img[rows, cols, :3].astype(int)
+    return int(((block[..., 2] - block[..., 0]) > 60).sum())
+
+
+def test_the_counting_area_draws_every_edge_at_constant_screen_width(counting, qtbot):
+    """The polygon's vertices reach the Shapes layer as (y, x), and all four edges of a
+    rectangle are drawn RING_WIDTH_PX wide on screen at the zoom it was drawn at (the
+    polygon used to get napari's default 1 m edge, a fraction of a screen pixel on a
+    zoomed-out view, and only some edges showed)."""
+    from counting._widget import AREA_LAYER, RING_WIDTH_PX
+
+    viewer, widget = counting
+    viewer.window._qt_window.resize(1600, 1000)
+    viewer.window._qt_window.show()
+    qtbot.wait(20)
+    size = viewer.window._qt_viewer.canvas.native.size()
+    cy, cx = 500.0, 625.0
+    z = min(0.4, 0.8 * min(size.width() / 950.0, size.height() / 800.0))   # all in view
+    viewer.camera.center = (cy, cx)
+    viewer.camera.zoom = z
+    layer = viewer.layers[MARKS_LAYER]
+    widget.set_tool("area")
+    corners_yx = ((100.0, 150.0), (100.0, 1100.0), (900.0, 1100.0), (900.0, 150.0))
+    for y, x in corners_yx:
+        click(layer, y, x)
+    press_key(layer, "Enter")
+    area = viewer.layers[AREA_LAYER]
+    assert widget.session.area_polygon_m == tuple((x, y) for y, x in corners_yx)
+    np.testing.assert_allclose(area.data[0], corners_yx)
+    assert area.shape_type == ["polygon"]
+    assert area.edge_width[0] * z == pytest.approx(RING_WIDTH_PX)
+    qtbot.wait(50)
+    img = viewer.screenshot(canvas_only=True, flash=False)
+    h, w = img.shape[:2]
+    assert (h, w) == (size.height(), size.width())
+
+    def screen(y, x):
+        return int(round(h / 2 + (y - cy) * z)), int(round(w / 2 + (x - cx) * z))
+
+    (top, left), (bottom, right) = screen(100.0, 150.0), screen(900.0, 1100.0)
+    mid_r, mid_c = (top + bottom) // 2, (left + right) // 2
+    for name, rows, cols in (("top", slice(top - 3, top + 4), slice(mid_c - 20, mid_c + 20)),
+                             ("bottom", slice(bottom - 3, bottom + 4), slice(mid_c - 20, mid_c + 20)),
+                             ("left", slice(mid_r - 20, mid_r + 20), slice(left - 3, left + 4)),
+                             ("right", slice(mid_r - 20, mid_r + 20), slice(right - 3, right + 4))):
+        assert _blue_pixels(img, rows, cols) >= 40, name       # 40 px along, >= 1 px across
+
+
+def _qt_selected_layer_names(viewer):
+    view = viewer.window._qt_viewer.layers
+    return sorted(index.data() for index in view.selectionModel().selectedRows())
+
+
+def test_only_the_marks_layer_is_selected_after_setup_and_resume(make_napari_viewer, package, qtbot):
+    """napari highlights the selected layers in its list: the marks layer alone, never
+    the guide or the counting area, in the model and in the Qt list, after a start, a
+    resume, the trash button and a click on another layer."""
+    viewer, widget = open_in_viewer(package, counter="sel", viewer=make_napari_viewer())
+    qtbot.wait(20)
+    for _ in range(2):
+        assert [lay.name for lay in viewer.layers.selection] == [MARKS_LAYER]
+        assert viewer.layers.selection.active is viewer.layers[MARKS_LAYER]
+        assert _qt_selected_layer_names(viewer) == [MARKS_LAYER]
+        layer = viewer.layers[MARKS_LAYER]
+        widget.set_tool("drag")
+        drag(layer, (300.0, 300.0), (300.0, 350.0))
+        viewer.layers.selection.active = viewer.layers[GUIDE_LAYER]   # a click in the list
+        qtbot.wait(20)
+        assert _qt_selected_layer_names(viewer) == [MARKS_LAYER]
+        viewer.layers.remove_selected()                                 # the trash button
+        qtbot.wait(20)
+        assert _qt_selected_layer_names(viewer) == [MARKS_LAYER]
+        widget.release()
+        viewer, widget = open_in_viewer(package, counter="sel", viewer=make_napari_viewer())
+        qtbot.wait(20)
+    assert len(widget.session) == 2
+    widget.release()
+
+
+def test_napari_points_help_never_reaches_the_status_bar(counting, qtbot):
+    """The status bar's help shows the plugin's keys, not napari's point tools, after a
+    start, a tool change and napari's own mode switch."""
+    from counting._widget import HELP_TEXT
+
+    viewer, widget = counting
+    status_bar = viewer.window._qt_window.statusBar()
+    layer = viewer.layers[MARKS_LAYER]
+
+    def shown():
+        return viewer.help, status_bar._help.text() if hasattr(status_bar, "_help") else viewer.help
+
+    assert shown() == (HELP_TEXT, HELP_TEXT)
+    for action in (lambda: widget.set_tool("edit"), lambda: setattr(layer, "mode", "add"),
+                   lambda: setattr(layer, "mode", "select"), lambda: widget.set_tool("pan"),
+                   viewer.update_status_from_cursor):
+        action()
+        qtbot.wait(5)
+        assert shown() == (HELP_TEXT, HELP_TEXT)
+        assert "for add points" not in layer.help and "transform" not in viewer.help
