@@ -33,7 +33,7 @@ from counting._reader import ELEVATION_LAYER, HILLSHADE_LAYER, METADATA_KEY, pac
 from counting.gestures import TOOLS, Change, Gestures, preview_size_text, zoom_warning
 from counting.hillshade import HillshadeRenderer, contrast_limits
 from counting.io import export_counts, export_diam, export_scc, load_package
-from counting.session import CRATER_CLASSES, CountingSession
+from counting.session import CRATER_CLASSES, CountingSession, min_countable_diameter_m
 from counting.units import format_area, format_length
 from ctem.errors import UserError
 
@@ -283,7 +283,7 @@ class CountingWidget(Container):
         self._renderer = HillshadeRenderer(package.elevation_m, s.pixel_size_m, periodic=s.periodic)
         self.package_label.value = (f"{s.surface_id}: {s.shape[0]} x {s.shape[1]} px of "
                                     f"{format_length(s.pixel_size_m)}; smallest countable "
-                                    f"{format_length(s.min_countable_diameter_m)}")
+                                    f"{format_length(min_countable_diameter_m(s))}")
         _show_scale_bar(self._viewer)
         self.update_shading()
         self._viewer.reset_view()
@@ -572,7 +572,7 @@ class CountingWidget(Container):
         self.gestures.forget_missing_selection()
         marks = self.session.marks
         selected = self.gestures.selected_id
-        smallest = self.session.surface.min_countable_diameter_m
+        smallest = self.session.min_countable_diameter_m
         layer = self.marks_layer
         n = len(marks)
         ids = np.fromiter((m.mark_id for m in marks), dtype=np.int64, count=n)
@@ -640,7 +640,7 @@ class CountingWidget(Container):
         pts, sizes = [], []
         if g.cursor_m is not None and g.tool in ("rim", "drag") and g.preview is None:
             pts.append(g.cursor_m)
-            sizes.append(self.session.surface.min_countable_diameter_m)
+            sizes.append(self.session.min_countable_diameter_m)
         for xy in g.rim_points_m + g.area_vertices_m:
             pts.append(xy)
             sizes.append(2.0 * self._pixel_size_m)
@@ -670,8 +670,8 @@ class CountingWidget(Container):
         size = preview_size_text(g.preview) if g is not None else ""
         if size:
             parts.append(size)
-        parts.append(f"guide ring: {format_length(self.package.surface.min_countable_diameter_m)}")
-        warning = zoom_warning(self.package.surface.min_countable_diameter_m,
+        parts.append(f"guide ring: {format_length(min_countable_diameter_m(self.package.surface))}")
+        warning = zoom_warning(min_countable_diameter_m(self.package.surface),
                                self._screen_px_per_m())
         self.readout_label.value = "; ".join(parts) + (f"\n{warning}" if warning else "")
         _set_style(self.readout_label, "color: #ff9a3c" if warning else "")
@@ -874,7 +874,7 @@ class CountingWidget(Container):
             d = mark.diameter_m
             if self.session.is_below_smallest(d):
                 self._report(f"mark {mark.mark_id}: D = {format_length(d)} is below the smallest "
-                             f"countable size {format_length(self.session.surface.min_countable_diameter_m)}"
+                             f"countable size {format_length(self.session.min_countable_diameter_m)}"
                              " (kept; undo with Ctrl-Z)", warning=True)
             else:
                 self._report(f"mark {mark.mark_id}: D = {format_length(d)} saved "

@@ -275,7 +275,8 @@ class Gestures:
         """Clamp a vertex onto the surface (the area polygon must lie on it)."""
         s = self.session.surface
         half = s.pixel_size_m / 2.0
-        return (min(max(x, -half), s.width_m - half), min(max(y, -half), s.height_m - half))
+        width_m, height_m = s.side_m
+        return (min(max(x, -half), width_m - half), min(max(y, -half), height_m - half))
 
 
 def preview_size_text(preview) -> str:

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from counting.session import SurfaceInfo
 from ctem import io as ctem_io
 from ctem.errors import UserError
 
@@ -40,7 +39,7 @@ class CountingPackage:
     """The elevation TIFF."""
     elevation_m: np.ndarray
     """Elevation [m], float64 ``(n_rows, n_cols)``."""
-    surface: SurfaceInfo
+    surface: ctem_io.SurfaceMeta
     """Surface identity, pixel size, shape, periodicity, smallest countable size."""
     is_package: bool
     """True for a counting package, False for a bare DEM."""
@@ -122,11 +121,11 @@ def load_package(path, *, pixel_size_m=None) -> CountingPackage:
         dem_path, json_path = path, path.parent / "surface.json"
     elevation_m = ctem_io.read_dem(dem_path)
     if json_path.exists():
-        meta = ctem_io.read_surface_json(json_path)
-        if tuple(meta["shape"]) != elevation_m.shape:
-            raise UserError(f"surface.json: {json_path} gives shape {meta['shape']} but "
+        surface = (ctem_io.SurfaceMeta.from_package(path) if path.is_dir()
+                   else ctem_io.SurfaceMeta.read(json_path))
+        if tuple(surface.shape) != elevation_m.shape:
+            raise UserError(f"surface.json: {json_path} gives shape {list(surface.shape)} but "
                             f"{dem_path.name} is {list(elevation_m.shape)}")
-        surface = SurfaceInfo.from_meta(meta)
         is_package = dem_path.name == "dem.tif"
     else:
         if pixel_size_m is None:
@@ -137,8 +136,8 @@ def load_package(path, *, pixel_size_m=None) -> CountingPackage:
         if not (isinstance(pixel_size_m, (int, float)) and math.isfinite(pixel_size_m)
                 and pixel_size_m > 0):
             raise UserError(f"pixel_size_m: must be > 0 (got {pixel_size_m!r})")
-        surface = SurfaceInfo(surface_id=dem_path.stem, pixel_size_m=float(pixel_size_m),
-                              shape=elevation_m.shape, periodic=False)
+        surface = ctem_io.SurfaceMeta(surface_id=dem_path.stem, pixel_size_m=float(pixel_size_m),
+                                      shape=elevation_m.shape, periodic=False)
         is_package = False
     return CountingPackage(directory=dem_path.parent, dem_path=dem_path,
                            elevation_m=elevation_m, surface=surface, is_package=is_package)
@@ -347,9 +346,10 @@ def export_scc(session, path, *, body_radius_m=MOON_RADIUS_M) -> Path:
     path = Path(path)
     s = session.surface
     half = s.pixel_size_m / 2.0
-    boundary = session.area_polygon_m or [(-half, -half), (s.width_m - half, -half),
-                                          (s.width_m - half, s.height_m - half),
-                                          (-half, s.height_m - half)]
+    width_m, height_m = s.side_m
+    boundary = session.area_polygon_m or [(-half, -half), (width_m - half, -half),
+                                          (width_m - half, height_m - half),
+                                          (-half, height_m - half)]
     marks = session.in_area()
     text = scc_text(marks, boundary, session.area_m2, body_radius_m=body_radius_m,
                     comment_lines=_export_comments(session, marks))

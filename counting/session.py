@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from ctem import io as ctem_io
+from ctem.io import SurfaceMeta
 from counting.geometry import points_in_polygon, polygon_area_m2
 from counting.lock import SessionLock
 from ctem.catalog import CLASS_COLUMN, COUNTS_COLUMNS, COUNTS_OPTIONAL, CRATER_CLASSES
@@ -114,66 +115,19 @@ def utc_now_iso() -> str:
     return now.strftime("%Y-%m-%dT%H:%M:%S.") + f"{now.microsecond // 1000:03d}Z"
 
 
-@dataclass(frozen=True, kw_only=True)
-class SurfaceInfo:
-    """What a session needs to know about the counted surface (from ``surface.json``)."""
+def min_countable_diameter_m(surface) -> float:
+    """Smallest countable diameter [m] of `surface` (a :class:`ctem.io.SurfaceMeta`): its
+    ``smallest_counted_diameter_m`` from ``surface.json``, else
+    :data:`DEFAULT_SMALLEST_COUNTED_PX` pixels.
 
-    surface_id: str
-    """Identity of the counted surface, copied into every counts row."""
-    pixel_size_m: float
-    """Grid spacing [m]."""
-    shape: tuple[int, int]
-    """Grid size ``(n_rows, n_cols)`` [px]."""
-    periodic: bool = True
-    """Whether the surface wraps around (mark centres are then wrapped into the grid)."""
-    smallest_counted_diameter_m: float | None = None
-    """Smallest diameter worth counting [m]; ``None``: :data:`DEFAULT_SMALLEST_COUNTED_PX` pixels."""
-
-    def __post_init__(self):
-        if not isinstance(self.surface_id, str) or not self.surface_id:
-            raise UserError(f"surface_id: must be a non-empty string (got {self.surface_id!r})")
-        if not (isinstance(self.pixel_size_m, (int, float)) and math.isfinite(self.pixel_size_m)
-                and self.pixel_size_m > 0):
-            raise UserError(f"pixel_size_m: must be > 0 (got {self.pixel_size_m!r})")
-        if len(self.shape) != 2 or min(self.shape) < 1:
-            raise UserError(f"shape: must be (n_rows, n_cols) >= 1 (got {self.shape!r})")
-        object.__setattr__(self, "shape", (int(self.shape[0]), int(self.shape[1])))
-        sm = self.smallest_counted_diameter_m
-        if sm is not None and not sm > 0:
-            raise UserError(f"smallest_counted_diameter_m: must be > 0 (got {sm!r})")
-
-    @classmethod
-    def from_meta(cls, meta: dict) -> SurfaceInfo:
-        """Build from a validated ``surface.json`` dict (:func:`ctem.io.read_surface_json`)."""
-        return cls(
-            surface_id=meta["surface_id"],
-            pixel_size_m=float(meta["pixel_size_m"]),
-            shape=tuple(meta["shape"]),
-            periodic=bool(meta["periodic"]),
-            smallest_counted_diameter_m=meta.get("smallest_counted_diameter_m"),
-        )
-
-    @property
-    def width_m(self) -> float:
-        """Extent along x (columns) [m]."""
-        return self.shape[1] * self.pixel_size_m
-
-    @property
-    def height_m(self) -> float:
-        """Extent along y (rows) [m]."""
-        return self.shape[0] * self.pixel_size_m
-
-    @property
-    def area_m2(self) -> float:
-        """Counted area [m^2]: the whole grid."""
-        return self.width_m * self.height_m
-
-    @property
-    def min_countable_diameter_m(self) -> float:
-        """Smallest countable diameter [m]: from ``surface.json`` or 10 pixels."""
-        if self.smallest_counted_diameter_m is not None:
-            return float(self.smallest_counted_diameter_m)
-        return DEFAULT_SMALLEST_COUNTED_PX * self.pixel_size_m
+    Examples
+    --------
+    >>> min_countable_diameter_m(SurfaceMeta(surface_id="s", pixel_size_m=2.0, shape=(8, 8)))
+    20.0
+    """
+    if surface.smallest_counted_diameter_m is not None:
+        return float(surface.smallest_counted_diameter_m)
+    return DEFAULT_SMALLEST_COUNTED_PX * surface.pixel_size_m
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -214,8 +168,9 @@ class CountingSession:
 
     Parameters
     ----------
-    surface : SurfaceInfo
-        The counted surface.
+    surface : ctem.io.SurfaceMeta or dict
+        The counted surface (its ``surface.json``; a dict is read with
+        :meth:`SurfaceMeta.from_dict`).
     counter : str
         Counter's name (see :func:`validate_counter_name`).
     directory : path-like
@@ -234,7 +189,7 @@ class CountingSession:
 
     def __init__(self, surface, counter, directory, *, clock=time.monotonic,
                  idle_limit_s=DEFAULT_IDLE_LIMIT_S, sidecar_in_background=False):
-        self.surface = surface
+        self.surface = SurfaceMeta.from_dict(surface, where="surface")
         self.counter = validate_counter_name(counter)
         self.directory = Path(directory)
         self.counts_path = counts_path(self.directory, self.counter)
@@ -437,17 +392,17 @@ class CountingSession:
 
     def is_below_smallest(self, diameter_m) -> bool:
         """Whether a diameter [m] is below the smallest countable size of the surface."""
-        return float(diameter_m) < self.surface.min_countable_diameter_m
+        return float(diameter_m) < self.min_countable_diameter_m
+
+    @property
+    def min_countable_diameter_m(self) -> float:
+        """Smallest countable diameter of the surface [m] (:func:`min_countable_diameter_m`)."""
+        return min_countable_diameter_m(self.surface)
 
     def distance_m(self, x1_m, y1_m, x2_m, y2_m) -> float:
-        """Distance between two positions [m]; minimum-image on a periodic surface."""
-        dx = float(x2_m) - float(x1_m)
-        dy = float(y2_m) - float(y1_m)
-        if self.surface.periodic:
-            w, h = self.surface.width_m, self.surface.height_m
-            dx = (dx + w / 2.0) % w - w / 2.0
-            dy = (dy + h / 2.0) % h - h / 2.0
-        return math.hypot(dx, dy)
+        """Distance between two positions [m]; minimum-image on a periodic surface
+        (:meth:`ctem.io.SurfaceMeta.distance_m`)."""
+        return float(self.surface.distance_m(x1_m, y1_m, x2_m, y2_m))
 
     def find_mark(self, x_m, y_m, *, tolerance_m=0.0):
         """The mark under a position, or ``None``.
@@ -456,15 +411,18 @@ class CountingSession:
         `tolerance_m`; of several, the smallest (so a small crater inside a big one can
         be picked), and of equal sizes the nearest.
         """
-        best, best_score = None, (math.inf, math.inf)
-        for mark in self._marks.values():
-            radius_m = mark.diameter_m / 2.0
-            dist_m = self.distance_m(x_m, y_m, mark.x_m, mark.y_m)
-            if dist_m <= radius_m + tolerance_m:
-                score = (mark.diameter_m, dist_m)
-                if best is None or score < best_score:
-                    best, best_score = mark.mark_id, score
-        return best
+        if not self._marks:
+            return None
+        marks = list(self._marks.values())
+        xyd = np.array([(m.x_m, m.y_m, m.diameter_m) for m in marks])
+        dist_m = self.surface.distance_m(float(x_m), float(y_m), xyd[:, 0], xyd[:, 1])
+        under = np.flatnonzero(dist_m <= xyd[:, 2] / 2.0 + float(tolerance_m))
+        if not under.size:
+            return None
+        # Smallest first, then nearest, then the lowest id (the order of the old loop).
+        ids = np.array([marks[i].mark_id for i in under])
+        best = np.lexsort((ids, dist_m[under], xyd[under, 2]))[0]
+        return int(ids[best])
 
     def neighbour(self, mark_id, step):
         """The mark `step` places after `mark_id` in mark_id order, wrapping; ``None`` if no marks.
@@ -731,20 +689,21 @@ class CountingSession:
         if not (math.isfinite(x_m) and math.isfinite(y_m)):
             raise UserError(f"mark position: x_m and y_m must be finite (got {x_m!r}, {y_m!r})")
         s = self.surface
+        width_m, height_m = s.side_m
         if s.periodic:
-            x_m %= s.width_m
-            y_m %= s.height_m
+            x_m %= width_m
+            y_m %= height_m
         else:
             half_m = s.pixel_size_m / 2.0
-            if not (-half_m <= x_m < s.width_m - half_m and -half_m <= y_m < s.height_m - half_m):
+            if not (-half_m <= x_m < width_m - half_m and -half_m <= y_m < height_m - half_m):
                 raise UserError(
-                    f"mark position: must lie on the image, x_m in [{-half_m}, {s.width_m - half_m}),"
-                    f" y_m in [{-half_m}, {s.height_m - half_m}) (got {x_m:.6g}, {y_m:.6g})")
+                    f"mark position: must lie on the image, x_m in [{-half_m}, {width_m - half_m}),"
+                    f" y_m in [{-half_m}, {height_m - half_m}) (got {x_m:.6g}, {y_m:.6g})")
         return x_m, y_m
 
     def _checked_diameter(self, diameter_m):
         diameter_m = float(diameter_m)
-        largest_m = min(self.surface.width_m, self.surface.height_m)
+        largest_m = min(self.surface.side_m)
         if not (math.isfinite(diameter_m) and 0.0 < diameter_m <= largest_m):
             raise UserError(f"diameter_m: must be > 0 and <= {largest_m:g} m, the surface's "
                             f"side (got {diameter_m!r})")
@@ -758,13 +717,14 @@ class CountingSession:
         if len(pts) < 3:
             raise UserError(f"area_polygon_m: needs at least 3 vertices (got {len(pts)})")
         s = self.surface
+        width_m, height_m = s.side_m
         half_m = s.pixel_size_m / 2.0
         for x, y in pts:
             if not (math.isfinite(x) and math.isfinite(y)
-                    and -half_m <= x <= s.width_m - half_m and -half_m <= y <= s.height_m - half_m):
+                    and -half_m <= x <= width_m - half_m and -half_m <= y <= height_m - half_m):
                 raise UserError(f"area_polygon_m: every vertex must lie on the surface, x_m in "
-                                f"[{-half_m:g}, {s.width_m - half_m:g}], y_m in "
-                                f"[{-half_m:g}, {s.height_m - half_m:g}] (got {x:.6g}, {y:.6g})")
+                                f"[{-half_m:g}, {width_m - half_m:g}], y_m in "
+                                f"[{-half_m:g}, {height_m - half_m:g}] (got {x:.6g}, {y:.6g})")
         if not polygon_area_m2(pts) > 0.0:
             raise UserError("area_polygon_m: the polygon encloses no area")
         return pts
@@ -902,6 +862,6 @@ def _isnan(value) -> bool:
 
 
 __all__ = [
-    "SESSION_FORMAT", "CRATER_CLASSES", "CLASS_COLUMN", "SAVED_HISTORY_STEPS", "DEFAULT_SMALLEST_COUNTED_PX", "DEFAULT_IDLE_LIMIT_S", "SurfaceInfo", "Mark",
-    "CountingSession", "validate_counter_name", "counts_path", "session_path", "utc_now_iso",
+    "SESSION_FORMAT", "CRATER_CLASSES", "CLASS_COLUMN", "SAVED_HISTORY_STEPS", "DEFAULT_SMALLEST_COUNTED_PX", "DEFAULT_IDLE_LIMIT_S", "Mark",
+    "CountingSession", "min_countable_diameter_m", "validate_counter_name", "counts_path", "session_path", "utc_now_iso",
 ]

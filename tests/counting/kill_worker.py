@@ -6,11 +6,12 @@ Not a test module (no ``test_`` prefix).
 
 import sys
 
-from counting.session import CountingSession, SurfaceInfo
+from counting.session import CountingSession
+from ctem.io import SurfaceMeta
 
 
 def main(directory):
-    surface = SurfaceInfo(surface_id="kill-test", pixel_size_m=1.0, shape=(256, 256))
+    surface = SurfaceMeta(surface_id="kill-test", pixel_size_m=1.0, shape=(256, 256))
     session = CountingSession.open(surface, "victim", directory)
     i = 0
     while True:

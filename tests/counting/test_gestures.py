@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from counting.gestures import MIN_SCREEN_PX_SMALLEST, Gestures, preview_size_text, zoom_warning
-from counting.session import CountingSession, SurfaceInfo
+from counting.session import CountingSession
+from ctem.io import SurfaceMeta
 from ctem import io as ctem_io
 from ctem.errors import UserError
 
 #: A sandbox-like surface: 1.25 mm pixels, 400 px (0.5 m) across.
-SURFACE = SurfaceInfo(surface_id="g-1", pixel_size_m=1.25e-3, shape=(400, 400), periodic=True)
+SURFACE = SurfaceMeta(surface_id="g-1", pixel_size_m=1.25e-3, shape=(400, 400), periodic=True)
 
 
 @pytest.fixture

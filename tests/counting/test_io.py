@@ -7,9 +7,10 @@ import pytest
 
 from counting._sample_data import make_sample_package
 from counting.io import diam_text, export_counts, export_diam, load_package, refuse_truth
-from counting.session import CountingSession
+from counting.session import CountingSession, min_countable_diameter_m
 from ctem import io as ctem_io
 from ctem.errors import UserError
+from ctem.io import SurfaceMeta
 
 
 @pytest.fixture
@@ -23,7 +24,7 @@ def test_loads_a_package_folder_and_its_dem(package):
     assert pkg.elevation_m.shape == (128, 128) and pkg.elevation_m.dtype == np.float64
     s = pkg.surface
     assert (s.surface_id, s.pixel_size_m, s.periodic) == ("sample-0001", 10.0, True)
-    assert s.min_countable_diameter_m == 100.0
+    assert isinstance(s, SurfaceMeta) and min_countable_diameter_m(s) == 100.0
     same = load_package(package / "dem.tif")
     np.testing.assert_array_equal(same.elevation_m, pkg.elevation_m)
 

@@ -41,10 +41,11 @@ def test_sigkill_mid_session_keeps_every_completed_mark(tmp_path, num_before_kil
     assert (moved["x_m"] == 1.0).all() and (moved["y_m"] == 2.0).all()
     # The killed worker's lock is left behind, stale: the next opening clears it.
     from counting.lock import lock_path
-    from counting.session import CountingSession, SurfaceInfo
+    from counting.session import CountingSession
+    from ctem.io import SurfaceMeta
 
     assert lock_path(tmp_path, "victim").exists()
-    surface = SurfaceInfo(surface_id="kill-test", pixel_size_m=1.0, shape=(256, 256))
+    surface = SurfaceMeta(surface_id="kill-test", pixel_size_m=1.0, shape=(256, 256))
     resumed = CountingSession.open(surface, "victim", tmp_path)
     assert resumed._lock.cleared_stale and len(resumed) == len(table)
     resumed.close()

@@ -9,15 +9,16 @@ import pytest
 from counting.session import (
     DEFAULT_IDLE_LIMIT_S,
     CountingSession,
-    SurfaceInfo,
     counts_path,
+    min_countable_diameter_m,
     validate_counter_name,
 )
 from ctem import io as ctem_io
+from ctem.io import SurfaceMeta
 from ctem.catalog import COUNTS_COLUMNS
 from ctem.errors import UserError
 
-SURFACE = SurfaceInfo(surface_id="pkg-0007", pixel_size_m=10.0, shape=(64, 64), periodic=True)
+SURFACE = SurfaceMeta(surface_id="pkg-0007", pixel_size_m=10.0, shape=(64, 64), periodic=True)
 SIDE_M = 640.0
 
 
@@ -145,9 +146,9 @@ def test_find_mark_prefers_the_small_crater_inside_a_big_one(tmp_path):
 
 
 def test_smallest_countable_size_from_surface_or_ten_pixels():
-    assert SURFACE.min_countable_diameter_m == 100.0
-    s2 = SurfaceInfo(surface_id="x", pixel_size_m=2.0, shape=(8, 8), smallest_counted_diameter_m=33.0)
-    assert s2.min_countable_diameter_m == 33.0
+    assert min_countable_diameter_m(SURFACE) == 100.0
+    s2 = SurfaceMeta(surface_id="x", pixel_size_m=2.0, shape=(8, 8), smallest_counted_diameter_m=33.0)
+    assert min_countable_diameter_m(s2) == 33.0
 
 
 def test_below_smallest_flag(tmp_path):
@@ -179,7 +180,7 @@ def test_bad_confidence_and_unknown_mark(tmp_path):
 
 
 def test_non_periodic_surface_refuses_marks_off_the_image(tmp_path):
-    surface = SurfaceInfo(surface_id="dem", pixel_size_m=1.0, shape=(10, 10), periodic=False)
+    surface = SurfaceMeta(surface_id="dem", pixel_size_m=1.0, shape=(10, 10), periodic=False)
     s = CountingSession.open(surface, "erin", tmp_path)
     s.add(9.4, 0.0, 2.0)
     with pytest.raises(UserError, match="must lie on the image"):
@@ -236,7 +237,7 @@ def test_resume_refuses_another_surface_or_counter(tmp_path):
     s = CountingSession.open(SURFACE, "hank", tmp_path)
     s.add(1.0, 1.0, 100.0)
     s.close()
-    other = SurfaceInfo(surface_id="pkg-9999", pixel_size_m=10.0, shape=(64, 64))
+    other = SurfaceMeta(surface_id="pkg-9999", pixel_size_m=10.0, shape=(64, 64))
     with pytest.raises(UserError, match="belongs to surface_id pkg-0007, not pkg-9999"):
         CountingSession.open(other, "hank", tmp_path)
     # A file renamed by hand to another counter is refused too.
@@ -413,7 +414,7 @@ def test_next_and_previous_mark_wrap_in_id_order(tmp_path):
 
 def test_the_fast_counts_writer_equals_ctem_io_write_counts(tmp_path):
     """The session's cached-line CSV is byte for byte what ctem.io.write_counts writes."""
-    surface = SurfaceInfo(surface_id='odd,"id"', pixel_size_m=10.0, shape=(64, 64))
+    surface = SurfaceMeta(surface_id='odd,"id"', pixel_size_m=10.0, shape=(64, 64))
     s = CountingSession.open(surface, "wes", tmp_path)
     s.add(1.0 / 3.0, 2.0, 100.0, confidence=0.25, crater_class="fresh")
     s.add(600.0, 0.0, 123.456789, crater_class="ghost")
@@ -491,3 +492,29 @@ def test_a_failed_background_write_is_raised_not_lost(tmp_path, monkeypatch):
     s.add(200.0, 200.0, 100.0)
     s.close()
     assert json.loads(s.session_path.read_text())["num_marks"] == 2
+
+
+def test_a_session_takes_the_one_surface_meta_and_x_before_y(tmp_path):
+    """The surface is ctem.io.SurfaceMeta (a surface.json dict is read into one); every
+    position argument is x first: add(x, y, d), find_mark(x, y), distance_m(x1, y1, x2, y2)."""
+    import inspect
+
+    s = CountingSession.open(SURFACE.to_dict(), "ada", tmp_path)
+    assert isinstance(s.surface, SurfaceMeta) and s.surface == SURFACE
+    # A non-square, non-periodic surface tells x (columns, 30 px) from y (rows, 20 px).
+    flat = SurfaceMeta(surface_id="rect", pixel_size_m=1.0, shape=(20, 30), periodic=False)
+    r = CountingSession.open(flat, "bea", tmp_path)
+    m = r.add(25.0, 5.0, 4.0)                       # x = 25 m is on the image, y = 25 m would not be
+    assert (m.x_m, m.y_m) == (25.0, 5.0)
+    with pytest.raises(UserError, match="y_m in"):
+        r.add(5.0, 25.0, 4.0)
+    assert r.find_mark(25.5, 5.0) == m.mark_id and r.find_mark(5.0, 25.0) is None
+    assert r.distance_m(0.0, 0.0, 3.0, 4.0) == pytest.approx(5.0)
+    assert s.distance_m(10.0, 0.0, 630.0, 0.0) == pytest.approx(20.0)     # minimum image in x
+    for name in ("add", "move", "find_mark", "distance_m"):
+        params = list(inspect.signature(getattr(CountingSession, name)).parameters)
+        xs = [p for p in params if p.startswith("x")]
+        ys = [p for p in params if p.startswith("y")]
+        assert xs and all(params.index(x) < params.index(y) for x, y in zip(xs, ys)), name
+    s.close()
+    r.close()

@@ -519,7 +519,7 @@ def _layer_matches_session(layer, widget):
     np.testing.assert_allclose(layer.size, [m.diameter_m for m in marks])
     assert list(layer.features["mark_id"]) == [m.mark_id for m in marks]
     assert [str(t) for t in layer.text.values] == [str(m.mark_id) for m in marks]
-    smallest = widget.session.surface.min_countable_diameter_m
+    smallest = widget.session.min_countable_diameter_m
     expected = [SELECTED_COLOUR if m.mark_id == widget.selected_id else
                 SMALL_MARK_COLOUR if m.diameter_m < smallest else MARK_COLOUR for m in marks]
     np.testing.assert_allclose(layer.border_color, np.array(expected).reshape(-1, 4), atol=1e-6)
