@@ -60,7 +60,7 @@ from tqdm import tqdm
 
 from ctem import degradation, scaling
 from ctem import tally as tally_mod
-from ctem.run import layers
+from ctem.run import layers, parallel
 from ctem._kernels import ejecta as ek
 from ctem._kernels import loop
 from ctem.config import SimulationConfig, to_toml
@@ -308,12 +308,12 @@ class _Run:
         impacts[:, loop.IMPACT_DIAMETER_M] = chunk["diameter_m"][sel]
         forms, (ej_params, ej_index, rays) = self._vectors(chunk, sel, None)
         lay, cache = state.layers, state.tally_cache
-        loop.form_batch_marking(state.surface.elevation_m, state.surface.ejecta_thickness_m,
-                                (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
-                                lay.crater_diameter_m, px, impacts, forms,
-                                (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options,
-                                self._scratch(ej_params, chunk["diameter_m"][sel]), state.stats,
-                                cache.dirty_tiles, cache.tile_px)
+        parallel.form_batch(state.surface.elevation_m, state.surface.ejecta_thickness_m,
+                           (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
+                           lay.crater_diameter_m, px, impacts, forms,
+                           (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options,
+                           self._scratch(ej_params, chunk["diameter_m"][sel]), state.stats,
+                           cache.dirty_tiles, cache.tile_px)
 
     def _vectors(self, chunk: dict, sel: np.ndarray, target):
         """Form vectors and ejecta arrays of the selected impacts, sized by `chunk` in `target`."""
@@ -358,11 +358,11 @@ class _Run:
                    np.full(m, -1.0) if one_layer else layers.burial_depth_m(reg["transient_diameter_m"][sel]),
                    np.ascontiguousarray(flags), layer_out, next_id)
         lay, cache = state.layers, state.tally_cache
-        loop.form_batch_layered(state.surface.elevation_m, state.surface.ejecta_thickness_m,
-                                (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
-                                lay.crater_diameter_m, px, impacts, forms,
-                                (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options,
-                                scratch, state.stats, cache.dirty_tiles, cache.tile_px, layered)
+        parallel.form_batch(state.surface.elevation_m, state.surface.ejecta_thickness_m,
+                           (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
+                           lay.crater_diameter_m, px, impacts, forms,
+                           (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options,
+                           scratch, state.stats, cache.dirty_tiles, cache.tile_px, layered)
         bedrock = (layer_out & 1) == loop.LAYER_BEDROCK
         formed = layer_out < loop.LAYER_NOT_FORMED
         self.skip(impacts[~formed, loop.IMPACT_DIAMETER_M])

@@ -1,0 +1,325 @@
+"""Impacts of a batch formed on several cores, with the bits of the one-core loop.
+
+The impact loop (:mod:`ctem._kernels.loop`) forms the impacts of a batch one after the
+other, and each impact reads and writes only the wrapped window of its stages (the union
+window of :func:`ctem._kernels.loop.form_impact`: crater form, ejecta with its
+blanketing diffusion, tagged footprint, collapse box, plus a margin). Two impacts whose
+windows do not meet therefore commute: forming them in either order, or at the same
+time, leaves every pixel, tag and counter as the sequential order does. This is the
+classical wavefront (level) schedule of a dependency graph:
+
+* :func:`assign_waves` gives each impact ``wave = 1 + max(wave of every earlier impact
+  whose window meets its window)``, on a coarse tile grid (two windows "meet" when they
+  share a tile, which is conservative: it can only add dependencies). Within a wave no
+  two windows meet; an impact that meets an earlier one comes in a later wave. So
+  forming the waves in order, the impacts of a wave in any order or at once, gives what
+  forming the impacts in their drawn order gives, bit for bit (every floating-point
+  operation of an impact sees the same inputs; the counters are integer sums).
+* :func:`form_waves` forms the waves in order, splitting each wave's impacts into one
+  contiguous block per thread (``numba.prange``), each block with its own scratch and
+  counters. Impacts whose window is wider than the per-thread scratch are formed first in
+  their wave, one at a time, with the full-size scratch.
+
+Layered targets (:func:`ctem._kernels.loop.form_batch_layered`): the layer of an impact is
+chosen from the ejecta cover at its centre pixel, and is decided for the whole wave
+before the wave is formed (:func:`choose_layers`). The cover at a centre pixel can only be
+changed by an impact whose window holds that pixel; no other impact of the wave has such
+a window, and every earlier impact that has one is in an earlier wave, so the choice is
+the sequential one. Tracked craters get their ids in the drawn order of the impacts that
+are formed. An impact that leaves a resolvable mark in both layers is formed whatever the
+layer, so its id is known before the run (its rank among such impacts); an impact to be
+tracked that is formable in one layer only is a *barrier*: it gets a wave of its own,
+after every earlier impact and before every later one, and the ids after it start from
+the count it leaves.
+
+The tile grid of the waves is independent of the tally's dirty tiles
+(:func:`ctem._kernels.tally.mark_window`), which :func:`ctem._kernels.loop.form_impact`
+still marks (concurrent marks of the same tile all write 1).
+"""
+
+import numba
+import numpy as np
+
+from ctem._kernels.ejecta import EJ_MAX_RADIUS_M
+from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M, LAYER_BEDROCK,
+                                LAYER_NOT_FORMED, LAYER_REGOLITH, OPT_COLLAPSE, OPT_EJECTA, STAT_SIZE,
+                                form_impact)
+from ctem._kernels.stamp import FORM_REACH_M, FORM_SIZE, WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE, WIN_WIDTH, window_spec
+from ctem._kernels.tags import footprint_radius_m
+from ctem._kernels.tally import axis_runs
+from ctem._numba import jit
+
+#: Side of the wave tiles [px]: large enough that a small crater's window meets a few
+#: tiles, small enough that nearby small craters rarely share one.
+WAVE_TILE_PX = 8
+
+#: Extra pixels added around each impact's window when its tiles are found: the stage
+#: kernels read and write inside the union window (margin 1 px included); one more pixel
+#: keeps the schedule safe against a stage that reads its neighbours' cells.
+WAVE_MARGIN_PX = 2
+
+#: A wave with fewer impacts than this is formed on one thread (a parallel launch costs
+#: more than it saves).
+PARALLEL_MIN_IMPACTS = 32
+
+
+@jit
+def impact_reach_m(form, diameter_m, pixel_size_m, ejecta_max_radius_m, do_ejecta, do_collapse):
+    """Radius of the union window of an impact's stages around its centre [m]: the crater
+    form's reach, the tagged footprint, the ejecta truncation radius (if emplaced) and the
+    collapse box's half-width ``D`` (if collapse is on); as
+    :func:`ctem._kernels.loop.form_impact`."""
+    reach_m = max(form[FORM_REACH_M], footprint_radius_m(diameter_m, pixel_size_m))
+    if do_ejecta and ejecta_max_radius_m > 0.0:
+        reach_m = max(reach_m, ejecta_max_radius_m)
+    if do_collapse:
+        reach_m = max(reach_m, diameter_m)
+    return reach_m
+
+
+@jit
+def _tiles_max_or_set(tile_wave, tile_px, spec, n, value):
+    """The largest wave held by a tile that meets the window `spec` (``value < 0``), or set
+    every such tile to `value` (``value >= 0``; returns it)."""
+    r = axis_runs(spec[WIN_ROW0], spec[WIN_HEIGHT], n)
+    c = axis_runs(spec[WIN_COL0], spec[WIN_WIDTH], n)
+    best = 0
+    for ra in range(2):
+        r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
+        if r_hi <= r_lo:
+            continue
+        for ca in range(2):
+            c_lo, c_hi = (c[0], c[1]) if ca == 0 else (c[2], c[3])
+            if c_hi <= c_lo:
+                continue
+            for a in range(r_lo // tile_px, (r_hi - 1) // tile_px + 1):
+                for b in range(c_lo // tile_px, (c_hi - 1) // tile_px + 1):
+                    if value >= 0:
+                        tile_wave[a, b] = value
+                    elif tile_wave[a, b] > best:
+                        best = tile_wave[a, b]
+    return value if value >= 0 else best
+
+
+@jit
+def batch_reach_m(impacts, forms, ej_params, options, pixel_size_m, reach_m):
+    """:func:`impact_reach_m` of every impact of a batch, into `reach_m` (the larger of the
+    value already there and the impact's: call it for each layer of a layered target)."""
+    do_ejecta = options[OPT_EJECTA] > 0.0
+    do_collapse = options[OPT_COLLAPSE] > 0.0
+    for i in range(impacts.shape[0]):
+        r = impact_reach_m(forms[i], impacts[i, IMPACT_DIAMETER_M], pixel_size_m, ej_params[i, EJ_MAX_RADIUS_M],
+                           do_ejecta, do_collapse)
+        reach_m[i] = max(reach_m[i], r)
+
+
+@jit
+def assign_waves(impacts, reach_m, barrier, pixel_size_m, n, tile_px, wave, window_px):
+    """Wave of every impact of a batch (module docstring), in place; returns the number of
+    waves.
+
+    Parameters
+    ----------
+    impacts : (m, IMPACT_SIZE) float64 ndarray
+        Centres in the ``IMPACT_X_M``, ``IMPACT_Y_M`` columns [m].
+    reach_m : (m,) float64 ndarray
+        Radius of each impact's union window [m] (:func:`batch_reach_m`).
+    barrier : (m,) uint8 ndarray
+        1 for an impact that must have a wave of its own, after every earlier impact and
+        before every later one.
+    pixel_size_m : float
+        Pixel side [m].
+    n : int
+        Grid size [px].
+    tile_px : int
+        Side of the wave tiles [px].
+    wave : (m,) int64 ndarray
+        Written: the wave of each impact, from 1.
+    window_px : (m,) int64 ndarray
+        Written: the larger side of each impact's window [px] (its scratch need).
+    """
+    num_tiles = (n + tile_px - 1) // tile_px
+    tile_wave = np.zeros((num_tiles, num_tiles), dtype=np.int64)
+    spec = np.zeros(WIN_SIZE, dtype=np.int64)
+    num_waves = 0
+    floor = 1
+    for i in range(impacts.shape[0]):
+        window_spec(spec, n, pixel_size_m, impacts[i, IMPACT_X_M], impacts[i, IMPACT_Y_M], reach_m[i],
+                    WAVE_MARGIN_PX)
+        if barrier[i] != 0:
+            w = num_waves + 1
+            floor = w + 1
+        else:
+            w = max(_tiles_max_or_set(tile_wave, tile_px, spec, n, -1) + 1, floor)
+        _tiles_max_or_set(tile_wave, tile_px, spec, n, w)
+        wave[i] = w
+        window_px[i] = max(spec[WIN_HEIGHT], spec[WIN_WIDTH])
+        num_waves = max(num_waves, w)
+    return num_waves
+
+
+@jit
+def choose_layers(order, lo, hi, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms, ejecta,
+                  layered, rank, ids):
+    """Choose the layer of the impacts ``order[lo:hi]`` (one wave) as
+    :func:`ctem._kernels.loop.form_batch_layered` does, copy the bedrock's rows over the
+    regolith's where it is chosen, and give the tracked ones formed their ids.
+
+    `ids` is an (2,) int64 array ``(base, count)``: an impact with ``rank[i] >= 0``
+    (tracked, formable in both layers) gets the id ``base + rank[i]`` and adds 1 to
+    ``count``; one with ``rank[i] < 0`` to be tracked (a barrier, alone in its wave) gets
+    ``base + count`` if it is formed, and then starts a new count: ``base`` moves past it.
+    The impacts not formed get id 0 and ``layer_out >= LAYER_NOT_FORMED``.
+    """
+    alt_diameter_m, alt_forms, alt_params, alt_index, alt_rays, burial_depth_m, formable, layer_out, next_id = layered
+    ej_params, table_index, profiles, ray_reach_m = ejecta
+    n = ejecta_thickness_m.shape[0]
+    for k in range(lo, hi):
+        i = order[k]
+        row = int(np.floor(impacts[i, IMPACT_Y_M] / pixel_size_m + 0.5)) % n
+        col = int(np.floor(impacts[i, IMPACT_X_M] / pixel_size_m + 0.5)) % n
+        layer = LAYER_BEDROCK if burial_depth_m[i] > ejecta_thickness_m[row, col] else LAYER_REGOLITH
+        if layer == LAYER_BEDROCK:
+            impacts[i, IMPACT_DIAMETER_M] = alt_diameter_m[i]
+            forms[i, :] = alt_forms[i, :]
+            ej_params[i, :] = alt_params[i, :]
+            table_index[i] = alt_index[i]
+            ray_reach_m[i, :] = alt_rays[i, :]
+        tracked = impacts[i, IMPACT_ID] > 0.0
+        if rank[i] < 0 and tracked:  # a barrier: close the count before it
+            ids[0] += ids[1]
+            ids[1] = 0
+        if (formable[i] >> layer) & 1 == 0:
+            layer_out[i] = layer + LAYER_NOT_FORMED
+            impacts[i, IMPACT_ID] = 0.0
+            continue
+        layer_out[i] = layer
+        if tracked:
+            if rank[i] >= 0:
+                crater_id = ids[0] + rank[i]
+                ids[1] += 1
+            else:
+                crater_id = ids[0]
+                ids[0] += 1
+            impacts[i, IMPACT_ID] = crater_id
+            crater_diameter_m[crater_id] = impacts[i, IMPACT_DIAMETER_M]
+
+
+@jit(parallel=True)
+def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms, ejecta,
+               options, scratch, thread_scratch, stats, thread_stats, dirty_tiles, tile_px, order, wave_start,
+               big, layered, rank, use_layers):
+    """Form the impacts of a batch wave by wave (module docstring); in place, with the
+    effects of :func:`ctem._kernels.loop.form_batch_layered`, bit for bit (or, with
+    `use_layers` False and the ids given in the impacts' id column,
+    :func:`ctem._kernels.loop.form_batch_marking`).
+
+    Parameters
+    ----------
+    elevation_m ... tile_px
+        As :func:`ctem._kernels.loop.form_batch_marking`; `scratch` is the full-size
+        scratch (as large as every window of the batch).
+    thread_scratch : tuple (window, kappa, work)
+        Per-thread scratch: shapes (T, h, w), (T, h, w), (T, 3, h, w), for impacts whose
+        window fits in (h, w).
+    thread_stats : (T, STAT_SIZE) int64 ndarray
+        Per-thread counters, zeroed here and added to `stats` at the end.
+    order : (m,) int64 ndarray
+        The impacts sorted by wave, the impacts of each wave that need the full-size
+        scratch (`big`) first.
+    wave_start : (num_waves + 1,) int64 ndarray
+        Wave ``w`` is ``order[wave_start[w]:wave_start[w + 1]]``.
+    big : (m,) uint8 ndarray
+        1 where an impact's window is larger than the per-thread scratch.
+    layered, rank, use_layers
+        The bedrock's values as :func:`ctem._kernels.loop.form_batch_layered`, and the
+        id rank of the tracked impacts formable in both layers (:func:`choose_layers`),
+        used where `use_layers` (then `impacts`' id column is 1 for an impact to be
+        tracked); else `layered` is any tuple of those types (:func:`no_layers`).
+    """
+    num_threads = thread_stats.shape[0]
+    thread_stats[:, :] = 0
+    t_window, t_kappa, t_work = thread_scratch
+    spec = np.zeros(WIN_SIZE, dtype=np.int64)
+    specs = np.zeros((num_threads, WIN_SIZE), dtype=np.int64)
+    ids = np.zeros(2, dtype=np.int64)
+    if use_layers:
+        ids[0] = layered[8][0]
+    for w in range(wave_start.shape[0] - 1):
+        lo = wave_start[w]
+        hi = wave_start[w + 1]
+        if use_layers:
+            choose_layers(order, lo, hi, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms,
+                          ejecta, layered, rank, ids)
+        k = lo
+        while k < hi and big[order[k]] != 0:
+            i = order[k]
+            if not (use_layers and layered[7][i] >= LAYER_NOT_FORMED):
+                form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
+                            forms, ejecta, options, scratch, thread_stats[0], dirty_tiles, tile_px, spec)
+            k += 1
+        count = hi - k
+        blocks = min(num_threads if count >= PARALLEL_MIN_IMPACTS else 1, count)
+        for t in numba.prange(blocks):
+            a = k + (count * t) // blocks
+            b = k + (count * (t + 1)) // blocks
+            local = (t_window[t], t_kappa[t], t_work[t])
+            for q in range(a, b):
+                i = order[q]
+                if use_layers and layered[7][i] >= LAYER_NOT_FORMED:
+                    continue
+                form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
+                            forms, ejecta, options, local, thread_stats[t], dirty_tiles, tile_px, specs[t])
+    if use_layers:
+        layered[8][0] = ids[0] + ids[1]
+    for t in range(num_threads):
+        for s in range(STAT_SIZE):
+            stats[s] += thread_stats[t, s]
+
+
+def no_layers(ej_params, rays):
+    """A `layered` argument of :func:`form_waves` for a batch without layers (never read),
+    of the types a layered batch passes, so that both use one compiled kernel."""
+    one = np.zeros(1)
+    return (one, np.zeros((1, FORM_SIZE)), np.zeros((1, ej_params.shape[1])), np.zeros(1, dtype=np.int64),
+            np.zeros((1, rays.shape[1])), one, np.zeros(1, dtype=np.uint8), np.zeros(1, dtype=np.int8),
+            np.zeros(1, dtype=np.int64))
+
+
+def schedule(impacts, forms, ej_params, options, pixel_size_m, n, *, alt=None, tracked=None, formable=None,
+             thread_window_px=256):
+    """``(order, wave_start, big, rank)`` of a batch for :func:`form_waves`.
+
+    The reach of each impact is :func:`impact_reach_m`; on a layered target `alt` gives
+    the bedrock's ``(diameter_m, forms, ej_params)`` and the reach is the larger of the
+    two. `tracked` (m,) bool and `formable` (m,) uint8 (bits as
+    :func:`ctem._kernels.loop.form_batch_layered`) give the id ranks and barriers of a
+    layered batch. Impacts whose window is wider than `thread_window_px` pixels are `big`.
+    """
+    m = impacts.shape[0]
+    reach = np.zeros(m)
+    batch_reach_m(impacts, forms, ej_params, options, pixel_size_m, reach)
+    rank = np.full(m, -1, dtype=np.int64)
+    barrier = np.zeros(m, dtype=np.uint8)
+    if alt is not None:
+        alt_impacts = impacts.copy()
+        alt_impacts[:, IMPACT_DIAMETER_M] = alt[0]
+        batch_reach_m(alt_impacts, alt[1], alt[2], options, pixel_size_m, reach)
+    if tracked is not None:
+        both = (formable & 3) == 3
+        barrier[tracked & ~both] = 1
+        segment = np.cumsum(barrier)  # barriers split the batch into segments
+        certain = tracked & both
+        counts = np.cumsum(certain) - certain  # certain impacts before each, batch-wide
+        first = np.zeros(m, dtype=np.int64)  # count before the segment's start
+        starts = np.flatnonzero(barrier)
+        seg_first = np.concatenate(([0], counts[starts]))
+        first = seg_first[segment]
+        rank[certain] = (counts - first)[certain]
+    wave = np.zeros(m, dtype=np.int64)
+    window_px = np.zeros(m, dtype=np.int64)
+    num_waves = assign_waves(impacts, reach, barrier, pixel_size_m, n, WAVE_TILE_PX, wave, window_px)
+    big = (window_px > thread_window_px).astype(np.uint8)
+    order = np.lexsort((1 - big, wave)).astype(np.int64)  # by wave, the big ones first in each
+    wave_start = np.searchsorted(wave[order], np.arange(1, num_waves + 2)).astype(np.int64)
+    return order, wave_start, big, rank

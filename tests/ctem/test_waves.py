@@ -1,0 +1,165 @@
+"""The impact loop on several cores (ctem._kernels.waves, ctem.run.parallel): the wave
+schedule is a valid level schedule, and every thread count gives the bits of the
+one-core loop, on one- and two-layer targets (barriers included)."""
+
+import numpy as np
+import pytest
+
+import ctem
+from ctem._kernels import loop, waves
+from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE, WIN_WIDTH, window_spec
+from ctem.run import parallel
+from ctem.run.impacts import form_vectors
+from ctem.tags import TagLayers
+
+
+def _tiles(spec, n, tile_px):
+    """Plain-Python tile set of a wrapped window (the reference of the kernel's tile walk)."""
+    rows = {((spec[WIN_ROW0] + i) % n) // tile_px for i in range(min(spec[WIN_HEIGHT], n))}
+    cols = {((spec[WIN_COL0] + j) % n) // tile_px for j in range(min(spec[WIN_WIDTH], n))}
+    return {(a, b) for a in rows for b in cols}
+
+
+def _batch(m, n, px, rng, *, big_every=0):
+    impacts = np.zeros((m, loop.IMPACT_SIZE))
+    impacts[:, loop.IMPACT_X_M] = rng.uniform(0, n * px, m)
+    impacts[:, loop.IMPACT_Y_M] = rng.uniform(0, n * px, m)
+    d = px * rng.pareto(2.0, m) * 1.5 + 1.2 * px
+    if big_every:
+        d[::big_every] = 0.5 * n * px * rng.uniform(0.2, 1.0, d[::big_every].size)
+    impacts[:, loop.IMPACT_DIAMETER_M] = np.minimum(d, 0.8 * n * px)
+    return impacts
+
+
+def test_waves_are_a_level_schedule_of_the_window_overlaps():
+    """Within a wave no two windows share a tile; of two impacts that share one, the earlier
+    has the smaller wave; a barrier comes after every earlier impact and before every later."""
+    rng = np.random.default_rng(3)
+    n, px, tile = 128, 1.0, waves.WAVE_TILE_PX
+    impacts = _batch(400, n, px, rng)
+    reach = rng.uniform(0.5, 6.0, impacts.shape[0])
+    reach[::40] = 70.0  # some windows span the grid
+    barrier = np.zeros(impacts.shape[0], dtype=np.uint8)
+    barrier[[50, 51, 300]] = 1
+    wave = np.zeros(impacts.shape[0], dtype=np.int64)
+    window_px = np.zeros(impacts.shape[0], dtype=np.int64)
+    num = waves.assign_waves(impacts, reach, barrier, px, n, tile, wave, window_px)
+    spec = np.zeros(WIN_SIZE, dtype=np.int64)
+    tiles = []
+    for i in range(impacts.shape[0]):
+        window_spec(spec, n, px, impacts[i, 0], impacts[i, 1], reach[i], waves.WAVE_MARGIN_PX)
+        tiles.append(_tiles(spec, n, tile))
+        assert window_px[i] == max(spec[WIN_HEIGHT], spec[WIN_WIDTH])
+    assert num == wave.max() and wave.min() == 1
+    for j in range(len(tiles)):
+        for i in range(j):
+            if tiles[i] & tiles[j]:
+                assert wave[i] < wave[j], (i, j)
+    for b in np.flatnonzero(barrier):
+        assert (wave[:b] < wave[b]).all() and (wave[b + 1:] > wave[b]).all()
+        assert (wave == wave[b]).sum() == 1
+    # Not one wave per impact: the schedule has parallel work in it.
+    assert num < impacts.shape[0] / 4
+
+
+def _forms_and_options(impacts, n, px, *, collapse=True):
+    forms = form_vectors(impacts[:, loop.IMPACT_DIAMETER_M], transition_diameter_m=1e9, pixel_size_m=px,
+                         side_m=n * px)
+    options = np.zeros(loop.OPT_SIZE)
+    options[loop.OPT_COOKIE_CUT_RATIO] = 1.0
+    options[loop.OPT_COLLAPSE] = 1.0 if collapse else 0.0
+    options[loop.OPT_CRITICAL_TANGENT] = 0.7
+    options[loop.OPT_COLLAPSE_TOLERANCE_M] = 1e-3 * px
+    options[loop.OPT_COLLAPSE_MAX_ITER] = 50
+    return forms, options
+
+
+def _state(n, m, rng):
+    elevation = rng.normal(0.0, 0.05, (n, n))
+    cover = np.abs(rng.normal(0.0, 0.3, (n, n)))
+    lay = TagLayers.empty(n, num_layers=4, max_num_craters=m + 1)
+    return elevation, cover, lay
+
+
+def _run(threads, n, px, impacts, forms, options, elevation, cover, lay, layered=None):
+    m = impacts.shape[0]
+    z, c = elevation.copy(), cover.copy()
+    tags = tuple(a.copy() for a in (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m))
+    dmap = np.zeros(m + 2)
+    if layered is None:
+        dmap[1:m + 1] = impacts[:, loop.IMPACT_DIAMETER_M]
+    side = int(min(n, 2 * np.ceil(impacts[:, loop.IMPACT_DIAMETER_M].max() / px) + 6))
+    scratch = (np.zeros((side, side)), np.zeros((side, side)), np.zeros((3, side, side)))
+    stats = np.zeros(loop.STAT_SIZE, dtype=np.int64)
+    dirty = np.zeros((-(-n // 8), -(-n // 8)), dtype=np.uint8)
+    imp = impacts.copy()
+    lay_args = None if layered is None else tuple(a.copy() for a in layered)
+    ejecta = (np.zeros((m, 5)), np.zeros(m, dtype=np.int64), np.zeros((1, 3)), np.zeros((m, 1)))
+    parallel.form_batch(z, c, tags, dmap, px, imp, forms.copy(), ejecta, options, scratch, stats, dirty, 8,
+                        lay_args, threads=threads)
+    return z, c, tags, dmap, imp, stats, dirty, lay_args
+
+
+def _same(a, b):
+    for x, y in zip(a, b):
+        if isinstance(x, tuple):
+            _same(x, y)
+        elif x is not None:
+            np.testing.assert_array_equal(x, y)
+
+
+def test_two_threads_give_the_one_thread_bits_on_one_layer():
+    rng = np.random.default_rng(7)
+    n, px = 96, 1.0
+    impacts = _batch(600, n, px, rng, big_every=97)
+    impacts[:, loop.IMPACT_ID] = np.arange(1, impacts.shape[0] + 1)
+    impacts[::5, loop.IMPACT_ID] = 0.0  # some untracked
+    forms, options = _forms_and_options(impacts, n, px)
+    state = _state(n, impacts.shape[0], rng)
+    one = _run(1, n, px, impacts, forms, options, *state)
+    two = _run(2, n, px, impacts, forms, options, *state)
+    _same(one, two)
+    assert one[5][loop.STAT_CUT] > 0 and one[5][loop.STAT_COLLAPSE_ITER] > 0  # the stages did work
+
+
+def test_two_threads_give_the_one_thread_bits_on_two_layers_with_barriers():
+    """Layer choice from the cover, ids in drawn order, impacts formable in one layer only
+    (barriers when tracked) and never formed ones: all as the one-core loop."""
+    rng = np.random.default_rng(11)
+    n, px = 96, 1.0
+    impacts = _batch(600, n, px, rng, big_every=131)
+    m = impacts.shape[0]
+    tracked = rng.uniform(size=m) < 0.7
+    impacts[:, loop.IMPACT_ID] = tracked.astype(float)
+    forms, options = _forms_and_options(impacts, n, px)
+    alt_d = 0.6 * impacts[:, loop.IMPACT_DIAMETER_M]
+    alt_forms, _ = _forms_and_options(np.column_stack([impacts[:, :2], alt_d, impacts[:, 3:]]), n, px)
+    formable = rng.choice(np.array([3, 3, 3, 3, 3, 3, 1, 2, 0], dtype=np.uint8), m)
+    burial = rng.uniform(0.0, 0.6, m)
+    layered = (alt_d, alt_forms, np.zeros((m, 5)), np.zeros(m, dtype=np.int64), np.zeros((m, 1)), burial,
+               formable, np.zeros(m, dtype=np.int8), np.array([1], dtype=np.int64))
+    state = _state(n, m, rng)
+    one = _run(1, n, px, impacts, forms, options, *state, layered=layered)
+    two = _run(2, n, px, impacts, forms, options, *state, layered=layered)
+    _same(one, two)
+    layer_out = one[7][7]
+    assert (layer_out == loop.LAYER_BEDROCK).any() and (layer_out == loop.LAYER_REGOLITH).any()
+    assert (layer_out >= loop.LAYER_NOT_FORMED).any()
+    assert (tracked & ((formable & 3) != 3)).sum() > 10  # barriers were exercised
+    assert one[7][8][0] == 1 + int((one[4][:, loop.IMPACT_ID] > 0).sum())  # next id after the formed ones
+
+
+@pytest.mark.parametrize("preset", ["mare-nostrum", "terra-alta"])
+def test_a_sandbox_run_has_the_same_bits_on_one_and_two_threads(preset, tmp_path):
+    import numba
+    cfg = ctem.sandbox_config(preset, 100, seed=4)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        a = ctem.simulate(cfg)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        b = ctem.simulate(cfg)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(a.dem.values, b.dem.values)
+    assert a.truth.equals(b.truth)
