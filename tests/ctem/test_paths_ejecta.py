@@ -10,6 +10,7 @@ import pytest
 
 from ctem import ejecta, morphology
 from ctem._kernels import ejecta as ejecta_kernel
+from ctem._kernels import ejecta_deposit, ejecta_rays
 from ctem._kernels import fastmath
 from ctem._kernels import stamp
 from tests.ctem._paths import PIX_M
@@ -23,12 +24,12 @@ def test_branch_free_profile_equals_profile_thickness(rng):
     centres = prof[0] + prof[1] * np.arange(prof.size - 2)
     l_m = np.concatenate([np.exp(rng.uniform(centres[0] - 2, centres[-1] + 2, 5000)), np.exp(centres)])
     for lm in l_m:
-        want = ejecta_kernel.profile_thickness(prof, np.log(lm))
-        got = ejecta_kernel._profile_at(prof, ejecta_kernel._bin_position(lm, 0.0, prof))
+        want = ejecta_deposit.profile_thickness(prof, np.log(lm))
+        got = ejecta_deposit.profile_at(prof, ejecta_deposit.bin_position(lm, 0.0, prof))
         assert got == pytest.approx(want, rel=1e-13, abs=0.0)
     # exactly the end values outside the table
-    assert ejecta_kernel._profile_at(prof, ejecta_kernel._bin_position(1e-6, 0.0, prof)) == prof[2]
-    assert ejecta_kernel._profile_at(prof, ejecta_kernel._bin_position(1e9, 0.0, prof)) == prof[-1]
+    assert ejecta_deposit.profile_at(prof, ejecta_deposit.bin_position(1e-6, 0.0, prof)) == prof[2]
+    assert ejecta_deposit.profile_at(prof, ejecta_deposit.bin_position(1e9, 0.0, prof)) == prof[-1]
 
 
 def _blanket_and_spec(n, diameter_m, row_c, col_c, rng, num_rays=ejecta.NUM_RAYS):
@@ -155,12 +156,12 @@ def test_azimuth_estimate_is_within_its_tolerance(rng):
     axes = np.array([1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 1.0, -1.0, 0.5, -2.0])
     dy = np.concatenate([dy, axes, axes[::-1]])
     dx = np.concatenate([dx, axes[::-1], axes])
-    got = np.array([ejecta_kernel._azimuth_estimate(a, b) for a, b in zip(dy, dx)])
+    got = np.array([ejecta_rays.azimuth_estimate(a, b) for a, b in zip(dy, dx)])
     want = np.arctan2(dy, dx) + np.pi
     nonzero = (dy != 0) | (dx != 0)
     err = np.abs(got - want)[nonzero]
     err = np.minimum(err, 2 * np.pi - err)  # +pi and -pi are the same direction
-    assert err.max() <= ejecta_kernel.AZIMUTH_TOLERANCE / 4
+    assert err.max() <= ejecta_rays.AZIMUTH_TOLERANCE / 4
     assert np.all(got[~nonzero] == -1.0)
 
 
@@ -189,7 +190,7 @@ def test_ray_test_with_the_azimuth_estimate_is_the_plain_one(rng):
     phi = np.concatenate([phi, phi_edge, np.arange(num_rays + 1) * sector + rng.normal(scale=1e-7, size=num_rays + 1)])
     l_m = np.concatenate([l_m, l_edge, cont_m + rng.uniform(0, 150.0, num_rays + 1)])
     dx, dy = -l_m * np.cos(phi), -l_m * np.sin(phi)  # arctan2(dy, dx) + pi = phi
-    got = [ejecta_kernel._in_ray(a, b, c, cont_m, reach, sector) for a, b, c in zip(dy, dx, l_m)]
+    got = [ejecta_rays.in_ray(a, b, c, cont_m, reach, sector) for a, b, c in zip(dy, dx, l_m)]
     want = [_in_ray_plain(a, b, c, cont_m, reach, sector) for a, b, c in zip(dy, dx, l_m)]
     assert got == want
     assert 0.1 < np.mean(want) < 0.9
@@ -260,12 +261,12 @@ def test_run_coverage_from_sorted_spans_equals_ray_coverage(num_rays, rng):
         reach_m = cont_m + rng.uniform(-20.0, 300.0, num_rays)
         reach_m[0] = max(reach_m[0], cont_m + 1.0)
         table = np.empty((2, num_rays + 1))
-        num_spans = ejecta_kernel._ray_table(reach_m, cont_m, table)
+        num_spans = ejecta_rays.ray_span_table(reach_m, cont_m, table)
         assert num_spans == np.count_nonzero(reach_m > cont_m)
         assert np.all(np.diff(table[0, :num_spans]) >= 0.0) and table[0, num_spans] == np.inf
         lm = np.sort(np.concatenate([rng.uniform(cont_m, cont_m + 350.0, 300), reach_m[reach_m > cont_m]]))
         for run in (lm, lm[::-1].copy()):
             cover = np.empty(run.size)
-            ejecta_kernel._run_coverage(run, cover, run.size, cont_m, table, num_spans, num_rays)
+            ejecta_rays.run_coverage(run, cover, run.size, cont_m, table, num_spans, num_rays)
             want = ejecta_reference.ray_coverage(reach_m, cont_m, run)
             np.testing.assert_allclose(cover, want, rtol=1e-13, atol=1e-15)
