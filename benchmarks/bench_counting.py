@@ -145,7 +145,7 @@ def main(argv=None):
             t = time.perf_counter()
             widget.session._save()
             saves.append(time.perf_counter() - t)
-        widget.session.flush()
+        getattr(widget.session, "flush", lambda: None)()     # (sessions before the background sidecar)
         print(f"save alone (counts CSV atomic, sidecar queued): {summary(saves)}")
         steps = []
         for k in range(args.steps):

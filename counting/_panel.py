@@ -117,7 +117,9 @@ class MarksTable:
         self.view.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
         self.view.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
         self.view.verticalHeader().setVisible(False)
-        self.view.setMinimumHeight(160)
+        self.view.horizontalHeader().setDefaultSectionSize(54)    # six columns in the dock
+        self.view.horizontalHeader().setStretchLastSection(True)
+        self.view.setMinimumHeight(140)
         self._on_pick = on_pick
         self.view.clicked.connect(self._clicked)
 
@@ -146,6 +148,7 @@ class SfdPanel:
     def __init__(self):
         from matplotlib.backends.backend_qtagg import FigureCanvasQTAgg
         from matplotlib.figure import Figure
+        from matplotlib.ticker import NullFormatter
 
         self.figure = Figure(figsize=(3.4, 2.4), dpi=90)
         self.canvas = FigureCanvasQTAgg(self.figure)
@@ -159,9 +162,11 @@ class SfdPanel:
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.tick_params(labelsize=6)
+            ax.xaxis.set_minor_formatter(NullFormatter())   # decades only: readable at 3 cm
+            ax.yaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel("D [m]", fontsize=6)
-            ax.set_xlim(1.0, 10.0)              # log axes need positive limits before data
-            ax.set_ylim(0.1, 1.0)
+            ax.set_xlim(1.0, 10.0, auto=True)   # log axes need positive limits before data
+            ax.set_ylim(0.1, 1.0, auto=True)
         self.figure.tight_layout()
         self.num_drawn = None
 

@@ -125,13 +125,13 @@ class CountingWidget(Container):
         self.start_button = PushButton(text="Start / resume session")
         self.tool_combo = ComboBox(label="Tool", choices=[(v, k) for k, v in TOOLS.items()],
                                    value="rim")
-        self.confidence_check = CheckBox(text="Record confidence (keys 1-5, 0 clears)", value=False)
-        self.confidence_spin = FloatSpinBox(label="Confidence", min=0.0, max=1.0, step=0.2,
-                                            value=1.0)
+        self.confidence_check = CheckBox(text="record", value=False,
+                                         tooltip="keys 1-5: confidence 0.2-1.0; 0 clears it")
+        self.confidence_spin = FloatSpinBox(min=0.0, max=1.0, step=0.2, value=1.0)
         self.class_combo = ComboBox(label="Class (F W G S, X)", choices=CLASS_CHOICES, value="")
-        self.undo_button = PushButton(text="Undo (Ctrl-Z)")
-        self.redo_button = PushButton(text="Redo (Ctrl-Shift-Z)")
-        self.delete_button = PushButton(text="Delete selected (Del)")
+        self.undo_button = PushButton(text="Undo", tooltip="Ctrl-Z")
+        self.redo_button = PushButton(text="Redo", tooltip="Ctrl-Shift-Z")
+        self.delete_button = PushButton(text="Delete", tooltip="Del: the selected mark")
         self.clear_area_button = PushButton(text="Whole surface as counting area")
         self.azimuth_slider = FloatSlider(label="Sun azimuth [deg]", min=0.0, max=360.0,
                                           value=315.0)
@@ -141,24 +141,33 @@ class CountingWidget(Container):
                                               step=0.5, value=1.0)
         self.contrast_spin = FloatSpinBox(label="Contrast clip [%]", min=0.0, max=20.0, step=0.5,
                                           value=0.5)
-        self.elevation_check = CheckBox(text="Show raw elevation", value=False)
-        self.ids_check = CheckBox(text="Show mark ids", value=True)
-        self.export_csv_button = PushButton(text="Export counts CSV…")
-        self.export_diam_button = PushButton(text="Export craterstats .diam…")
-        self.export_scc_button = PushButton(text="Export craterstats .scc…")
+        self.elevation_check = CheckBox(text="raw elevation", value=False)
+        self.ids_check = CheckBox(text="mark ids", value=True)
+        self.export_csv_button = PushButton(text="CSV…")
+        self.export_diam_button = PushButton(text=".diam…")
+        self.export_scc_button = PushButton(text=".scc…")
         self.readout_label = Label(label="Cursor", value="")
         self.count_label = Label(label="Marks", value="")
         self.status_label = Label(label="Status", value="")
 
+        def row(label, *widgets):
+            """Widgets side by side on one labelled line of the dock."""
+            return Container(widgets=list(widgets), layout="horizontal", labels=False,
+                             label=label)
+
         self.extend([
             self.package_label, self.counter_edit, self.start_button, self.tool_combo,
-            self.confidence_check, self.confidence_spin, self.class_combo, self.undo_button,
-            self.redo_button, self.delete_button, self.clear_area_button, self.azimuth_slider,
+            row("Confidence (1-5)", self.confidence_check, self.confidence_spin), self.class_combo,
+            row("Edit (Ctrl-Z, Del)", self.undo_button, self.redo_button, self.delete_button),
+            self.clear_area_button, self.azimuth_slider,
             self.sun_elevation_slider, self.exaggeration_spin, self.contrast_spin,
-            self.elevation_check, self.ids_check, self.export_csv_button,
-            self.export_diam_button, self.export_scc_button, self.readout_label,
-            self.count_label, self.status_label,
+            row("Show", self.elevation_check, self.ids_check),
+            row("Export", self.export_csv_button, self.export_diam_button, self.export_scc_button),
+            self.readout_label, self.count_label, self.status_label,
         ])
+        for container in self:
+            if isinstance(container, Container):
+                container.margins = (0, 0, 0, 0)
         self._build_fixed_layout()
         self.start_button.changed.connect(lambda: self._guard(self.start_session))
         self.tool_combo.changed.connect(lambda value: self._guard(self.set_tool, value))
@@ -196,9 +205,9 @@ class CountingWidget(Container):
         for label in (self.package_label, self.readout_label, self.count_label, self.status_label):
             label.native.setWordWrap(True)
         line_px = self.status_label.native.fontMetrics().height()
-        self.status_label.native.setMinimumHeight(4 * line_px)
-        for label in (self.package_label, self.readout_label):
-            label.native.setMinimumHeight(4 * line_px)
+        # Room for the longest messages (three wrapped lines), so that none resizes the dock.
+        for label in (self.package_label, self.readout_label, self.status_label):
+            label.native.setMinimumHeight(3 * line_px + 6)
         self.count_label.native.setMinimumHeight(2 * line_px)
         self.table = MarksTable(on_pick=lambda mark_id: self._guard(self.centre_on, mark_id))
         self.panel = SfdPanel()

@@ -272,16 +272,26 @@ def test_the_reader_opens_packages_and_refuses_the_truth(make_napari_viewer, pac
     widget.release()
 
 
-def test_screenshot_of_a_session(make_napari_viewer, package, tmp_path):
-    """Renders the sample package with marks to a PNG (docs/figures/counting_session.png
-    when CTEM_UPDATE_FIGURES=1)."""
+#: Size of the README's screenshot [px]: the whole window, docks and status bar included.
+SCREENSHOT_SIZE = (1600, 1000)
+
+
+def test_screenshot_of_a_session(make_napari_viewer, package, tmp_path, qtbot):
+    """Renders the sample package with marks to a 1600 x 1000 PNG of the whole window
+    (docs/figures/counting_session.png when CTEM_UPDATE_FIGURES=1; regenerate with
+    ``CTEM_UPDATE_FIGURES=1 .venv/bin/python -m pytest tests/counting/test_widget.py
+    -k screenshot -o xvfb_width=1920 -o xvfb_height=1200 -o xvfb_colordepth=24``). The
+    dock fits that height, so the window keeps the size asked for."""
     import os
 
     figure = FIGURE if os.environ.get("CTEM_UPDATE_FIGURES") == "1" else tmp_path / "counting_session.png"
     viewer = make_napari_viewer()
-    viewer.window.resize(1600, 1000)
+    viewer.window.resize(*SCREENSHOT_SIZE)
     viewer, widget = open_in_viewer(package, counter="demo", viewer=viewer)
     viewer.window._qt_window.show()
+    qtbot.wait(50)
+    size = viewer.window._qt_window.size()
+    assert (size.width(), size.height()) == SCREENSHOT_SIZE
     viewer.reset_view()
     layer = viewer.layers[MARKS_LAYER]
     widget.set_tool("area")
@@ -307,8 +317,9 @@ def test_screenshot_of_a_session(make_napari_viewer, package, tmp_path):
     assert len(saved(widget)) == 4
     widget.update_panel()
     figure.parent.mkdir(parents=True, exist_ok=True)
+    qtbot.wait(50)
     img = viewer.screenshot(path=str(figure), canvas_only=False, flash=False)
-    assert img.ndim == 3 and img.shape[0] > 300 and img.shape[1] > 500
+    assert img.shape[:2] == SCREENSHOT_SIZE[::-1]
     assert img[..., :3].std() > 10                         # not a blank frame
     assert figure.stat().st_size > 20_000
     widget.release()
@@ -562,6 +573,12 @@ def test_incremental_layer_writes_keep_the_layer_equal_to_the_session(counting, 
     widget.update_panel()
     assert [m.mark_id for m in widget.table.model.marks] == [2, 3, 4, 5]
     assert widget.table.model.rows[0][0][0] == "2"
+    # The panel's curves hold the marks and its axes span them.
+    d = sorted(m.diameter_m for m in widget.session.marks)
+    x, n = widget.panel.sfd_line.get_data()
+    assert sorted(x) == pytest.approx(d) and max(n) == pytest.approx(4 / widget.session.area_m2)
+    lo, hi = widget.panel.ax_sfd.get_xlim()
+    assert lo <= d[0] and hi >= d[-1]
 
 
 def _blue_pixels(img, rows, cols):
