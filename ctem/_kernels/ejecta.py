@@ -25,6 +25,8 @@ whole, with vectorised loops. Short or undecided pieces are classified pixel by 
 rounding. No C-library call is left (same bits on every CPU).
 """
 
+from collections import namedtuple
+
 import numpy as np
 
 from ctem._kernels.ejecta_deposit import add_interval, deposit_continuous, deposit_rays, profile_thickness
@@ -146,6 +148,225 @@ def _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, row_c, col_c, par
     return num_updates
 
 
+#: The crater's constants that the steps of :func:`ejecta_window` read (built once per crater):
+#: grid size ``n``, pixel side [m], column of the centre within its pixel [px], ``R^2`` and
+#: ``l_max^2`` [px^2], ``l_c``, ``l_c + max span`` [m], thickness unit [m], ``ln R_t``, sector
+#: angle [rad], number of rays and of rays of positive span.
+_Crater = namedtuple("_Crater", ["n", "pixel_size_m", "col_fr", "r2_in", "r2_max", "cont_m", "ray_limit_m",
+                                 "scale_m", "log_rt", "sector", "num_rays", "num_spans"])
+
+
+@jit(inline="always")
+def _sector_tables(ray_reach_m, cont_m, pixel_size_m, sector, tables):
+    """Per-sector tables of :func:`ejecta_window`; returns ``(num_spans, max_span_m)``.
+
+    ``tables[0, j]``: the span ``L_j - l_c`` [m]; ``tables[1, :num_spans]``: ``1 / span`` of
+    the rays of positive span [1/m]; ``tables[2, j]``: the squared radius [px^2] to which
+    a row's piece of sector ``j`` is cut, ``(max(L_j, l_c) / pixel + 1)^2``;
+    ``tables[3, j]``: ``cot`` of the sector's centre line (an ``atan2`` angle), 0 where
+    its ``sin`` is below 1e-9.
+    """
+    num_spans = 0
+    max_span_m = 0.0
+    for j in range(ray_reach_m.shape[0]):
+        span_m = ray_reach_m[j] - cont_m
+        tables[0, j] = span_m
+        max_span_m = max(max_span_m, span_m)
+        tables[2, j] = (max(ray_reach_m[j], cont_m) / pixel_size_m + 1.0) ** 2
+        if span_m > 0.0:
+            tables[1, num_spans] = 1.0 / span_m
+            num_spans += 1
+        centre = -np.pi + (j + 0.5) * sector
+        s = sin(centre)
+        tables[3, j] = cos(centre) / s if abs(s) > 1e-9 else 0.0
+    return num_spans, max_span_m
+
+
+@jit(inline="always")
+def _centre_row(c, l_lo, l_hi, jc_row, dy, ray_reach_m, floats, ints):
+    """The row through the centre (``dy = 0``): one run, every ray pixel by the exact test,
+    into the continuous and the ray list; returns their lengths ``(num_c, num_r)``."""
+    count = l_hi - l_lo + 1
+    if classify_run(floats[0], ints[0], count, l_lo, c.col_fr, dy, c.pixel_size_m, c.r2_in, c.r2_max, c.cont_m,
+                    c.ray_limit_m, -1, 0.0, c.sector):
+        decide_run(floats[0], ints[0], count, l_lo, c.col_fr, dy, c.cont_m, ray_reach_m, c.sector)
+    return collect_run(floats[0], ints[0], count, jc_row, c.n, ints[1], floats[1], 0, ints[2], floats[2], 0)
+
+
+@jit(inline="always")
+def _radial_runs(c, window_row, jc_row, l_lo, l_hi, dy2, profile, ray_table, floats, zone):
+    """Deposit a row's continuous blanket and find its ray zone; returns the pixels deposited.
+
+    On each side of the centre (offsets ``l <= 0`` taken leftward, ``l >= 1`` rightward)
+    the radial conditions (``r >= R``, ``l <= l_c``, ``l <= l_c + max span``,
+    ``r <= l_max``) are monotone in ``|dx|`` (so are the rounded ``dx^2 + dy^2``, ``sqrt``
+    and product): inside the rim, the continuous blanket, the ray zone and beyond are each
+    one run of pixels, whose ends are found by bisection with the exact arithmetic
+    (:func:`_prefix_length`). The continuous run is deposited whole (coverage 1,
+    :func:`add_interval`); the ray zone is written to ``zone``: left side
+    ``[zone[0], zone[1]]``, right side ``[zone[2], zone[3]]`` (empty: ``[1, 0]``).
+    """
+    num_updates = 0
+    for side in range(2):
+        if side == 0:
+            l_near, step, count = min(0, l_hi), -1, min(0, l_hi) - l_lo + 1
+        else:
+            l_near, step, count = max(1, l_lo), 1, l_hi - max(1, l_lo) + 1
+        zone[2 * side] = 1
+        zone[2 * side + 1] = 0
+        if count <= 0:
+            continue
+        t_in = _prefix_length(l_near, step, count, 0, c.col_fr, dy2, c.pixel_size_m, c.r2_in, c.r2_max, c.cont_m,
+                              c.ray_limit_m)
+        t_c = _prefix_length(l_near, step, count, 1, c.col_fr, dy2, c.pixel_size_m, c.r2_in, c.r2_max, c.cont_m,
+                             c.ray_limit_m)
+        t_r = _prefix_length(l_near, step, count, 2, c.col_fr, dy2, c.pixel_size_m, c.r2_in, c.r2_max, c.cont_m,
+                             c.ray_limit_m)
+        if t_c > t_in:
+            first = l_near + t_in if step > 0 else l_near - t_c + 1
+            add_interval(window_row, (jc_row + first - l_lo) % c.n, c.n, first, t_c - t_in, c.col_fr, dy2,
+                         c.pixel_size_m, c.scale_m, c.log_rt, profile, floats[1], floats[3], c.cont_m, ray_table,
+                         c.num_spans, c.num_rays, False)
+            num_updates += t_c - t_in
+        t_r0 = max(t_in, t_c)
+        if t_r > t_r0:
+            if step > 0:
+                zone[2], zone[3] = l_near + t_r0, l_near + t_r - 1
+            else:
+                zone[0], zone[1] = l_near - t_r + 1, l_near - t_r0
+    return num_updates
+
+
+@jit(inline="always")
+def _landing_pixel(c, a, b, dy, dy2, hf, hl, centre_cot, ray_reach_m):
+    """A landing offset in the segment ``[a, b]`` of a sector's ray, or :data:`_NO_HINT` if none is found.
+
+    Tried in turn: the middle of the previous row's interval of this sector and side
+    (``hf``, ``hl``), the crossing of the sector's centre line (``centre_cot``, either ray
+    of the line), either end of the segment.
+    """
+    m = _NO_HINT
+    if hf != _NO_HINT:
+        g = min(max((hf + hl) >> 1, a), b)
+        if lands(g, dy, c.col_fr, dy2, c.pixel_size_m, c.cont_m, ray_reach_m, c.sector):
+            m = g
+    if m == _NO_HINT and centre_cot != 0.0:
+        g = int(np.floor(c.col_fr + dy * centre_cot + 0.5))
+        if a <= g <= b and lands(g, dy, c.col_fr, dy2, c.pixel_size_m, c.cont_m, ray_reach_m, c.sector):
+            m = g
+    if m == _NO_HINT:
+        if lands(a, dy, c.col_fr, dy2, c.pixel_size_m, c.cont_m, ray_reach_m, c.sector):
+            m = a
+        elif lands(b, dy, c.col_fr, dy2, c.pixel_size_m, c.cont_m, ray_reach_m, c.sector):
+            m = b
+    return m
+
+
+@jit(inline="always")
+def _ray_segment(c, window_row, jc_row, l_lo, a, b, j, key, dy, dy2, profile, ray_reach_m, tables, ray_table,
+                 hints, floats, ints, num_r):
+    """Deposit the landing pixels of sector ``j``'s ray on the segment ``[a, b]`` of a row.
+
+    Returns ``(num_r, num_updates)``: the ray list's new length and the pixels deposited
+    whole. ``key`` indexes the sector's and side's hints (``hints[0]``, ``hints[1]``: the
+    previous row's interval).
+
+    The landing offsets form an interval: the ray of sector ``j`` in the open half-plane
+    of the row is ``K = {r <= f(phi)}`` over a wedge of angle ``<= pi`` (the sector,
+    ``2 pi / N``, cut by the half-plane), ``f = l_c + s_j (1 - |phi - phi_j| / h)``; a
+    star-shaped region over a convex wedge is convex iff ``g = 1/f`` has ``g + g'' >= 0``
+    (the curvature of ``r = 1/g``; a line has ``g + g'' = 0``), and here
+    ``g + g'' = g + 2 s_j^2 / (h^2 f^3) > 0`` off the centre line, with a jump
+    ``+2 s_j / (h f^2)`` of ``g'`` on it (a convex tip). The segment is the row's
+    intersection with that convex set, with the piece and with the part of ``{l > l_c}``
+    on one side of the centre (an interval), so an interval too. From one landing pixel
+    (:data:`SEARCH_MIN_PIXELS` and longer segments, :func:`_landing_pixel`) both ends are
+    found with the exact rule of :func:`in_ray` (:func:`landing_end`) and the interval is
+    deposited whole. Shorter segments, and those without such a pixel, are classified
+    pixel by pixel (:func:`classify_run`, :func:`decide_run`) into the ray list.
+
+    Rounding. The rule is evaluated in floating point, so a pixel within ~1e-12 ``l`` of
+    the ray's edge may be judged either way. A pixel between two landing pixels can be
+    judged outside only if it lies in that band while the segment through it is nearly
+    tangent to the edge (the distance to the boundary is concave along a chord of a
+    convex set); the edge's radius of curvature is at least about ``min(l_c, s_j/h)`` px,
+    so the band meets a row in under 1e-3 px at a tangency and ``< 1e-9 / sin(angle)`` px
+    elsewhere: at most one pixel per crossing, which the search tests itself. Pixels of a
+    neighbouring sector (edge rounding) lie at a piece's end, where both rays have width
+    ``~0``.
+    """
+    hf = hints[0, key]
+    hl = hints[1, key]
+    m = _NO_HINT
+    if b - a + 1 >= SEARCH_MIN_PIXELS:
+        m = _landing_pixel(c, a, b, dy, dy2, hf, hl, tables[3, j], ray_reach_m)
+    if m != _NO_HINT:
+        first = landing_end(a - 1, m, hf, dy, c.col_fr, dy2, c.pixel_size_m, c.cont_m, ray_reach_m, c.sector)
+        last = landing_end(b + 1, m, hl, dy, c.col_fr, dy2, c.pixel_size_m, c.cont_m, ray_reach_m, c.sector)
+        hints[0, key] = first
+        hints[1, key] = last
+        add_interval(window_row, (jc_row + first - l_lo) % c.n, c.n, first, last - first + 1, c.col_fr, dy2,
+                     c.pixel_size_m, c.scale_m, c.log_rt, profile, floats[0], floats[3], c.cont_m, ray_table,
+                     c.num_spans, c.num_rays, True)
+        return num_r, last - first + 1
+    hints[0, key] = _NO_HINT
+    count = b - a + 1
+    if classify_run(floats[0], ints[0], count, a, c.col_fr, dy, c.pixel_size_m, c.r2_in, c.r2_max, c.cont_m,
+                    c.ray_limit_m, j, tables[0, j], c.sector):
+        decide_run(floats[0], ints[0], count, a, c.col_fr, dy, c.cont_m, ray_reach_m, c.sector)
+    _, num_r = collect_run(floats[0], ints[0], count, (jc_row + a - l_lo) % c.n, c.n, ints[1], floats[1], 0,
+                           ints[2], floats[2], num_r)
+    return num_r, 0
+
+
+@jit(inline="always")
+def _ray_pieces(c, window_row, jc_row, l_lo, l_hi, dy, dy2, profile, ray_reach_m, cot, tables, ray_table, hints,
+                floats, ints, zone):
+    """Deposit a row's rays (``dy != 0``), sector by sector; returns ``(num_r, num_updates)``.
+
+    The row is cut into one piece per sector at the sector edges (lines through the
+    centre, crossing the row at ``dx = dy cot a_j``; ``cot``: :func:`sector_edges`), each
+    cut to the disk of radius ``max(L_j, l_c)`` plus one pixel; a piece meets each side's
+    ray zone (``zone``, :func:`_radial_runs`) in a segment (:func:`_ray_segment`).
+    Sectors along the row, left to right: for ``dy > 0`` the azimuth ``a = atan2(dy, dx)``
+    falls from pi to 0 (sectors ``N-1`` down to ``N//2``), for ``dy < 0`` it rises from
+    -pi to 0 (sectors 0 up to ``(N+1)//2 - 1``); sector ``j`` lies between the edges
+    ``a_j`` and ``a_(j+1)``.
+    """
+    if dy > 0.0:
+        j_first, j_last, step = c.num_rays - 1, c.num_rays // 2, -1
+    else:
+        j_first, j_last, step = 0, (c.num_rays + 1) // 2 - 1, 1
+    num_r = 0
+    num_updates = 0
+    lo = l_lo
+    j = j_first
+    while True:
+        # right end of the piece: crossing of its right edge (a_j for dy > 0, a_(j+1) for dy < 0)
+        edge = j if step < 0 else j + 1
+        if j == j_last:
+            hi = l_hi + 1
+        else:
+            hi = min(max(int(np.ceil(c.col_fr + dy * cot[edge])), lo), l_hi + 1)
+        reach2 = tables[2, j]
+        if reach2 > dy2 and hi > lo:
+            half = np.sqrt(reach2 - dy2)
+            c_lo = max(lo, int(np.ceil(c.col_fr - half)))
+            c_hi = min(hi - 1, int(np.floor(c.col_fr + half)))
+            for side in range(2):
+                a = max(c_lo, zone[2 * side])
+                b = min(c_hi, zone[2 * side + 1])
+                if a <= b:
+                    num_r, done = _ray_segment(c, window_row, jc_row, l_lo, a, b, j, 2 * j + side, dy, dy2, profile,
+                                               ray_reach_m, tables, ray_table, hints, floats, ints, num_r)
+                    num_updates += done
+        lo = hi
+        if j == j_last:
+            break
+        j += step
+    return num_r, num_updates
+
+
 @jit
 def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_reach_m):
     """Ejecta thickness [m] of one crater on its window; overwrites ``window[:h, :w]``.
@@ -161,7 +382,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     params : ndarray (EJ_SIZE,) float64
         Indexed by the ``EJ_*`` constants.
     profile : ndarray float64
-        Dimensionless profile (module docstring), at least two bins.
+        Dimensionless profile (:mod:`ctem._kernels.ejecta_deposit`), at least two bins.
     ray_reach_m : ndarray (N,) float64
         Reach of each ray [m], in ``[l_c, l_max]``.
 
@@ -172,225 +393,66 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
 
     Notes
     -----
-    Row by row. (1) On each side of the centre (offsets ``l <= 0`` and ``l >= 1``) the
-    radial conditions (``r >= R``, ``l <= l_c``, ``l <= l_c + max span``, ``r <= l_max``)
-    are monotone in ``|dx|`` (so are the rounded ``dx^2 + dy^2``, ``sqrt`` and product), so
-    the continuous blanket and the ray zone are each one run of pixels, whose ends are
-    found by bisection with the exact arithmetic (:func:`_prefix_length`); the continuous
-    run is deposited whole (:func:`add_interval`). (2) The row is cut into one piece per
-    sector at the sector edges (lines through the centre, crossing the row at
-    ``dx = dy cot a_j``), each cut to the disk of radius ``max(L_j, l_c)`` plus one pixel;
-    a piece meets each side's ray zone in a segment. (3) In a segment the landing pixels
-    form an interval: the ray of sector ``j`` in the open half-plane of the row is
-    ``K = {r <= f(phi)}`` over a wedge of angle ``<= pi`` (the sector, ``2 pi / N``, cut by
-    the half-plane), ``f = l_c + s_j (1 - |phi - phi_j| / h)``; a star-shaped region over a
-    convex wedge is convex iff ``g = 1/f`` has ``g + g'' >= 0`` (the curvature of
-    ``r = 1/g``; a line has ``g + g'' = 0``), and here ``g + g'' = g + 2 s_j^2 / (h^2 f^3) > 0``
-    off the centre line, with a jump ``+2 s_j / (h f^2)`` of ``g'`` on it (a convex tip). The
-    segment is the row's intersection with that convex set, with the piece and with the
-    part of ``{l > l_c}`` on one side of the centre (an interval), so an interval too.
-    From one landing pixel (:data:`SEARCH_MIN_PIXELS` and longer segments; the middle of
-    the previous row's interval, the centre line's crossing, the ends) both ends are found
-    with the exact rule of :func:`in_ray` (:func:`landing_end`),
-    and the interval deposited whole. Shorter segments, and those without such a pixel
-    (no landing pixel, or one not found), are classified pixel by pixel
-    (:func:`classify_run`, :func:`decide_run`) into a list deposited at the row's end, as
-    is the row through the centre. Small windows go pixel by pixel
-    (:func:`_ejecta_window_scalar`).
-
-    Rounding. The rule is evaluated in floating point, so a pixel within ~1e-12 ``l`` of
-    the ray's edge may be judged either way. A pixel between two landing pixels can be
-    judged outside only if it lies in that band while the segment through it is nearly
-    tangent to the edge (the distance to the boundary is concave along a chord of a convex
-    set); the edge's radius of curvature is at least about ``min(l_c, s_j/h)`` px, so the band
-    meets a row in under 1e-3 px at a tangency and ``< 1e-9 / sin(angle)`` px elsewhere:
-    at most one pixel per crossing, which the search tests itself. Pixels of a neighbouring
-    sector (edge rounding) lie at a piece's end, where both rays have width ``~0``. The
-    tests compare the landing pixels with the plain per-pixel rule for 1-21 rays.
-    The thickness is the same to rounding (``log_pos`` for ``np.log``, the coverage a sum
-    of products with the inverse spans).
+    Row by row: (1) the continuous blanket on each side of the centre, one run each
+    (:func:`_radial_runs`); (2) the ray zone, sector by sector (:func:`_ray_pieces`), each
+    ray's landing pixels one interval deposited whole or, for short segments, a pixel
+    list (:func:`_ray_segment`); (3) the pixel lists (and the row through the centre,
+    :func:`_centre_row`) deposited at the row's end. Small windows go pixel by pixel
+    (:func:`_ejecta_window_scalar`). The tests compare the landing pixels with the plain
+    per-pixel rule for 1-21 rays; the thickness is the same to rounding (``log_pos`` for
+    ``np.log``, the coverage a sum of products with the inverse spans).
     """
     n, row0, col0, height, width = window_fields(spec)
     window[:height, :width] = 0.0
     if height * width < SECTOR_PARTITION_MIN_PIXELS:
         return _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, y_m / pixel_size_m, x_m / pixel_size_m,
                                      params, profile, ray_reach_m)
-    rt_m = params[EJ_TRANSIENT_RADIUS_M]
-    scale_m = params[EJ_THICKNESS_SCALE_M]
-    inner_m = params[EJ_INNER_RADIUS_M]
     cont_m = params[EJ_CONTINUOUS_RADIUS_M]
-    max_m = params[EJ_MAX_RADIUS_M]
     num_rays = ray_reach_m.shape[0]
     sector = 2.0 * np.pi / num_rays
-    log_rt = log_pos(rt_m)
     row_c = y_m / pixel_size_m
     col_c = x_m / pixel_size_m
     row_f = int(np.floor(row_c))
     col_f = int(np.floor(col_c))
     row_fr = row_c - row_f
-    col_fr = col_c - col_f
-    reach_px = max_m / pixel_size_m
+    reach_px = params[EJ_MAX_RADIUS_M] / pixel_size_m
     a_lo, a_hi, _, _ = offset_range(row_c, reach_px, n)
     b_lo, b_hi, _, _ = offset_range(col_c, reach_px, n)
-    r2_in = (inner_m / pixel_size_m) ** 2
-    r2_max = reach_px * reach_px
     run_max = max(b_hi - b_lo + 3, 1)
-    floats = np.empty((4, run_max))
-    ints = np.empty((3, run_max), np.int64)
-    lm_run, lm_c, lm_r, cover = floats[0], floats[1], floats[2], floats[3]
-    code_run, cols_c, cols_r = ints[0], ints[1], ints[2]
+    floats = np.empty((4, run_max))  # distances of a run, of the continuous and the ray list; coverage
+    ints = np.empty((3, run_max), np.int64)  # codes of a run, columns of the continuous and the ray list
     ray_table = np.empty((2, num_rays + 1))
     ray_span_table(ray_reach_m, cont_m, ray_table)
     tables = np.empty((4, num_rays))
-    sector_span_m, inv_spans, piece_reach2, centre_cot = tables[0], tables[1], tables[2], tables[3]
-    hints = np.full((2, 2 * num_rays), _NO_HINT, np.int64)
-    hint_first, hint_last = hints[0], hints[1]
-    num_spans = 0
-    max_span_m = 0.0
-    for j in range(num_rays):
-        span_m = ray_reach_m[j] - cont_m
-        sector_span_m[j] = span_m
-        max_span_m = max(max_span_m, span_m)
-        piece_reach2[j] = (max(ray_reach_m[j], cont_m) / pixel_size_m + 1.0) ** 2
-        if span_m > 0.0:
-            inv_spans[num_spans] = 1.0 / span_m
-            num_spans += 1
-        centre = -np.pi + (j + 0.5) * sector  # the sector's centre line, as an atan2 angle
-        s = sin(centre)
-        centre_cot[j] = cos(centre) / s if abs(s) > 1e-9 else 0.0
-    ray_limit_m = cont_m + max_span_m  # beyond: outside every ray
+    num_spans, max_span_m = _sector_tables(ray_reach_m, cont_m, pixel_size_m, sector, tables)
+    c = _Crater(n, pixel_size_m, col_c - col_f, (params[EJ_INNER_RADIUS_M] / pixel_size_m) ** 2, reach_px * reach_px,
+                cont_m, cont_m + max_span_m, params[EJ_THICKNESS_SCALE_M], log_pos(params[EJ_TRANSIENT_RADIUS_M]),
+                sector, num_rays, num_spans)
     cot = sector_edges(num_rays)
-    half_rays = num_rays // 2  # sector containing azimuth a = 0+ (the row's first for dy < 0: last)
+    hints = np.full((2, 2 * num_rays), _NO_HINT, np.int64)
+    zone = np.empty(4, np.int64)
     num_updates = 0
-    zone = np.empty(4, np.int64)  # ray zone of the row: left side [zone[0], zone[1]], right side [zone[2], zone[3]]
     for k in range(a_lo, a_hi + 1):
         dy = k - row_fr
         dy2 = dy * dy
-        if dy2 > r2_max:
+        if dy2 > c.r2_max:
             continue
-        i = (row_f + k - row0) % n
-        l_lo, l_hi = disk_columns(np.sqrt(r2_max - dy2), col_fr, b_lo, b_hi)
+        l_lo, l_hi = disk_columns(np.sqrt(c.r2_max - dy2), c.col_fr, b_lo, b_hi)
         if l_hi < l_lo:
             continue
         jc_row = (col_f + l_lo - col0) % n
-        window_row = window[i]
+        window_row = window[(row_f + k - row0) % n]
         num_c = 0
-        num_r = 0
-        if dy == 0.0:  # the row through the centre: one run, every ray pixel by the exact test
-            count = l_hi - l_lo + 1
-            if classify_run(lm_run, code_run, count, l_lo, col_fr, dy, pixel_size_m, r2_in, r2_max, cont_m,
-                             ray_limit_m, -1, 0.0, sector):
-                decide_run(lm_run, code_run, count, l_lo, col_fr, dy, cont_m, ray_reach_m, sector)
-            num_c, num_r = collect_run(lm_run, code_run, count, jc_row, n, cols_c, lm_c, num_c, cols_r, lm_r,
-                                        num_r)
+        if dy == 0.0:
+            num_c, num_r = _centre_row(c, l_lo, l_hi, jc_row, dy, ray_reach_m, floats, ints)
         else:
-            # (1) radial zones, side by side (left: offsets l <= 0 taken leftward, right: l >= 1):
-            # inside the rim, continuous blanket, ray zone, beyond, each a run of pixels
-            for side in range(2):
-                if side == 0:
-                    l_near, step, count = min(0, l_hi), -1, min(0, l_hi) - l_lo + 1
-                else:
-                    l_near, step, count = max(1, l_lo), 1, l_hi - max(1, l_lo) + 1
-                zone[2 * side] = 1
-                zone[2 * side + 1] = 0
-                if count <= 0:
-                    continue
-                t_in = _prefix_length(l_near, step, count, 0, col_fr, dy2, pixel_size_m, r2_in, r2_max, cont_m,
-                                      ray_limit_m)
-                t_c = _prefix_length(l_near, step, count, 1, col_fr, dy2, pixel_size_m, r2_in, r2_max, cont_m,
-                                     ray_limit_m)
-                t_r = _prefix_length(l_near, step, count, 2, col_fr, dy2, pixel_size_m, r2_in, r2_max, cont_m,
-                                     ray_limit_m)
-                if t_c > t_in:  # continuous blanket: coverage 1
-                    first = l_near + t_in if step > 0 else l_near - t_c + 1
-                    add_interval(window_row, (jc_row + first - l_lo) % n, n, first, t_c - t_in, col_fr, dy2,
-                                  pixel_size_m, scale_m, log_rt, profile, lm_c, cover, cont_m, ray_table, num_spans,
-                                  num_rays, False)
-                    num_updates += t_c - t_in
-                t_r0 = max(t_in, t_c)
-                if t_r > t_r0:
-                    if step > 0:
-                        zone[2], zone[3] = l_near + t_r0, l_near + t_r - 1
-                    else:
-                        zone[0], zone[1] = l_near - t_r + 1, l_near - t_r0
-            # (2) the ray zone, sector by sector: sectors along the row, left to right: for dy > 0
-            # the azimuth a = atan2(dy, dx) falls from pi to 0 (sectors N-1 down to N//2), for dy < 0
-            # it rises from -pi to 0 (sectors 0 up to (N+1)//2 - 1); sector j lies between the edges
-            # a_j and a_(j+1)
-            if dy > 0.0:
-                j_first, j_last, step = num_rays - 1, half_rays, -1
-            else:
-                j_first, j_last, step = 0, (num_rays + 1) // 2 - 1, 1
-            lo = l_lo
-            j = j_first
-            while True:
-                # right end of the piece: crossing of its right edge (a_j for dy > 0, a_(j+1) for dy < 0)
-                edge = j if step < 0 else j + 1
-                if j == j_last:
-                    hi = l_hi + 1
-                else:
-                    hi = min(max(int(np.ceil(col_fr + dy * cot[edge])), lo), l_hi + 1)
-                reach2 = piece_reach2[j]
-                if reach2 > dy2 and hi > lo:
-                    half = np.sqrt(reach2 - dy2)
-                    c_lo = max(lo, int(np.ceil(col_fr - half)))
-                    c_hi = min(hi - 1, int(np.floor(col_fr + half)))
-                    for side in range(2):
-                        a = max(c_lo, zone[2 * side])
-                        b = min(c_hi, zone[2 * side + 1])
-                        if a > b:
-                            continue
-                        # the landing offsets of the segment form an interval (Notes): find a landing
-                        # pixel m (the middle of the previous row's interval of this sector and side, the
-                        # crossing of the sector's centre line, either end), then both ends from it with
-                        # the exact rule, and deposit the interval whole; short segments, and those where
-                        # no such m is found, pixel by pixel into the ray list
-                        key = 2 * j + side
-                        hf = hint_first[key]
-                        hl = hint_last[key]
-                        m = _NO_HINT
-                        if b - a + 1 >= SEARCH_MIN_PIXELS:
-                            if hf != _NO_HINT:
-                                g = min(max((hf + hl) >> 1, a), b)
-                                if lands(g, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-                                    m = g
-                            if m == _NO_HINT and centre_cot[j] != 0.0:
-                                g = int(np.floor(col_fr + dy * centre_cot[j] + 0.5))  # either ray of the line
-                                if a <= g <= b and lands(g, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m,
-                                                          sector):
-                                    m = g
-                            if m == _NO_HINT:
-                                if lands(a, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-                                    m = a
-                                elif lands(b, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m, sector):
-                                    m = b
-                        if m != _NO_HINT:
-                            first = landing_end(a - 1, m, hf, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m,
-                                                   sector)
-                            last = landing_end(b + 1, m, hl, dy, col_fr, dy2, pixel_size_m, cont_m, ray_reach_m,
-                                                 sector)
-                            hint_first[key] = first
-                            hint_last[key] = last
-                            add_interval(window_row, (jc_row + first - l_lo) % n, n, first, last - first + 1, col_fr,
-                                          dy2, pixel_size_m, scale_m, log_rt, profile, lm_run, cover, cont_m,
-                                          ray_table, num_spans, num_rays, True)
-                            num_updates += last - first + 1
-                        else:
-                            hint_first[key] = _NO_HINT
-                            count = b - a + 1
-                            if classify_run(lm_run, code_run, count, a, col_fr, dy, pixel_size_m, r2_in, r2_max,
-                                             cont_m, ray_limit_m, j, sector_span_m[j], sector):
-                                decide_run(lm_run, code_run, count, a, col_fr, dy, cont_m, ray_reach_m, sector)
-                            _, num_r = collect_run(lm_run, code_run, count, (jc_row + a - l_lo) % n, n, cols_c, lm_c,
-                                                    0, cols_r, lm_r, num_r)
-                lo = hi
-                if j == j_last:
-                    break
-                j += step
-        # pixels decided one by one (the centre row, segments without a landing pixel found)
-        deposit_continuous(window_row, cols_c, lm_c, num_c, scale_m, log_rt, profile)
-        deposit_rays(window_row, cols_r, lm_r, cover, num_r, scale_m, log_rt, profile, cont_m, inv_spans,
-                      num_spans, num_rays)
+            num_updates += _radial_runs(c, window_row, jc_row, l_lo, l_hi, dy2, profile, ray_table, floats, zone)
+            num_r, done = _ray_pieces(c, window_row, jc_row, l_lo, l_hi, dy, dy2, profile, ray_reach_m, cot, tables,
+                                      ray_table, hints, floats, ints, zone)
+            num_updates += done
+        deposit_continuous(window_row, ints[1], floats[1], num_c, c.scale_m, c.log_rt, profile)
+        deposit_rays(window_row, ints[2], floats[2], floats[3], num_r, c.scale_m, c.log_rt, profile, cont_m,
+                     tables[1], num_spans, num_rays)
         num_updates += num_c + num_r
     return num_updates
 
