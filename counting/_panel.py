@@ -142,7 +142,9 @@ class SfdPanel:
     """The live cumulative SFD and R-plot of the marks (matplotlib in Qt).
 
     The axes, titles and the two curves are made once; a redraw moves the curves' data
-    and rescales (no clearing, no new layout), and the canvas draws when Qt is idle.
+    and rescales (no clearing, no new layout), and the canvas draws when Qt is idle. The
+    same diameters on the same area (a change of selection, class or confidence) draw
+    nothing: a draw of the two log axes takes 0.1-0.4 s on a loaded 2-core machine.
     """
 
     def __init__(self):
@@ -169,12 +171,17 @@ class SfdPanel:
             ax.set_ylim(0.1, 1.0, auto=True)
         self.figure.tight_layout()
         self.num_drawn = None
+        self._drawn_key = None
 
     def draw(self, diameters_m, area_m2):
         """Plot N(>=D)/A and R of `diameters_m` on `area_m2` (:mod:`ctem.rplot`)."""
         from ctem.rplot import cumulative_sfd, rplot_table
 
         d = np.asarray(diameters_m, dtype=float)
+        key = (d.tobytes(), float(area_m2))
+        if key == self._drawn_key:
+            return                  # a selection, a class or a confidence: the same curves
+        self._drawn_key = key
         if d.size:
             dd, n = cumulative_sfd(d, area_m2)
             table = rplot_table(d, area_m2)

@@ -58,7 +58,9 @@ GRAB_PX = 4.0
 DOCK_WIDTH_PX = 360
 #: Waits before the expensive updates run, after the last change [ms].
 SHADING_DEBOUNCE_MS = 60
-PANEL_DEBOUNCE_MS = 400
+#: The table and the SFD/R-plot panel follow once the counter pauses this long [ms]: the
+#: panel's redraw blocks the window for 0.1-0.4 s, so never between two quick marks.
+PANEL_DEBOUNCE_MS = 1000
 
 #: Confidence keys: key -> confidence (0 clears it).
 CONFIDENCE_KEYS = {"1": 0.2, "2": 0.4, "3": 0.6, "4": 0.8, "5": 1.0, "0": None}

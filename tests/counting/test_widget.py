@@ -579,6 +579,15 @@ def test_incremental_layer_writes_keep_the_layer_equal_to_the_session(counting, 
     assert sorted(x) == pytest.approx(d) and max(n) == pytest.approx(4 / widget.session.area_m2)
     lo, hi = widget.panel.ax_sfd.get_xlim()
     assert lo <= d[0] and hi >= d[-1]
+    # A change of selection redraws no curve; a change of size does.
+    draws = []
+    widget.panel.canvas.draw_idle = lambda: draws.append(1)
+    widget.select(3)
+    widget.update_panel()
+    assert draws == []
+    widget.session.resize(3, 55.0)
+    widget.update_panel()
+    assert draws == [1]
 
 
 def _blue_pixels(img, rows, cols):
