@@ -20,9 +20,11 @@ it), after the near zone has been formed, so the result does not depend on visit
 order.
 """
 
+from collections import namedtuple
+
 import numpy as np
 
-from ctem._kernels import fastmath
+from ctem._kernels.form_runs import ROW_RUNS_MIN_WIDTH, blend_run, bowl_run, mixed_run, raise_tags, rim_run
 from ctem._numba import jit
 
 # Layout of the ``form`` parameter vector of :func:`form_crater` (all SI).
@@ -141,17 +143,6 @@ def mean_plane(elevation_m, pixel_size_m, x_m, y_m, radius_m):
 
 
 @jit(inline="always")
-def interior_height_m(r2_ratio, depth_m, rim_height_m, floor_m):
-    """Crater interior relative to the pre-impact plane [m] (ctem-as-coded 2.3, v1.1).
-
-    Parabolic bowl ``-(d - h) + d (r/R)^2`` (rim crest ``h`` above the plane at ``r = R``,
-    vertex ``d - h`` below it), clipped from below at the flat floor ``floor_m``;
-    ``r2_ratio = (r/R)^2``.
-    """
-    return max(-(depth_m - rim_height_m) + depth_m * r2_ratio, floor_m)
-
-
-@jit(inline="always")
 def _inside(l, frac, dy2, r2_limit, strict):
     """Whether offset ``l`` of a row at ``dy2`` lies inside the disk ``r^2 < r2_limit`` (``<=`` if not strict)."""
     dx = l - frac
@@ -182,127 +173,110 @@ def row_run(dy2, r2_limit, frac, lo, hi, strict):
     return a, b
 
 
-@jit(inline="always")
-def _bowl_value(l, col_fr, dy2, inv_r2_crater, plane_row_m, plane_step_m, dcol0, depth_m, rim_height_m, floor_m):
-    """New elevation of the interior pixel at offset `l` of a row [m]: plane plus :func:`interior_height_m`."""
-    dx = l - col_fr
-    return (plane_row_m + (l - dcol0) * plane_step_m) + interior_height_m((dx * dx + dy2) * inv_r2_crater, depth_m,
-                                                                          rim_height_m, floor_m)
+#: The crater's constants that the steps of :func:`form_crater` read (built once per crater),
+#: lengths in pixels unless named ``_m``: grid size ``n``; grid column of offset 0; column of
+#: the centre within its pixel; offset of the centre pixel's column; ``reach^2``, ``R^2``,
+#: ``1/R^2``, ``(blend R)^2`` [px^2]; rim height [m]; half the rim power-law index; the
+#: plane's rise per column [m]; bowl depth and floor [m]; ``blend R`` and ``(blend - 1) R``;
+#: the blending exponent ``p``.
+_Form = namedtuple("_Form", ["n", "col_base", "col_fr", "dcol0", "r2_reach", "r2_crater", "inv_r2_crater",
+                             "r2_blend", "rim_height_m", "half_drop", "plane_step_m", "depth_m", "floor_m",
+                             "blend_px", "blend_width_px", "blend_exponent"])
 
 
 @jit(inline="always")
-def _uplift_value(r2, r2_crater, rim_height_m, half_drop):
-    """Exterior rim uplift ``h (R^2/r^2)^(rimdrop/2)`` [m] at ``r^2 = r2`` [px^2], as plain arithmetic
-    (:func:`ctem._kernels.fastmath.pow_pos`, for the vectorised runs)."""
-    return rim_height_m * fastmath.pow_pos(r2_crater / r2, half_drop)
-
-
-@jit(inline="always")
-def _blend_weight(r2, blend_px, blend_width_px):
-    """Rim-blending weight ``(blend R - r)/((blend - 1) R)`` at ``r^2 = r2`` [px^2], at least :data:`_TINY`."""
-    return max((blend_px - np.sqrt(r2)) / blend_width_px, _TINY)
-
-
-@jit(inline="always")
-def _blended_m(z_old, l, plane_row_m, plane_step_m, dcol0, weight):
-    """Old terrain pulled toward the plane by ``weight`` (the blending weight to the power ``p``) [m]."""
-    return z_old + ((plane_row_m + (l - dcol0) * plane_step_m) - z_old) * weight
-
-
-@jit
-def _bowl_run(erow, jrow, c0, m, l0, col_fr, dy2, inv_r2_crater, plane_row_m, plane_step_m, dcol0, depth_m,
-              rim_height_m, floor_m):
-    """Interior of one contiguous run: ``m`` grid columns from ``c0`` (offsets from ``l0``).
-
-    Branch-free, unsigned column indices: the loop vectorises.
-    """
-    for t in range(m):
-        j = np.uint64(c0 + t)
-        z_new = _bowl_value(l0 + t, col_fr, dy2, inv_r2_crater, plane_row_m, plane_step_m, dcol0, depth_m,
-                            rim_height_m, floor_m)
-        jrow[j] = max(jrow[j] + z_new - erow[j], 0.0)
-        erow[j] = z_new
-
-
-@jit
-def _rim_run(erow, uplift_m, c0, m, l0, col_fr, dy2, r2_crater, rim_height_m, half_drop):
-    """Exterior of one contiguous run (``m`` grid columns from ``c0``, offsets from ``l0``): add
-    the rim uplift, also written to ``uplift_m[:m]``. Branch-free: the loop vectorises."""
-    for t in range(m):
-        j = np.uint64(c0 + t)
-        dx = (l0 + t) - col_fr
-        up = _uplift_value(dx * dx + dy2, r2_crater, rim_height_m, half_drop)
-        erow[j] += up
-        uplift_m[t] = up
-
-
-@jit
-def _blend_run(erow, uplift_m, c0, m, l0, col_fr, dy2, r2_crater, rim_height_m, half_drop, plane_row_m,
-               plane_step_m, dcol0, blend_px, blend_width_px, blend_exponent):
-    """:func:`_rim_run` in the blending annulus, the old terrain blended first (:func:`_blended_m`)."""
-    for t in range(m):
-        j = np.uint64(c0 + t)
-        dx = (l0 + t) - col_fr
-        r2 = dx * dx + dy2
-        up = _uplift_value(r2, r2_crater, rim_height_m, half_drop)
-        weight = fastmath.pow_pos(_blend_weight(r2, blend_px, blend_width_px), blend_exponent)
-        erow[j] = _blended_m(erow[j], l0 + t, plane_row_m, plane_step_m, dcol0, weight) + up
-        uplift_m[t] = up
-
-
-@jit
-def _raise_tags(tid_row, tb_row, uplift_m, c0, m):
-    """Add ``uplift_m[t]`` to the baseline of every occupied tag layer of grid column ``c0 + t``
-    (adding 0.0 to the empty layers leaves their float32 baselines unchanged)."""
-    num_layers = tid_row.shape[1]
-    for t in range(m):
-        j = np.uint64(c0 + t)
-        up = uplift_m[t]
-        for layer in range(num_layers):
-            tb_row[j, layer] += up if tid_row[j, layer] != 0 else 0.0
-
-
-@jit(inline="always")
-def _mixed_run(erow, jrow, tid_row, tb_row, c0, m, l0, col_fr, dy2, r2_reach, r2_crater, inv_r2_crater, r2_blend,
-               rim_height_m, half_drop, plane_row_m, plane_step_m, dcol0, depth_m, floor_m, blend_px, blend_width_px,
-               blend_exponent):
-    """A short piece of a row, each pixel tested on its own (outside the reach, interior,
-    blending or exterior); returns the pixels changed. Rows narrower than
-    :data:`ROW_RUNS_MIN_WIDTH` go this way: for them the run bounds cost more than they
-    save. The formulas and the powers (:func:`ctem._kernels.fastmath.pow_pos`, no C-library
-    call: the same bits on every CPU) are those of the runs, so the two paths agree bit for bit."""
-    num_layers = tid_row.shape[1]
+def _short_row(c, erow, jrow, tid_row, tb_row, half_px, dy2, plane_row_m, c_lo, c_hi):
+    """A row narrower than :data:`ROW_RUNS_MIN_WIDTH`: the columns of the reach disk plus one
+    each side, each pixel tested (:func:`mixed_run`); returns the pixels changed."""
+    a, b = disk_columns(half_px, c.col_fr, c_lo, c_hi)
+    col = (c.col_base + a) % c.n
     num_updates = 0
-    for t in range(m):
-        j = c0 + t
-        l = l0 + t
-        dx = l - col_fr
-        r2 = dx * dx + dy2
-        if r2 > r2_reach:
-            continue
-        num_updates += 1
-        if r2 < r2_crater:
-            z_new = _bowl_value(l, col_fr, dy2, inv_r2_crater, plane_row_m, plane_step_m, dcol0, depth_m,
-                                rim_height_m, floor_m)
-            jrow[j] = max(jrow[j] + z_new - erow[j], 0.0)
-            erow[j] = z_new
-        else:
-            up = _uplift_value(r2, r2_crater, rim_height_m, half_drop)
-            z_old = erow[j]
-            if r2 < r2_blend:
-                weight = fastmath.pow_pos(_blend_weight(r2, blend_px, blend_width_px), blend_exponent)
-                z_old = _blended_m(z_old, l, plane_row_m, plane_step_m, dcol0, weight)
-            erow[j] = z_old + up
-            for layer in range(num_layers):
-                tb_row[j, layer] += up if tid_row[j, layer] != 0 else 0.0
+    while a <= b:  # at most two pieces: up to the last grid column, then from column 0
+        m = min(b - a + 1, c.n - col)
+        num_updates += mixed_run(erow, jrow, tid_row, tb_row, col, m, a, c.col_fr, dy2, c.r2_reach, c.r2_crater,
+                                 c.inv_r2_crater, c.r2_blend, c.rim_height_m, c.half_drop, plane_row_m,
+                                 c.plane_step_m, c.dcol0, c.depth_m, c.floor_m, c.blend_px, c.blend_width_px,
+                                 c.blend_exponent)
+        a += m
+        col = 0
     return num_updates
 
 
-#: Rows of the reach disk at least this wide are cut into runs by kind (vectorised loops).
-ROW_RUNS_MIN_WIDTH = 16
+@jit(inline="always")
+def _form_run(c, erow, jrow, tid_row, tb_row, uplift_m, a, b, kind, dy2, plane_row_m):
+    """Form the offsets ``[a, b]`` of a row, all of one ``kind`` (0 exterior, 1 blending,
+    2 interior), in at most two pieces (up to the last grid column, then from column 0)."""
+    col = (c.col_base + a) % c.n
+    while a <= b:
+        m = min(b - a + 1, c.n - col)
+        if kind == 2:
+            bowl_run(erow, jrow, col, m, a, c.col_fr, dy2, c.inv_r2_crater, plane_row_m, c.plane_step_m, c.dcol0,
+                     c.depth_m, c.rim_height_m, c.floor_m)
+        else:
+            if kind == 1:
+                blend_run(erow, uplift_m, col, m, a, c.col_fr, dy2, c.r2_crater, c.rim_height_m, c.half_drop,
+                          plane_row_m, c.plane_step_m, c.dcol0, c.blend_px, c.blend_width_px, c.blend_exponent)
+            else:
+                rim_run(erow, uplift_m, col, m, a, c.col_fr, dy2, c.r2_crater, c.rim_height_m, c.half_drop)
+            raise_tags(tid_row, tb_row, uplift_m, col, m)
+        a += m
+        col = 0
 
-#: Smallest blending weight passed to the power (``w = 0`` exactly at the blend radius): ``tiny^p = 0``.
-_TINY = 1e-300
+
+@jit(inline="always")
+def _row_runs(c, erow, jrow, tid_row, tb_row, uplift_m, dy2, plane_row_m, c_lo, c_hi):
+    """A wide row of the near pass, cut into runs by kind (:func:`row_run`): exterior,
+    blending, interior, blending, exterior, left to right; returns the pixels changed."""
+    reach_a, reach_b = row_run(dy2, c.r2_reach, c.col_fr, c_lo, c_hi, False)
+    blend_a, blend_b = row_run(dy2, c.r2_blend, c.col_fr, reach_a, reach_b, True)
+    bowl_a, bowl_b = row_run(dy2, c.r2_crater, c.col_fr, blend_a, blend_b, True)
+    if blend_a > blend_b:  # the row misses the blending disk: one exterior run
+        blend_a, blend_b = reach_b + 1, reach_b
+    if bowl_a > bowl_b:  # the row misses the crater: one blending run
+        bowl_a, bowl_b = blend_b + 1, blend_b
+    num_updates = 0
+    for part in range(5):
+        if part == 0:
+            a, b, kind = reach_a, blend_a - 1, 0
+        elif part == 1:
+            a, b, kind = blend_a, bowl_a - 1, 1
+        elif part == 2:
+            a, b, kind = bowl_a, bowl_b, 2
+        elif part == 3:
+            a, b, kind = bowl_b + 1, blend_b, 1
+        else:
+            a, b, kind = blend_b + 1, reach_b, 0
+        if a <= b:
+            num_updates += b - a + 1
+            _form_run(c, erow, jrow, tid_row, tb_row, uplift_m, a, b, kind, dy2, plane_row_m)
+    return num_updates
+
+
+@jit(inline="always")
+def _far_row(c, erow, tid_row, tb_row, uplift_m, dy2, b_lo, b_hi, near_lo, near_hi, near_row):
+    """Rim uplift of the further periodic images of the crater on one row: the offsets of
+    the reach disk in ``[b_lo, b_hi]`` outside the near columns ``[near_lo, near_hi]`` if
+    the near pass did this row (``near_row``), all of them otherwise; returns the pixels changed."""
+    reach_a, reach_b = row_run(dy2, c.r2_reach, c.col_fr, b_lo, b_hi, False)
+    num_updates = 0
+    for part in range(2 if near_row else 1):
+        if not near_row:
+            a, b = reach_a, reach_b
+        elif part == 0:
+            a, b = reach_a, min(reach_b, near_lo - 1)
+        else:
+            a, b = max(reach_a, near_hi + 1), reach_b
+        if a > b:
+            continue
+        num_updates += b - a + 1
+        col = (c.col_base + a) % c.n
+        while a <= b:
+            m = min(b - a + 1, c.n - col)
+            rim_run(erow, uplift_m, col, m, a, c.col_fr, dy2, c.r2_crater, c.rim_height_m, c.half_drop)
+            raise_tags(tid_row, tb_row, uplift_m, col, m)
+            a += m
+            col = 0
+    return num_updates
 
 
 @jit
@@ -345,143 +319,64 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     Preconditions (checked by :func:`ctem.morphology.form_crater`):
     ``2 * blend * R <= n * pixel_size_m``, ``R > 0``, ``reach >= blend * R``.
 
-    Each row at least :data:`ROW_RUNS_MIN_WIDTH` wide is cut into runs (:func:`row_run`): the interior disk, the blending annulus
-    and the rest of the reach disk, each split where the grid columns wrap, so every run
-    is a contiguous piece of a grid row that a branch-free loop treats (vectorised:
-    :func:`_bowl_run`, :func:`_blend_run`, :func:`_rim_run`, then :func:`_raise_tags`). A run holds exactly the pixels that the
-    per-pixel distance tests accept. Narrower rows classify each pixel
-    (:func:`_mixed_run`, the same formulas; the powers to a few 1e-16). The powers of the runs are :func:`ctem._kernels.fastmath.pow_pos`
-    (a few 1e-16 relative from ``**``).
+    Near pass (every pixel once, at its minimum-image offset): each row at least
+    :data:`ROW_RUNS_MIN_WIDTH` wide is cut into runs (:func:`_row_runs`): the interior
+    disk, the blending annulus and the rest of the reach disk, each split where the grid
+    columns wrap, so every run is a contiguous piece of a grid row that a branch-free loop
+    treats (vectorised: :func:`bowl_run`, :func:`blend_run`, :func:`rim_run`, then
+    :func:`raise_tags`). A run holds exactly the pixels that the per-pixel distance tests
+    accept. Narrower rows classify each pixel (:func:`_short_row`, the same formulas).
+    Far pass (:func:`_far_row`): further periodic images add their rim uplift only. The
+    powers are :func:`ctem._kernels.fastmath.pow_pos` (a few 1e-16 relative from ``**``).
     """
     n = elevation_m.shape[0]
     radius_m = form[FORM_RADIUS_M]
-    depth_m = form[FORM_DEPTH_M]
-    rim_height_m = form[FORM_RIM_HEIGHT_M]
-    floor_m = form[FORM_FLOOR_M]
-    half_drop = 0.5 * form[FORM_RIM_DROP]
     blend_px = form[FORM_BLEND_FACTOR] * radius_m / pixel_size_m
     z0_m = form[FORM_PLANE]
-    plane_step_m = pixel_size_m * form[FORM_PLANE + 1]
     row_step_m = pixel_size_m * form[FORM_PLANE + 2]
-    blend_exponent = form[FORM_BLEND_EXPONENT]
     row_c = y_m / pixel_size_m
     col_c = x_m / pixel_size_m
     row_f = np.floor(row_c)
     col_f = np.floor(col_c)
     row_fr = row_c - row_f
-    col_fr = col_c - col_f
     drow0 = int(np.floor(row_c + 0.5) - row_f)
-    dcol0 = int(np.floor(col_c + 0.5) - col_f)
     reach_px = form[FORM_REACH_M] / pixel_size_m
-    r2_reach = reach_px * reach_px
     r2_crater = (radius_m / pixel_size_m) ** 2
-    inv_r2_crater = 1.0 / r2_crater
-    r2_blend = blend_px * blend_px
-    blend_width_px = blend_px - radius_m / pixel_size_m
+    c = _Form(n, int(col_f) % n, col_c - col_f, int(np.floor(col_c + 0.5) - col_f), reach_px * reach_px, r2_crater,
+              1.0 / r2_crater, blend_px * blend_px, form[FORM_RIM_HEIGHT_M], 0.5 * form[FORM_RIM_DROP],
+              pixel_size_m * form[FORM_PLANE + 1], form[FORM_DEPTH_M], form[FORM_FLOOR_M], blend_px,
+              blend_px - radius_m / pixel_size_m, form[FORM_BLEND_EXPONENT])
     a_lo, a_hi, r_lo, r_hi = offset_range(row_c, reach_px, n)
     b_lo, b_hi, c_lo, c_hi = offset_range(col_c, reach_px, n)
-    col_base = int(col_f) % n
     # scratch for the uplift of a run, only where some row is cut into runs (no allocation for small craters)
     if 2.0 * reach_px + 3.0 >= ROW_RUNS_MIN_WIDTH:
         uplift_m = np.empty(min(b_hi - b_lo + 1, n) + 1)
     else:
         uplift_m = elevation_m[0, :0]
     num_updates = 0
-    # Near pass: every pixel once, at its minimum-image offset.
-    for k in range(r_lo, r_hi + 1):
+    for k in range(r_lo, r_hi + 1):  # near pass
         dy = k - row_fr
         dy2 = dy * dy
-        if dy2 > r2_reach:
+        if dy2 > c.r2_reach:
             continue
         row = int(row_f + k) % n
-        erow = elevation_m[row]
-        jrow = ejecta_thickness_m[row]
-        tid_row = tag_id[row]
-        tb_row = tag_baseline_m[row]
         plane_row_m = z0_m + (k - drow0) * row_step_m
-        half_px = np.sqrt(r2_reach - dy2)
+        half_px = np.sqrt(c.r2_reach - dy2)
         if 2.0 * half_px + 3.0 < ROW_RUNS_MIN_WIDTH:
-            # short row: the columns of the reach disk plus one each side, each pixel tested
-            a, b = disk_columns(half_px, col_fr, c_lo, c_hi)
-            col = (col_base + a) % n
-            while a <= b:  # at most two pieces: up to the last grid column, then from column 0
-                m = min(b - a + 1, n - col)
-                num_updates += _mixed_run(erow, jrow, tid_row, tb_row, col, m, a, col_fr, dy2, r2_reach, r2_crater,
-                                          inv_r2_crater, r2_blend, rim_height_m, half_drop, plane_row_m,
-                                          plane_step_m, dcol0, depth_m, floor_m, blend_px, blend_width_px,
-                                          blend_exponent)
-                a += m
-                col = 0
-            continue
-        reach_a, reach_b = row_run(dy2, r2_reach, col_fr, c_lo, c_hi, False)
-        blend_a, blend_b = row_run(dy2, r2_blend, col_fr, reach_a, reach_b, True)
-        bowl_a, bowl_b = row_run(dy2, r2_crater, col_fr, blend_a, blend_b, True)
-        if blend_a > blend_b:  # the row misses the blending disk: one exterior run
-            blend_a, blend_b = reach_b + 1, reach_b
-        if bowl_a > bowl_b:  # the row misses the crater: one blending run
-            bowl_a, bowl_b = blend_b + 1, blend_b
-        # runs (first, last offset, kind): 0 exterior, 1 blending, 2 interior
-        for part in range(5):
-            if part == 0:
-                a, b, kind = reach_a, blend_a - 1, 0
-            elif part == 1:
-                a, b, kind = blend_a, bowl_a - 1, 1
-            elif part == 2:
-                a, b, kind = bowl_a, bowl_b, 2
-            elif part == 3:
-                a, b, kind = bowl_b + 1, blend_b, 1
-            else:
-                a, b, kind = blend_b + 1, reach_b, 0
-            if a > b:
-                continue
-            num_updates += b - a + 1
-            col = (col_base + a) % n
-            while a <= b:  # at most two pieces: up to the last grid column, then from column 0
-                m = min(b - a + 1, n - col)
-                if kind == 2:
-                    _bowl_run(erow, jrow, col, m, a, col_fr, dy2, inv_r2_crater, plane_row_m, plane_step_m, dcol0,
-                              depth_m, rim_height_m, floor_m)
-                else:
-                    if kind == 1:
-                        _blend_run(erow, uplift_m, col, m, a, col_fr, dy2, r2_crater, rim_height_m, half_drop,
-                                   plane_row_m, plane_step_m, dcol0, blend_px, blend_width_px, blend_exponent)
-                    else:
-                        _rim_run(erow, uplift_m, col, m, a, col_fr, dy2, r2_crater, rim_height_m, half_drop)
-                    _raise_tags(tid_row, tb_row, uplift_m, col, m)
-                a += m
-                col = 0
+            num_updates += _short_row(c, elevation_m[row], ejecta_thickness_m[row], tag_id[row], tag_baseline_m[row],
+                                      half_px, dy2, plane_row_m, c_lo, c_hi)
+        else:
+            num_updates += _row_runs(c, elevation_m[row], ejecta_thickness_m[row], tag_id[row], tag_baseline_m[row],
+                                     uplift_m, dy2, plane_row_m, c_lo, c_hi)
     if a_lo == r_lo and a_hi == r_hi and b_lo == c_lo and b_hi == c_hi:
         return num_updates
-    # Far pass: further periodic images of the crater add their rim uplift only, on the
-    # offsets of the reach disk outside the near (minimum-image) ranges.
-    for k in range(a_lo, a_hi + 1):
+    for k in range(a_lo, a_hi + 1):  # far pass
         dy = k - row_fr
         dy2 = dy * dy
-        if dy2 > r2_reach:
-            continue
-        row = int(row_f + k) % n
-        erow = elevation_m[row]
-        tid_row = tag_id[row]
-        tb_row = tag_baseline_m[row]
-        reach_a, reach_b = row_run(dy2, r2_reach, col_fr, b_lo, b_hi, False)
-        near_row = r_lo <= k <= r_hi  # the near columns of this row were done in the near pass
-        for part in range(2 if near_row else 1):
-            if not near_row:
-                a, b = reach_a, reach_b
-            elif part == 0:
-                a, b = reach_a, min(reach_b, c_lo - 1)
-            else:
-                a, b = max(reach_a, c_hi + 1), reach_b
-            if a > b:
-                continue
-            num_updates += b - a + 1
-            col = (col_base + a) % n
-            while a <= b:
-                m = min(b - a + 1, n - col)
-                _rim_run(erow, uplift_m, col, m, a, col_fr, dy2, r2_crater, rim_height_m, half_drop)
-                _raise_tags(tid_row, tb_row, uplift_m, col, m)
-                a += m
-                col = 0
+        if dy2 <= c.r2_reach:
+            row = int(row_f + k) % n
+            num_updates += _far_row(c, elevation_m[row], tag_id[row], tag_baseline_m[row], uplift_m, dy2, b_lo, b_hi,
+                                    c_lo, c_hi, r_lo <= k <= r_hi)
     return num_updates
 
 
