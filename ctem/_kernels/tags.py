@@ -67,6 +67,56 @@ def _min_image(d_px, n):
     return d_px - n * np.floor(d_px / n + 0.5)
 
 
+@jit(inline="always")
+def _rim_mean_m(elevation_m, pixel_size_m, row_c, col_c, row0, num_rows, col0, num_cols, radius_m, reach_m, z0_m,
+                dzdx, dzdy):
+    """Mean rim height above the reference plane [m] (ctem-as-coded 2.7 step 4): the mean of
+    ``elevation_m - b`` over the footprint's rim pixels (``R <= r <= R_f``), 0 if none."""
+    n = elevation_m.shape[0]
+    rim_sum = 0.0
+    num_rim = 0
+    for i in range(num_rows):
+        row = (row0 + i) % n
+        dy_m = _min_image(row - row_c, n) * pixel_size_m
+        for j in range(num_cols):
+            col = (col0 + j) % n
+            dx_m = _min_image(col - col_c, n) * pixel_size_m
+            r_m = np.sqrt(dx_m * dx_m + dy_m * dy_m)
+            if r_m <= reach_m and r_m >= radius_m:
+                rim_sum += elevation_m[row, col] - (z0_m + dx_m * dzdx + dy_m * dzdy)
+                num_rim += 1
+    return rim_sum / num_rim if num_rim > 0 else 0.0
+
+
+@jit(inline="always")
+def _cookie_cut(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, row, col, crater_diameter_m, cut_below_m,
+                diameter_m):
+    """Erase a pixel's tags of craters smaller than ``cut_below_m`` [m] and find a layer for a
+    new tag of diameter ``diameter_m`` [m]; returns ``(free, smallest, num_cut)``: the lowest
+    free layer (-1: none), the layer of the smallest stored crater smaller than the new one
+    (-1: none) and the tags erased."""
+    free = -1
+    smallest = -1
+    smallest_d_m = diameter_m
+    num_cut = 0
+    for k in range(tag_id.shape[2]):
+        other = tag_id[row, col, k]
+        if other != 0 and crater_diameter_m[other] < cut_below_m:
+            tag_id[row, col, k] = 0
+            tag_is_rim[row, col, k] = 0
+            tag_baseline_m[row, col, k] = 0.0
+            tag_original_depth_m[row, col, k] = 0.0
+            num_cut += 1
+            other = 0
+        if other == 0:
+            if free < 0:
+                free = k
+        elif crater_diameter_m[other] < smallest_d_m:
+            smallest = k
+            smallest_d_m = crater_diameter_m[other]
+    return free, smallest, num_cut
+
+
 @jit
 def tag_crater(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, elevation_m,
                pixel_size_m, x_m, y_m, diameter_m, crater_id, z0_m, dzdx, dzdy,
@@ -79,10 +129,11 @@ def tag_crater(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, elevati
        (ctem-as-coded 2.7 step 3), with ``(dx_m, dy_m)`` the minimum-image offset of the
        pixel centre from the crater centre ``(x_m, y_m)``;
     2. finds the mean rim height ``h_rim = mean(elevation_m - b)`` over the rim pixels
-       (step 4; 0 if the footprint has no rim pixel);
+       (step 4, :func:`_rim_mean_m`);
     3. stores the original depth ``h_rim - (elevation_m - b)`` [m] (step 5);
     4. erases, at that pixel, every tag of a crater whose diameter is smaller than
-       ``cookie_cut_ratio * diameter_m`` (paper Section 2.3.1; ctem-as-coded 1.4);
+       ``cookie_cut_ratio * diameter_m`` (paper Section 2.3.1; ctem-as-coded 1.4;
+       :func:`_cookie_cut`);
     5. writes the new tag into the lowest free layer. If no layer is free, the tag of the
        smallest crater among the stored ones and the new one is dropped (the new one if
        it ties), and the drop is counted.
@@ -131,7 +182,6 @@ def tag_crater(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, elevati
     A footprint wider than the grid visits each pixel once, at its minimum-image offset.
     """
     n = elevation_m.shape[0]
-    num_layers = tag_id.shape[2]
     radius_m = 0.5 * diameter_m
     reach_m = footprint_radius_m(diameter_m, pixel_size_m)
     reach_px = reach_m / pixel_size_m
@@ -139,23 +189,8 @@ def tag_crater(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, elevati
     col_c = x_m / pixel_size_m
     row0, num_rows = wrapped_window(row_c, reach_px, n)
     col0, num_cols = wrapped_window(col_c, reach_px, n)
-
-    # Pass 1: mean rim height above the reference plane.
-    rim_sum = 0.0
-    num_rim = 0
-    for i in range(num_rows):
-        row = (row0 + i) % n
-        dy_m = _min_image(row - row_c, n) * pixel_size_m
-        for j in range(num_cols):
-            col = (col0 + j) % n
-            dx_m = _min_image(col - col_c, n) * pixel_size_m
-            r_m = np.sqrt(dx_m * dx_m + dy_m * dy_m)
-            if r_m <= reach_m and r_m >= radius_m:
-                rim_sum += elevation_m[row, col] - (z0_m + dx_m * dzdx + dy_m * dzdy)
-                num_rim += 1
-    rim_mean_m = rim_sum / num_rim if num_rim > 0 else 0.0
-
-    # Pass 2: cookie cutting and storage.
+    rim_mean_m = _rim_mean_m(elevation_m, pixel_size_m, row_c, col_c, row0, num_rows, col0, num_cols, radius_m,
+                             reach_m, z0_m, dzdx, dzdy)
     num_tagged = 0
     num_cut = 0
     num_dropped = 0
@@ -169,24 +204,9 @@ def tag_crater(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, elevati
             r_m = np.sqrt(dx_m * dx_m + dy_m * dy_m)
             if r_m > reach_m:
                 continue
-            free = -1
-            smallest = -1
-            smallest_d_m = diameter_m
-            for k in range(num_layers):
-                other = tag_id[row, col, k]
-                if other != 0 and crater_diameter_m[other] < cut_below_m:
-                    tag_id[row, col, k] = 0
-                    tag_is_rim[row, col, k] = 0
-                    tag_baseline_m[row, col, k] = 0.0
-                    tag_original_depth_m[row, col, k] = 0.0
-                    num_cut += 1
-                    other = 0
-                if other == 0:
-                    if free < 0:
-                        free = k
-                elif crater_diameter_m[other] < smallest_d_m:
-                    smallest = k
-                    smallest_d_m = crater_diameter_m[other]
+            free, smallest, cut = _cookie_cut(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, row, col,
+                                              crater_diameter_m, cut_below_m, diameter_m)
+            num_cut += cut
             if free < 0:
                 num_dropped += 1
                 if smallest < 0:
