@@ -385,14 +385,8 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
         live = ~layers.erased[ids]
     sub = ids[live]
     m, c = measures[sub], counts[sub]
-    measured = c[:, 2] == STATUS_MEASURED
-    p_d = np.where(measured, p_depth(np.where(measured, m[:, 0], 0.0), params), 0.0)
-    p_sigma = np.where(measured, p_shape(np.where(measured, m[:, 1], 0.0), params), 0.0)
-    p = np.minimum(p_d, p_sigma)
-    threshold = np.full(ids.shape, params.threshold)
-    if transition_diameter_m is not None:
-        threshold *= np.minimum(2.0 * transition_diameter_m / layers.crater_diameter_m[ids], 1.0)
-    countable = measured & (p >= threshold[live])
+    p_d, p_sigma, p, threshold, countable = _score(m, c, live, layers.crater_diameter_m[ids], params,
+                                                   transition_diameter_m)
     n_pixels = c[:, 0] + c[:, 1]
     erased_before = layers.erased[sub] | (n_pixels == 0)
     layers.erased[sub] = erased_before
@@ -401,23 +395,7 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
     if mode == "remove":
         erased_now = ~countable & ~erased_before
         if erased_now.any():
-            gone = sub[erased_now].astype(np.int64)
-            if cache is None:
-                flag = np.zeros(layers.crater_diameter_m.shape[0], dtype=np.uint8)
-                flag[gone] = 1
-                num_slots = int(_kernel.erase_craters(layers.tag_id, layers.tag_is_rim,
-                                                      layers.tag_baseline_m,
-                                                      layers.tag_original_depth_m, flag))
-            else:
-                num_ids = layers.crater_diameter_m.shape[0]
-                num_slots = int(_kernel.erase_listed(
-                    gone, _by_id(crater_x_m, num_ids), _by_id(crater_y_m, num_ids),
-                    layers.crater_diameter_m, cache.pixel_size_m, layers.tag_id, layers.tag_is_rim,
-                    layers.tag_baseline_m, layers.tag_original_depth_m))
-                # what a measure of a crater without tags gives (its footprint is unmarked)
-                cache.measures[gone] = np.nan
-                cache.counts[gone] = (0, 0, STATUS_TOO_FEW_PIXELS)
-            layers.erased[gone] = True
+            num_slots = _erase(layers, sub[erased_now].astype(np.int64), cache, crater_x_m, crater_y_m)
     spread = functools.partial(_spread, live)
     return TallyResult(
         crater_id=ids.astype(np.int64), n_pixels=spread(n_pixels, 0), n_rim=spread(c[:, 0], 0),
@@ -428,6 +406,49 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
         countable=spread(countable, False), erased=spread(erased_before, True),
         erased_now=spread(erased_now, False), num_slots_erased=num_slots, num_measured=num_measured,
     )
+
+
+def _score(m: np.ndarray, c: np.ndarray, live: np.ndarray, diameter_m: np.ndarray, params: CountabilityParams,
+           transition_diameter_m: float | None):
+    """p_d, p_sigma, p-score, threshold and countability of the scored craters.
+
+    `m`, `c`: their measures and counts (rows of :func:`measure`'s outputs); `live`: which
+    of the tracked craters are scored; `diameter_m`: the tracked craters' diameters [m].
+    The p-score is ``min(p_d(R_d), p_sigma(R_sigma))`` (paper Eqs. 15-16), 0 where the
+    crater was not measured; the threshold (one per tracked crater) is
+    ``threshold * min(2 D_tr / D, 1)`` with a transition diameter, else the parameters'.
+    """
+    measured = c[:, 2] == STATUS_MEASURED
+    p_d = np.where(measured, p_depth(np.where(measured, m[:, 0], 0.0), params), 0.0)
+    p_sigma = np.where(measured, p_shape(np.where(measured, m[:, 1], 0.0), params), 0.0)
+    p = np.minimum(p_d, p_sigma)
+    threshold = np.full(live.shape, params.threshold)
+    if transition_diameter_m is not None:
+        threshold *= np.minimum(2.0 * transition_diameter_m / diameter_m, 1.0)
+    countable = measured & (p >= threshold[live])
+    return p_d, p_sigma, p, threshold, countable
+
+
+def _erase(layers: TagLayers, gone: np.ndarray, cache: TallyCache | None, crater_x_m, crater_y_m) -> int:
+    """Erase every tag of the craters `gone` (int64 ids) and flag them in ``layers.erased``;
+    returns the tag slots cleared. Without a cache a whole-grid pass; with one, each
+    crater's footprint window only, its stored measure set to an empty crater's."""
+    if cache is None:
+        flag = np.zeros(layers.crater_diameter_m.shape[0], dtype=np.uint8)
+        flag[gone] = 1
+        num_slots = int(_kernel.erase_craters(layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m,
+                                              layers.tag_original_depth_m, flag))
+    else:
+        num_ids = layers.crater_diameter_m.shape[0]
+        num_slots = int(_kernel.erase_listed(
+            gone, _by_id(crater_x_m, num_ids), _by_id(crater_y_m, num_ids), layers.crater_diameter_m,
+            cache.pixel_size_m, layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m,
+            layers.tag_original_depth_m))
+        # what a measure of a crater without tags gives (its footprint is unmarked)
+        cache.measures[gone] = np.nan
+        cache.counts[gone] = (0, 0, STATUS_TOO_FEW_PIXELS)
+    layers.erased[gone] = True
+    return num_slots
 
 
 def _spread(live: np.ndarray, values: np.ndarray, fill) -> np.ndarray:

@@ -25,8 +25,11 @@ both, then collapsed (ctem-as-coded 1.3 steps 8-11); the 2024 code forms first a
 after collapse. We follow the project's contract (form, ejecta, tag, collapse): the
 stored original depth is that of the fresh crater with its own ejecta, before collapse.
 
-The twin (``tests/reference/loop.py``) calls the same stage kernels one impact at a time
-from Python; the tests check the two agree bit for bit.
+The twin (``tests/reference/loop.py``) runs the same stages in the same order, one impact
+at a time, in plain Python: the NumPy twins of the stage kernels (``tests/reference/``) on
+windows of its own, calling no compiled code (only the layout constants come from here).
+``tests/ctem/test_run.py`` checks that a compiled batch gives the twin's tags exactly and
+its heights to rounding (1e-12 m; tag baselines and depths to float32 rounding).
 
 Changed tiles (for the incremental tally, :mod:`ctem.tally`): :func:`form_batch_marking`
 also marks, for each impact, every tile of a coarse periodic tile grid that meets the
