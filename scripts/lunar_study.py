@@ -340,9 +340,9 @@ def write_docs(root):
                          f"{lv['mean_num_impacts']:.0f}", f"{st['cost'][key]['mean_wall_s']:.0f}"])
     md += [_table(["folder", "kind", "grid", "N_pf [km^-2]", "runs", "impacts per run", "wall s per run"], rows), "",
            "The paper ran 100-1000 runs per level on 2000^2 grids. This machine had 2 cores shared with other jobs "
-           "(load 10-16) for about an hour, so the terrain ensembles are reduced: the paper's area with coarser "
-           "pixels (`--grid`), and fewer runs. The terrain-free fast path carries the global and E-belt basin "
-           f"statistics at full size ({fp.get('global/paper', {}).get('runs', 0)} runs per level).", ""]
+           "(load 6-16), so the terrain ensembles are reduced: the paper's area with coarser pixels (`--grid`), and "
+           f"fewer runs ({_largest_regional_sets(studies)}). The terrain-free fast path carries the global and "
+           f"E-belt basin statistics at full size ({fp.get('global/paper', {}).get('runs', 0)} runs per level).", ""]
     md += _summary_section(studies, fp, rep)
     md += _regional_section(studies, rep, hl, reg_area)
     md += _reduction_section(studies)
@@ -353,6 +353,17 @@ def write_docs(root):
     md += _cost_section(studies)
     atomic_write_text(DOCS / "lunar-study.md", "\n".join(md) + "\n")
 
+
+
+def _largest_regional_sets(studies):
+    """``"40 runs per level at 4 levels on 250^2, 500^2"``: the regional ensembles' smallest run count per level."""
+    sets = {}
+    for st in studies.values():
+        if st["kind"] == "regional":
+            key = (min(lv["runs"] for lv in st["levels"].values()), len(st["levels"]))
+            sets.setdefault(key, []).append(f"{st['grid_size']}^2")
+    return "; ".join(f"regional: {runs} runs per level at {n} level{'s' * (n > 1)} on {', '.join(grids)}"
+                     for (runs, n), grids in sorted(sets.items(), reverse=True))
 
 
 #: The engine's config keys that carry the study's rules (ctem.study.configs sets them per kind).
