@@ -28,7 +28,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ctem._kernels import fastmath
+from ctem._kernels import fastmath, fastmath_trig
 
 #: ``numba.vectorize`` of every function here: eager float64 signatures, cached on disk, fastmath off.
 _UNARY = numba.vectorize(["float64(float64)"], cache=True, nopython=True)
@@ -73,26 +73,26 @@ def cbrt(x):
 
 @_UNARY
 def sin(x):
-    """Sine of `x` [rad] (:func:`ctem._kernels.fastmath.sin`)."""
-    return fastmath.sin(x)
+    """Sine of `x` [rad] (:func:`ctem._kernels.fastmath_trig.sin`)."""
+    return fastmath_trig.sin(x)
 
 
 @_UNARY
 def cos(x):
-    """Cosine of `x` [rad] (:func:`ctem._kernels.fastmath.cos`)."""
-    return fastmath.cos(x)
+    """Cosine of `x` [rad] (:func:`ctem._kernels.fastmath_trig.cos`)."""
+    return fastmath_trig.cos(x)
 
 
 @_UNARY
 def arcsin(x):
-    """Arc sine [rad] (:func:`ctem._kernels.fastmath.arcsin`)."""
-    return fastmath.arcsin(x)
+    """Arc sine [rad] (:func:`ctem._kernels.fastmath_trig.arcsin`)."""
+    return fastmath_trig.arcsin(x)
 
 
 @_BINARY
 def arctan2(y, x):
-    """``atan2(y, x)`` [rad] in ``[-pi, pi]`` (:func:`ctem._kernels.fastmath.arctan2`)."""
-    return fastmath.arctan2(y, x)
+    """``atan2(y, x)`` [rad] in ``[-pi, pi]`` (:func:`ctem._kernels.fastmath_trig.arctan2`)."""
+    return fastmath_trig.arctan2(y, x)
 
 
 def geomspace(start, stop, num: int) -> np.ndarray:

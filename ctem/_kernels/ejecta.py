@@ -32,7 +32,8 @@ import numpy as np
 from ctem._kernels.ejecta_deposit import add_interval, deposit_continuous, deposit_rays, profile_thickness
 from ctem._kernels.ejecta_rays import (classify_run, collect_run, decide_run, in_ray, landing_end, lands,
                                        ray_coverage, ray_span_table, sector_edges)
-from ctem._kernels.fastmath import cos, log_pos, sin
+from ctem._kernels.fastmath import log_pos
+from ctem._kernels.fastmath_trig import cos, sin
 from ctem._kernels.stamp import disk_columns, offset_range, window_fields
 from ctem._numba import jit
 

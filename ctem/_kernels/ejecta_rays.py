@@ -15,14 +15,15 @@ exactly the v1.1 test's. Runs of a row are classified branch-free (:func:`classi
 :func:`decide_run`); the ends of a ray's interval on a row are found from one landing
 pixel (:func:`landing_end`).
 
-No C-library call: ``atan2``, ``sin``, ``cos`` are :mod:`ctem._kernels.fastmath`'s
+No C-library call: ``atan2``, ``sin``, ``cos`` are :mod:`ctem._kernels.fastmath_trig`'s
 (fdlibm's algorithms in plain arithmetic, within 1-2 ulp of the library), so the same
 bits on every CPU.
 """
 
 import numpy as np
 
-from ctem._kernels.fastmath import arctan2, cos, horner, sin
+from ctem._kernels.fastmath import horner
+from ctem._kernels.fastmath_trig import arctan2, cos, sin
 from ctem._numba import jit
 
 

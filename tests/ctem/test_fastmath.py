@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from ctem._numba import jit
-from ctem._kernels import fastmath
+from ctem._kernels import fastmath, fastmath_trig
 
 
 @jit
@@ -151,7 +151,7 @@ def test_reduction_by_half_pi_leaves_its_tail_to_2_to_the_minus_64(rng):
     @jit
     def reduce(x, n, y0, y1):
         for i in range(x.size):
-            n[i], y0[i], y1[i] = fastmath.rem_pio2(x[i])
+            n[i], y0[i], y1[i] = fastmath_trig.rem_pio2(x[i])
 
     x = np.concatenate([rng.uniform(-1e6, 1e6, 1000), rng.uniform(-7.0, 7.0, 1000), np.pi / 2 * np.arange(-8, 9)])
     n, y0, y1 = np.empty(x.size, np.int64), np.empty_like(x), np.empty_like(x)
@@ -169,9 +169,9 @@ def test_the_portable_functions_use_no_fused_multiply_add():
     (an FMA would give other bits than a CPU without it)."""
     def loop(x, out):
         for i in range(x.size):
-            out[i] = (fastmath.power(x[i], 0.41) + fastmath.log10(x[i]) + fastmath.sin(x[i])
-                      + fastmath.arctan2(x[i], 1.5) + fastmath.arcsin(0.5 * x[i]) + fastmath.cbrt(x[i])
-                      + fastmath.exp10(x[i]) + fastmath.cos(x[i]) + fastmath.exp(x[i]) + fastmath.pow_pos(x[i], 0.3))
+            out[i] = (fastmath.power(x[i], 0.41) + fastmath.log10(x[i]) + fastmath_trig.sin(x[i])
+                      + fastmath_trig.arctan2(x[i], 1.5) + fastmath_trig.arcsin(0.5 * x[i]) + fastmath.cbrt(x[i])
+                      + fastmath.exp10(x[i]) + fastmath_trig.cos(x[i]) + fastmath.exp(x[i]) + fastmath.pow_pos(x[i], 0.3))
 
     compiled = numba.njit(error_model="numpy")(loop)  # the kernels' options, no cache: cached code has no asm
     compiled(np.linspace(0.1, 1.0, 8), np.empty(8))

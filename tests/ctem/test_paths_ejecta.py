@@ -11,7 +11,7 @@ import pytest
 from ctem import ejecta, morphology
 from ctem._kernels import ejecta as ejecta_kernel
 from ctem._kernels import ejecta_deposit, ejecta_rays
-from ctem._kernels import fastmath
+from ctem._kernels import fastmath_trig
 from ctem._kernels import stamp
 from tests.ctem._paths import PIX_M
 from tests.reference import ejecta as ejecta_reference
@@ -169,7 +169,7 @@ def test_azimuth_estimate_is_within_its_tolerance(rng):
 def _in_ray_plain(dy, dx, l_m, cont_m, ray_reach_m, sector):
     """The v1.1 ray test with atan2, as the kernel had it before the estimate (with the
     kernel's atan2, fastmath's: numpy's or the C library's may differ in the last bit)."""
-    phi = fastmath.arctan2(dy, dx) + np.pi
+    phi = fastmath_trig.arctan2(dy, dx) + np.pi
     j = min(int(phi / sector), ray_reach_m.size - 1)
     u = abs(phi - (j + 0.5) * sector) / (0.5 * sector)
     return not l_m > cont_m + (ray_reach_m[j] - cont_m) * (1.0 - u)
