@@ -196,22 +196,27 @@ class RunState:
 
 def truth_table(state: RunState, res):
     """The truth.csv table (interfaces.md) of a state and its final tally."""
-    ids = np.arange(1, state.num_craters + 1)
+    n = state.num_craters
+    ids = np.arange(1, n + 1)
     t = {"crater_id": ids}
     for k in FORMED_COLUMNS:
-        t[k] = state.craters[k][ids]
+        t[k] = state.craters[k][1:n + 1]  # views: the table shares the state's memory
     t["formed_index"] = ids - 1
     obs = res.observed_columns()
-    # the tally reports every formed id in increasing order
-    idx = np.searchsorted(res.crater_id, ids)
-    if ids.size and not np.array_equal(res.crater_id[np.minimum(idx, res.crater_id.size - 1)], ids):
-        raise RuntimeError("the final tally does not report every formed crater")
+    # the tally reports every formed id in increasing order: usually exactly 1..n, and then
+    # its columns are taken as they are (no copy of a 6-million-row table)
+    if np.array_equal(res.crater_id, ids):
+        idx = slice(None)
+    else:
+        idx = np.searchsorted(res.crater_id, ids)
+        if ids.size and not np.array_equal(res.crater_id[np.minimum(idx, res.crater_id.size - 1)], ids):
+            raise RuntimeError("the final tally does not report every formed crater")
     for k, v in obs.items():
         t[k] = np.asarray(v)[idx]
     # interfaces.md: erased = tags removed by cookie cutting or by an *earlier* tally; the
     # final tally's own removals show as countable = False, erased = False
     t["erased"] = np.asarray(t["erased"], bool)
-    return pd.DataFrame(t)
+    return pd.DataFrame(t, copy=False)
 
 
 __all__ = ["truth_table", "RunState", "CHECKPOINT_NAME", "FORMED_COLUMNS"]
