@@ -6,10 +6,16 @@ thread it is the sequential kernel (:func:`ctem._kernels.loop.form_batch_marking
 :func:`ctem._kernels.loop.form_batch_layered`), with more the wave schedule
 (:func:`ctem._kernels.waves.schedule`) and :func:`ctem._kernels.waves.form_waves`. The
 number of threads is ``numba.get_num_threads()`` (all cores unless ``NUMBA_NUM_THREADS``
-or :func:`numba.set_num_threads` says fewer); every thread count gives the same surface.
+or :func:`numba.set_num_threads` says fewer) in the main thread, and 1 in any other
+thread: ensembles (``ctem ensemble``, ``ctem study``) run one run per dask worker thread
+and already use every core, and numba's fallback threading layer (workqueue, where
+OpenMP and TBB are missing) must not be entered from two threads at once. Every thread
+count gives the same surface.
 """
 
 from __future__ import annotations
+
+import threading
 
 import numba
 import numpy as np
@@ -31,7 +37,10 @@ MIN_MEAN_WAVE = 64
 
 
 def num_threads() -> int:
-    """Threads the impact loop uses: numba's current thread count."""
+    """Threads the impact loop uses: numba's current thread count in the main thread, 1 in
+    any other (module docstring)."""
+    if threading.current_thread() is not threading.main_thread():
+        return 1
     return int(numba.get_num_threads())
 
 

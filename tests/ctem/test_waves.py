@@ -163,3 +163,15 @@ def test_a_sandbox_run_has_the_same_bits_on_one_and_two_threads(preset, tmp_path
         numba.set_num_threads(before)
     np.testing.assert_array_equal(a.dem.values, b.dem.values)
     assert a.truth.equals(b.truth)
+
+
+def test_worker_threads_use_one_thread():
+    """Ensembles run one run per dask worker thread: there the loop stays on its thread."""
+    import threading
+    seen = []
+    t = threading.Thread(target=lambda: seen.append(parallel.num_threads()))
+    t.start()
+    t.join()
+    assert seen == [1]
+    import numba
+    assert parallel.num_threads() == numba.get_num_threads()
