@@ -11,6 +11,11 @@ and ebelt) with N runs per level into DIR/fastpath.json. Results: DIR/results.js
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
+from ctem.errors import UserError
+
 
 def register(subparsers):
     """Add the ``study`` subcommand."""
@@ -44,8 +49,6 @@ FLAGS = {"grid_size": "--grid", "out_dir": "--out", "runs": "--runs", "levels": 
 
 def parse_levels(text):
     """``"4e-6,5e-6"`` -> ``[4e-06, 5e-06]``; UserError naming ``levels`` otherwise."""
-    from ctem.errors import UserError
-
     try:
         levels = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
@@ -57,10 +60,8 @@ def parse_levels(text):
 
 def run(args) -> int:
     """Run or resume the study and print one line per level."""
-    import json
-    from pathlib import Path
-
-    from ctem.errors import UserError
+    # function-local: `ctem --help` imports every command module to register it; the study
+    # (ctem.run, numba, dask) loads only when the command runs
     from ctem.io import atomic_write_text
     from ctem.study import configs, driver, fastpath
 
