@@ -105,14 +105,20 @@ def rplot_table(diameter_m, area_m2: float, *, bin_centre: bool = False):
         return pd.DataFrame({c: np.array([], dtype=float if c not in ("n", "n_cumulative") else int)
                              for c in RPLOT_COLUMNS})
     k = bin_index(d)
-    ks, inverse = np.unique(k, return_inverse=True)
-    n = np.bincount(inverse).astype(np.int64)
+    # counts by bin with bincount over the offset index (no sort: a 6-million-crater run's
+    # table in a fraction of a second)
+    k0 = int(k.min())
+    offset = k - k0
+    counts = np.bincount(offset)
+    full = np.flatnonzero(counts)
+    ks = full + k0
+    n = counts[full].astype(np.int64)
     low = bin_edge_m(ks)
     high = bin_edge_m(ks + 1)
     if bin_centre:
         mean = np.sqrt(low * high)
     else:
-        mean = np.exp(np.bincount(inverse, weights=np.log(d)) / n)
+        mean = np.exp(np.bincount(offset, weights=np.log(d))[full] / n)
     n_cum = np.cumsum(n[::-1])[::-1]
     r = mean**3 * n / (area_m2 * (high - low))
     return pd.DataFrame({"bin_low_m": low, "bin_high_m": high, "diameter_mean_m": mean,
