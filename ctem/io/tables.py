@@ -122,6 +122,10 @@ def write_counts(path, table) -> None:
 TRUTH_CSV_MAX_ROWS = 200_000
 #: Rows per chunk when a truth table is streamed to its file.
 TRUTH_CHUNK_ROWS = 100_000
+#: Rows per Parquet row group (and chunk): a row group has a fixed cost, and 6 million rows
+#: in groups of 100 000 took three times as long as in one group (9.1 s against 3.0 s
+#: here); a million rows is about 130 MB of Arrow buffers at a time.
+TRUTH_PARQUET_ROWS = 1_000_000
 
 
 def truth_file(run_dir) -> Path:
@@ -204,7 +208,8 @@ def write_truth(path, table) -> None:
     """Write a truth table atomically, interfaces.md columns first; ``.parquet`` paths as
     Parquet (full float64 values), others as CSV (9 significant digits).
 
-    Both are streamed in chunks of :data:`TRUTH_CHUNK_ROWS` rows, so the memory does not
+    Both are streamed in chunks (:data:`TRUTH_CHUNK_ROWS` rows of CSV, row groups of
+    :data:`TRUTH_PARQUET_ROWS`), so the memory does not
     grow with the number of craters, and both give byte-identical files for the same run
     (with the same pyarrow for Parquet).
     """
@@ -228,7 +233,10 @@ def _write_parquet_chunks(fh, table) -> None:
     import pyarrow.parquet as pq
 
     schema = pa.Schema.from_pandas(table.iloc[:0], preserve_index=False)
-    with pq.ParquetWriter(fh, schema, compression="zstd") as writer:
-        for start in range(0, max(len(table), 1), TRUTH_CHUNK_ROWS):
-            part = table.iloc[start:start + TRUTH_CHUNK_ROWS]
+    # no dictionary encoding: float columns of distinct values gain nothing from it and it
+    # cost a third of the writing time (4.2 s against 3.0 s for 6 million rows)
+    step = TRUTH_PARQUET_ROWS
+    with pq.ParquetWriter(fh, schema, compression="zstd", use_dictionary=False) as writer:
+        for start in range(0, max(len(table), 1), step):
+            part = table.iloc[start:start + step]
             writer.write_table(pa.Table.from_pandas(part, schema=schema, preserve_index=False))
