@@ -3,7 +3,7 @@
 This module owns the column names, units and meaning of every crater table that
 crosses a package boundary (``../shared/interfaces.md``): the engine's truth table,
 a counter's marks (counts) and the matches. It holds no physics. Formed (true)
-attributes are kept apart from observed (measured) ones (style guide bullet 17).
+attributes are kept apart from observed (measured) ones (the style guide's rule on true and observed values).
 
 Each schema is a tuple of :class:`Column` (name, dtype, unit, description); the
 ``*_COLUMNS`` tuples of names give the required order of the CSV columns.

@@ -10,7 +10,7 @@ whose field names carry their units. Loading is strict:
 * types are strict (:func:`ctem.schema.check_value`): a string or a boolean is never a
   number, an array needs numbers element by element.
 
-Refused at load rather than warned about (issue 13): a ``[[craters]]`` centre outside
+Refused at load rather than warned about: a ``[[craters]]`` centre outside
 ``[0, side)`` (it used to be wrapped silently), a crater given by a basin-sized
 diameter (a run inverts those without a thermal profile), a pixel below
 :data:`MIN_PIXEL_SIZE_M` (1e-30 m used to skip every impact and exit 0), and production

@@ -90,26 +90,6 @@ class CountabilityParams:
         if not 0.0 < self.threshold <= 1.0:
             raise UserError(f"score.threshold: must be in (0, 1] (got {self.threshold})")
 
-    def as_array(self) -> np.ndarray:
-        """Pack the parameters for the compiled kernels.
-
-        Returns
-        -------
-        packed : (10,) float64 ndarray
-            ``[c0_d, c1_d, c2_d, zero_below, one_above, c0_s, c1_s, one_below, zero_above,
-            threshold]``, the layout :func:`ctem._kernels.countability.p_score_nb` reads.
-
-        Examples
-        --------
-        >>> PAPER.as_array()[-1]
-        np.float64(0.5)
-        """
-        return np.array(
-            [*self.depth_coefficients, self.depth_zero_below, self.depth_one_above,
-             *self.shape_coefficients, self.shape_one_below, self.shape_zero_above, self.threshold],
-            dtype=np.float64,
-        )
-
     def to_toml(self) -> str:
         """Return the parameters as the countability TOML text of interfaces.md."""
         def num(x):

@@ -5,7 +5,7 @@ AVX-512 code uses SVML), and the C library chooses FMA or plain variants of its 
 (glibc's ``exp``, ``log``, ``pow``, ``sin`` ... differ in the last bit with and without
 FMA); numba's ``np.log`` & co. inside compiled code are calls into that C library. The
 results may therefore differ in the last bit between two machines, e.g. two nodes of one
-Dask cluster, and a run's draws and craters with them (issue 13).
+Dask cluster, and a run's draws and craters with them.
 
 This module gives the transcendental functions that a run's data pass through as numpy
 ufuncs compiled by numba from :mod:`ctem._kernels.fastmath`: IEEE-754 basic operations

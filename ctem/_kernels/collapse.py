@@ -25,7 +25,7 @@ third colour. A pass relaxes the colours in the order E0, S0, SE0, SW0, E1, S1, 
 Passes repeat until no link of a pass was too steep, or ``max_num_iter`` passes have been
 made. Twin: ``tests/reference/collapse.py``.
 
-Why this scheme (issue 4). The former Jacobi scheme moved ``1/16`` of every excess per
+Why this scheme. The former Jacobi scheme moved ``1/16`` of every excess per
 pass (``w = 1/8`` per link so that no pixel is over-drawn): its passes grow like ``D^2``
 and its cost like ``D^4``. Relaxing each link fully within a colour cannot over-draw a
 pixel (one link per pixel per colour). Fresh bowls of the crater form on a 1 m/px plane

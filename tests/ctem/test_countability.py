@@ -1,9 +1,10 @@
-"""The countability curves (paper Eqs. 15-16), the parameter file and the compiled twin."""
+"""The countability curves (paper Eqs. 15-16) and the parameter file."""
+
+import dataclasses
 
 import numpy as np
 import pytest
 
-from ctem._kernels.countability import p_score_nb
 from ctem.countability import (PAPER, CountabilityParams, is_countable, load_countability, p_depth,
                                p_score, p_shape, write_countability)
 from ctem.errors import UserError
@@ -45,15 +46,6 @@ def test_score_is_the_minimum_and_threshold_applies():
     assert bool(is_countable(1.0, -2.0)) and not bool(is_countable(0.3, -2.0))
 
 
-def test_compiled_twin_matches_numpy(rng):
-    packed = PAPER.as_array()
-    r_d = rng.uniform(-0.2, 1.3, 500)
-    r_s = rng.uniform(-2.0, 0.5, 500)
-    ref = p_score(r_d, r_s)
-    got = np.array([p_score_nb(a, b, packed) for a, b in zip(r_d, r_s)])
-    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-15)
-
-
 def test_file_round_trip(tmp_path):
     params = CountabilityParams(depth_coefficients=(0.0, 0.5, 0.6), depth_zero_below=0.0,
                                 depth_one_above=0.9, shape_coefficients=(-0.2, -1.0),
@@ -61,7 +53,7 @@ def test_file_round_trip(tmp_path):
     path = tmp_path / "countability.toml"
     write_countability(path, params)
     back = load_countability(path)
-    assert back.as_array().tolist() == params.as_array().tolist()
+    assert dataclasses.replace(back, source=params.source) == params  # every parameter; source names the file
 
 
 def test_partial_file_keeps_paper_values(tmp_path):
