@@ -86,10 +86,24 @@ class EjectaTable:
     """Kernel form: ``[ln(l_0/R_t), d ln l, T_hat...]`` (:mod:`ctem._kernels.ejecta`)."""
 
     def fraction_between(self, inner_ratio, outer_ratio):
-        """Fraction of the launched volume landing in ``[inner, outer] * R_t``."""
-        beyond = np.interp(portable.log(np.array([inner_ratio, outer_ratio], dtype=float)), self.log_edges,
-                           self.beyond_fraction)
-        return float(beyond[0] - beyond[1])
+        """Fraction of the launched volume landing in ``[inner, outer] * R_t`` (a float for
+        scalar ratios, else an array of their broadcast shape)."""
+        ratios = np.array(np.broadcast_arrays(np.asarray(inner_ratio, dtype=float),
+                                              np.asarray(outer_ratio, dtype=float)))
+        beyond = np.interp(portable.log(ratios), self.log_edges, self.beyond_fraction)
+        frac = beyond[0] - beyond[1]
+        return float(frac) if frac.ndim == 0 else frac
+
+
+def launched_volume_m3(excavated_volume_m3, landing_fraction):
+    """Launched volume ``V_L`` [m^3] of the "excavated" normalisation (module docstring):
+    the part of ``V_L`` that lands between the rim and the truncation radius
+    (`landing_fraction`, :meth:`EjectaTable.fraction_between`) holds the excavated (cavity)
+    volume, ``V_L = V_ex / fraction``; 0 where no ejecta lands there (fraction <= 0)."""
+    frac = np.asarray(landing_fraction, dtype=float)
+    ok = frac > 0
+    out = np.where(ok, np.asarray(excavated_volume_m3, dtype=float) / np.where(ok, frac, 1.0), 0.0)
+    return float(out) if out.ndim == 0 else out
 
 
 def ejection_angle_deg(launch_ratio):
@@ -247,7 +261,7 @@ def ejecta_blanket(form, transient_radius_m, table: EjectaTable, *, normalisatio
         frac = table.fraction_between(radius_m / transient_radius_m, max_m / transient_radius_m)
         if frac <= 0:
             raise UserError("ejecta: no ejecta lands between the rim and the truncation radius")
-        launched = excavated / frac
+        launched = launched_volume_m3(excavated, frac)
     elif normalisation == "as-coded":
         c1, rt = scaling.c_vpg(mu, c_tg=c_tg), transient_radius_m
         launched = (AS_CODED_VOLUME_COEFF * portable.power(form.diameter_m, AS_CODED_VOLUME_EXPONENT)
@@ -331,5 +345,5 @@ __all__ = [
     "EJECTION_ANGLE_CENTRE_DEG", "EJECTION_ANGLE_SLOPE_DEG", "CONTINUOUS_COEFF", "CONTINUOUS_EXPONENT",
     "MAX_REACH_FACTOR", "NUM_RAYS", "SOFTEN_FACTOR", "SOFTEN_FACTOR_AS_CODED", "NORMALISATIONS",
     "EjectaTable", "ejection_angle_deg", "landing_ratio", "ejecta_table", "continuous_radius_m",
-    "EjectaBlanket", "ejecta_blanket", "draw_ray_reaches_m", "EmplacementReport", "emplace_ejecta",
+    "EjectaBlanket", "ejecta_blanket", "launched_volume_m3", "draw_ray_reaches_m", "EmplacementReport", "emplace_ejecta",
 ]

@@ -417,12 +417,9 @@ class EjectaModel:
         frac = np.empty(m)
         for k, ti in uniq.items():
             w = index == ti
-            tb = self.tables[ti]
-            beyond = np.interp(portable.log(np.stack([radius[w] / rt[w], lmax[w] / rt[w]])), tb.log_edges,
-                               tb.beyond_fraction)
-            frac[w] = beyond[0] - beyond[1]
+            frac[w] = self.tables[ti].fraction_between(radius[w] / rt[w], lmax[w] / rt[w])
         ok = frac > 0
-        launched = np.where(ok, excavated / np.where(ok, frac, 1.0), 0.0)
+        launched = ejecta.launched_volume_m3(excavated, frac)
         params[:, ek.EJ_TRANSIENT_RADIUS_M] = rt
         params[:, ek.EJ_THICKNESS_SCALE_M] = launched / rt**2
         params[:, ek.EJ_INNER_RADIUS_M] = radius
