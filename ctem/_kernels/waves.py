@@ -58,6 +58,10 @@ WAVE_TILE_PX = 8
 #: keeps the schedule safe against a stage that reads its neighbours' cells.
 WAVE_MARGIN_PX = 2
 
+#: Row length [8-byte words] of the per-thread window specs and counters: 512 bytes, so
+#: that no two threads' rows share a cache line.
+PAD_WORDS = 64
+
 #: A wave with fewer impacts than this is formed on one thread (a parallel launch costs
 #: more than it saves).
 PARALLEL_MIN_IMPACTS = 32
@@ -222,8 +226,9 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
     thread_scratch : tuple (window, kappa, work)
         Per-thread scratch: shapes (T, h, w), (T, h, w), (T, 3, h, w), for impacts whose
         window fits in (h, w).
-    thread_stats : (T, STAT_SIZE) int64 ndarray
-        Per-thread counters, zeroed here and added to `stats` at the end.
+    thread_stats : (T, PAD_WORDS) int64 ndarray
+        Per-thread counters (the first ``STAT_SIZE`` of each row; the rest keeps the rows
+        on cache lines of their own), zeroed here and added to `stats` at the end.
     order : (m,) int64 ndarray
         The impacts sorted by wave, the impacts of each wave that need the full-size
         scratch (`big`) first.
@@ -241,7 +246,9 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
     thread_stats[:, :] = 0
     t_window, t_kappa, t_work = thread_scratch
     spec = np.zeros(WIN_SIZE, dtype=np.int64)
-    specs = np.zeros((num_threads, WIN_SIZE), dtype=np.int64)
+    # one cache line and more apart: threads writing neighbouring words of one line would
+    # make it bounce between cores at every window computed (false sharing)
+    specs = np.zeros((num_threads, PAD_WORDS), dtype=np.int64)
     ids = np.zeros(2, dtype=np.int64)
     if use_layers:
         ids[0] = layered[8][0]

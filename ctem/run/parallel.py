@@ -84,7 +84,7 @@ def form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
                    options, scratch, stats, dirty_tiles, tile_px, layered, threads=1)
         return
     thread_scratch = _thread_scratch(threads, side)
-    thread_stats = np.zeros((threads, loop.STAT_SIZE), dtype=np.int64)
+    thread_stats = np.zeros((threads, waves.PAD_WORDS), dtype=np.int64)
     waves.form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms, ejecta,
                      options, scratch, thread_scratch, stats, thread_stats, dirty_tiles, tile_px, order, wave_start,
                      big, layered_arg, rank, use_layers)
