@@ -157,6 +157,14 @@ _Crater = namedtuple("_Crater", ["n", "pixel_size_m", "col_fr", "r2_in", "r2_max
                                  "scale_m", "log_rt", "sector", "num_rays", "num_spans"])
 
 
+#: Views of the scratch and the per-sector tables of :func:`ejecta_window`, made once per crater:
+#: distances [m] of a run, of the continuous and the ray list, coverage; codes of a run, window
+#: columns of the continuous and the ray list; :func:`_sector_tables`' rows; the hints (first and
+#: last landing offset of the previous row's interval, by sector and side).
+_Scratch = namedtuple("_Scratch", ["lm_run", "lm_c", "lm_r", "cover", "code_run", "cols_c", "cols_r", "sector_span_m",
+                                   "inv_spans", "piece_reach2", "centre_cot", "hint_first", "hint_last"])
+
+
 @jit(inline="always")
 def _sector_tables(ray_reach_m, cont_m, pixel_size_m, sector, tables):
     """Per-sector tables of :func:`ejecta_window`; returns ``(num_spans, max_span_m)``.
@@ -184,18 +192,18 @@ def _sector_tables(ray_reach_m, cont_m, pixel_size_m, sector, tables):
 
 
 @jit(inline="always")
-def _centre_row(c, l_lo, l_hi, jc_row, dy, ray_reach_m, floats, ints):
+def _centre_row(c, l_lo, l_hi, jc_row, dy, ray_reach_m, s):
     """The row through the centre (``dy = 0``): one run, every ray pixel by the exact test,
     into the continuous and the ray list; returns their lengths ``(num_c, num_r)``."""
     count = l_hi - l_lo + 1
-    if classify_run(floats[0], ints[0], count, l_lo, c.col_fr, dy, c.pixel_size_m, c.r2_in, c.r2_max, c.cont_m,
+    if classify_run(s.lm_run, s.code_run, count, l_lo, c.col_fr, dy, c.pixel_size_m, c.r2_in, c.r2_max, c.cont_m,
                     c.ray_limit_m, -1, 0.0, c.sector):
-        decide_run(floats[0], ints[0], count, l_lo, c.col_fr, dy, c.cont_m, ray_reach_m, c.sector)
-    return collect_run(floats[0], ints[0], count, jc_row, c.n, ints[1], floats[1], 0, ints[2], floats[2], 0)
+        decide_run(s.lm_run, s.code_run, count, l_lo, c.col_fr, dy, c.cont_m, ray_reach_m, c.sector)
+    return collect_run(s.lm_run, s.code_run, count, jc_row, c.n, s.cols_c, s.lm_c, 0, s.cols_r, s.lm_r, 0)
 
 
 @jit(inline="always")
-def _radial_runs(c, window_row, jc_row, l_lo, l_hi, dy2, profile, ray_table, floats, zone):
+def _radial_runs(c, window_row, jc_row, l_lo, l_hi, dy2, profile, ray_table, s, zone):
     """Deposit a row's continuous blanket and find its ray zone; returns the pixels deposited.
 
     On each side of the centre (offsets ``l <= 0`` taken leftward, ``l >= 1`` rightward)
@@ -226,7 +234,7 @@ def _radial_runs(c, window_row, jc_row, l_lo, l_hi, dy2, profile, ray_table, flo
         if t_c > t_in:
             first = l_near + t_in if step > 0 else l_near - t_c + 1
             add_interval(window_row, (jc_row + first - l_lo) % c.n, c.n, first, t_c - t_in, c.col_fr, dy2,
-                         c.pixel_size_m, c.scale_m, c.log_rt, profile, floats[1], floats[3], c.cont_m, ray_table,
+                         c.pixel_size_m, c.scale_m, c.log_rt, profile, s.lm_c, s.cover, c.cont_m, ray_table,
                          c.num_spans, c.num_rays, False)
             num_updates += t_c - t_in
         t_r0 = max(t_in, t_c)
@@ -264,13 +272,12 @@ def _landing_pixel(c, a, b, dy, dy2, hf, hl, centre_cot, ray_reach_m):
 
 
 @jit(inline="always")
-def _ray_segment(c, window_row, jc_row, l_lo, a, b, j, key, dy, dy2, profile, ray_reach_m, tables, ray_table,
-                 hints, floats, ints, num_r):
+def _ray_segment(c, window_row, jc_row, l_lo, a, b, j, key, dy, dy2, profile, ray_reach_m, ray_table, s, num_r):
     """Deposit the landing pixels of sector ``j``'s ray on the segment ``[a, b]`` of a row.
 
     Returns ``(num_r, num_updates)``: the ray list's new length and the pixels deposited
-    whole. ``key`` indexes the sector's and side's hints (``hints[0]``, ``hints[1]``: the
-    previous row's interval).
+    whole. ``key`` indexes the sector's and side's hints (``s.hint_first``, ``s.hint_last``:
+    the previous row's interval).
 
     The landing offsets form an interval: the ray of sector ``j`` in the open half-plane
     of the row is ``K = {r <= f(phi)}`` over a wedge of angle ``<= pi`` (the sector,
@@ -296,33 +303,32 @@ def _ray_segment(c, window_row, jc_row, l_lo, a, b, j, key, dy, dy2, profile, ra
     neighbouring sector (edge rounding) lie at a piece's end, where both rays have width
     ``~0``.
     """
-    hf = hints[0, key]
-    hl = hints[1, key]
+    hf = s.hint_first[key]
+    hl = s.hint_last[key]
     m = _NO_HINT
     if b - a + 1 >= SEARCH_MIN_PIXELS:
-        m = _landing_pixel(c, a, b, dy, dy2, hf, hl, tables[3, j], ray_reach_m)
+        m = _landing_pixel(c, a, b, dy, dy2, hf, hl, s.centre_cot[j], ray_reach_m)
     if m != _NO_HINT:
         first = landing_end(a - 1, m, hf, dy, c.col_fr, dy2, c.pixel_size_m, c.cont_m, ray_reach_m, c.sector)
         last = landing_end(b + 1, m, hl, dy, c.col_fr, dy2, c.pixel_size_m, c.cont_m, ray_reach_m, c.sector)
-        hints[0, key] = first
-        hints[1, key] = last
+        s.hint_first[key] = first
+        s.hint_last[key] = last
         add_interval(window_row, (jc_row + first - l_lo) % c.n, c.n, first, last - first + 1, c.col_fr, dy2,
-                     c.pixel_size_m, c.scale_m, c.log_rt, profile, floats[0], floats[3], c.cont_m, ray_table,
+                     c.pixel_size_m, c.scale_m, c.log_rt, profile, s.lm_run, s.cover, c.cont_m, ray_table,
                      c.num_spans, c.num_rays, True)
         return num_r, last - first + 1
-    hints[0, key] = _NO_HINT
+    s.hint_first[key] = _NO_HINT
     count = b - a + 1
-    if classify_run(floats[0], ints[0], count, a, c.col_fr, dy, c.pixel_size_m, c.r2_in, c.r2_max, c.cont_m,
-                    c.ray_limit_m, j, tables[0, j], c.sector):
-        decide_run(floats[0], ints[0], count, a, c.col_fr, dy, c.cont_m, ray_reach_m, c.sector)
-    _, num_r = collect_run(floats[0], ints[0], count, (jc_row + a - l_lo) % c.n, c.n, ints[1], floats[1], 0,
-                           ints[2], floats[2], num_r)
+    if classify_run(s.lm_run, s.code_run, count, a, c.col_fr, dy, c.pixel_size_m, c.r2_in, c.r2_max, c.cont_m,
+                    c.ray_limit_m, j, s.sector_span_m[j], c.sector):
+        decide_run(s.lm_run, s.code_run, count, a, c.col_fr, dy, c.cont_m, ray_reach_m, c.sector)
+    _, num_r = collect_run(s.lm_run, s.code_run, count, (jc_row + a - l_lo) % c.n, c.n, s.cols_c, s.lm_c, 0,
+                           s.cols_r, s.lm_r, num_r)
     return num_r, 0
 
 
 @jit(inline="always")
-def _ray_pieces(c, window_row, jc_row, l_lo, l_hi, dy, dy2, profile, ray_reach_m, cot, tables, ray_table, hints,
-                floats, ints, zone):
+def _ray_pieces(c, window_row, jc_row, l_lo, l_hi, dy, dy2, profile, ray_reach_m, cot, ray_table, s, zone):
     """Deposit a row's rays (``dy != 0``), sector by sector; returns ``(num_r, num_updates)``.
 
     The row is cut into one piece per sector at the sector edges (lines through the
@@ -349,7 +355,7 @@ def _ray_pieces(c, window_row, jc_row, l_lo, l_hi, dy, dy2, profile, ray_reach_m
             hi = l_hi + 1
         else:
             hi = min(max(int(np.ceil(c.col_fr + dy * cot[edge])), lo), l_hi + 1)
-        reach2 = tables[2, j]
+        reach2 = s.piece_reach2[j]
         if reach2 > dy2 and hi > lo:
             half = np.sqrt(reach2 - dy2)
             c_lo = max(lo, int(np.ceil(c.col_fr - half)))
@@ -359,7 +365,7 @@ def _ray_pieces(c, window_row, jc_row, l_lo, l_hi, dy, dy2, profile, ray_reach_m
                 b = min(c_hi, zone[2 * side + 1])
                 if a <= b:
                     num_r, done = _ray_segment(c, window_row, jc_row, l_lo, a, b, j, 2 * j + side, dy, dy2, profile,
-                                               ray_reach_m, tables, ray_table, hints, floats, ints, num_r)
+                                               ray_reach_m, ray_table, s, num_r)
                     num_updates += done
         lo = hi
         if j == j_last:
@@ -431,6 +437,8 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
                 sector, num_rays, num_spans)
     cot = sector_edges(num_rays)
     hints = np.full((2, 2 * num_rays), _NO_HINT, np.int64)
+    s = _Scratch(floats[0], floats[1], floats[2], floats[3], ints[0], ints[1], ints[2], tables[0], tables[1], tables[2],
+                 tables[3], hints[0], hints[1])
     zone = np.empty(4, np.int64)
     num_updates = 0
     for k in range(a_lo, a_hi + 1):
@@ -445,15 +453,15 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
         window_row = window[(row_f + k - row0) % n]
         num_c = 0
         if dy == 0.0:
-            num_c, num_r = _centre_row(c, l_lo, l_hi, jc_row, dy, ray_reach_m, floats, ints)
+            num_c, num_r = _centre_row(c, l_lo, l_hi, jc_row, dy, ray_reach_m, s)
         else:
-            num_updates += _radial_runs(c, window_row, jc_row, l_lo, l_hi, dy2, profile, ray_table, floats, zone)
-            num_r, done = _ray_pieces(c, window_row, jc_row, l_lo, l_hi, dy, dy2, profile, ray_reach_m, cot, tables,
-                                      ray_table, hints, floats, ints, zone)
+            num_updates += _radial_runs(c, window_row, jc_row, l_lo, l_hi, dy2, profile, ray_table, s, zone)
+            num_r, done = _ray_pieces(c, window_row, jc_row, l_lo, l_hi, dy, dy2, profile, ray_reach_m, cot, ray_table,
+                                      s, zone)
             num_updates += done
-        deposit_continuous(window_row, ints[1], floats[1], num_c, c.scale_m, c.log_rt, profile)
-        deposit_rays(window_row, ints[2], floats[2], floats[3], num_r, c.scale_m, c.log_rt, profile, cont_m,
-                     tables[1], num_spans, num_rays)
+        deposit_continuous(window_row, s.cols_c, s.lm_c, num_c, c.scale_m, c.log_rt, profile)
+        deposit_rays(window_row, s.cols_r, s.lm_r, s.cover, num_r, c.scale_m, c.log_rt, profile, cont_m,
+                     s.inv_spans, num_spans, num_rays)
         num_updates += num_c + num_r
     return num_updates
 
