@@ -39,6 +39,19 @@ def test_table_conserves_launched_volume():
     assert np.all(TABLE.thickness >= 0) and np.all(np.diff(TABLE.beyond_fraction) <= 1e-12)
 
 
+@pytest.mark.parametrize("x0", [0.3, 0.5, 0.7, 0.9])
+def test_volume_launched_inside_a_radius_lands_beyond_its_landing_distance(x0):
+    """The launched volume inside ``r = x0 R_t`` is ``x0^3`` of V_L (a hemispherical
+    excavation, volume ~ r^3; MRF15 Sec. 2.4), and since l(x) falls with x (gravity regime)
+    all of it lands beyond ``l(x0)``: the table's beyond-fraction there is ``x0^3``, to the
+    bin's resolution (the slope of x^3 against ln l times one bin)."""
+    l0 = float(ejecta.landing_ratio(x0, 0.55))
+    beyond = np.interp(np.log(l0), TABLE.log_edges, TABLE.beyond_fraction)
+    x1 = 1.001 * x0
+    slope = (x1**3 - x0**3) / abs(np.log(float(ejecta.landing_ratio(x1, 0.55))) - np.log(l0))
+    assert beyond == pytest.approx(x0**3, abs=slope * np.diff(TABLE.log_edges)[0])
+
+
 def test_thickness_falls_as_the_point_source_power_law():
     # far from the rim x = r/R_g -> 0, l ~ v^2 ~ x^(-2/mu) and dV ~ d(x^3), so
     # T ~ x^2 dx / (l dl) ~ l^-(2 + 3 mu / 2): -2.825 for mu = 0.55
