@@ -61,12 +61,13 @@ from tqdm import tqdm
 from ctem import degradation, scaling
 from ctem import tally as tally_mod
 from ctem.run import layers, parallel
+from ctem.run.rules import StopRule, rules_summary
 from ctem._kernels import ejecta as ek
 from ctem._kernels import loop
 from ctem.config import SimulationConfig, to_toml
 from ctem.io import write_dem
 from ctem.run.impacts import (EjectaModel, Sampler, explicit_impacts, form_vectors, largest_diameter_m,
-                               npf_at_index, num_random_impacts, over_max_crater, resolvable, resolve_target)
+                               num_random_impacts, over_max_crater, resolvable, resolve_target)
 from ctem.run.state import CHECKPOINT_NAME, RunState, truth_table
 
 
@@ -139,9 +140,9 @@ class _Run:
         self.regolith = layers.regolith_target(cfg.target, self.target.gravity_m_s2)
         self.track_min_m = cfg.impactors.track_min_diameter_m if cfg.impactors is not None else None
         self.num_random = n_rand
-        self.stop_d_m, self.stop_n = cfg.run.stop_crater_diameter_m, cfg.run.stop_count
-        self.large = []  # (position, diameter_m) of the stop rule's craters formed so far
-        if self.stop_n is not None and self.state.position > 0:
+        self.stop_rule = None if cfg.run.stop_count is None else StopRule(cfg.run.stop_crater_diameter_m,
+                                                                          cfg.run.stop_count)
+        if self.stop_rule is not None and self.state.position > 0:
             self._recount_large(self.state.position)
 
     def formable(self, chunk: dict, random: bool = False):
@@ -188,20 +189,13 @@ class _Run:
         return chunk, self.formable(chunk, random=chunk_id >= 0)
 
     def watch_stop(self, chunk: dict, ok: np.ndarray, c0: int, first: int, end: int) -> None:
-        """The stop rule (``run.stop_crater_diameter_m``, ``run.stop_crater_count``): note the craters
-        larger than the stop diameter (in the layer that makes them largest) among the formable
-        impacts at positions ``first:end`` of a chunk that starts at `c0`; at the ``stop_count``-th
-        the run ends right after it (``self.total``). The chunk is drawn whole either way, so the
-        impacts before the stop are those of the run without the rule."""
-        if self.stop_n is None or len(self.large) >= self.stop_n:
-            return
-        d = largest_diameter_m(chunk)
-        a, b = first - c0, end - c0
-        for i in np.flatnonzero(ok[a:b] & (d[a:b] > self.stop_d_m)) + a:
-            self.large.append((c0 + int(i), float(d[i])))
-            if len(self.large) == self.stop_n:
-                self.total = c0 + int(i) + 1
-                return
+        """Feed the stop rule (:class:`ctem.run.rules.StopRule`) the formable impacts at
+        positions ``first:end`` of a chunk that starts at `c0`; at its last crater the run
+        ends right after it (``self.total``)."""
+        if self.stop_rule is not None:
+            end_at = self.stop_rule.watch(largest_diameter_m(chunk), ok, c0, first, end)
+            if end_at is not None:
+                self.total = end_at
 
     def _recount_large(self, position: int) -> None:
         """A resumed run: the stop rule's craters before `position`, from the chunks drawn again."""
@@ -213,32 +207,10 @@ class _Run:
             pos = c1
 
     def rules_summary(self) -> dict:
-        """run.json entries of the run's rules: ``num_over_max_crater`` (with
-        ``impactors.max_crater_diameter_m``); ``stop_rule`` (with ``run.stop_crater_diameter_m``): the
-        stop rule's craters formed (position in the sequence, 0-based with the ``[[craters]]``
-        first; diameter; for a random impact of an ``npf_per_m2`` population the expected N_pf
-        at which it formed, :func:`ctem.run.impacts.npf_at_index`), whether the run stopped and
-        where, and the impacts it would have had without the rule."""
-        out, imp = {}, self.cfg.impactors
-        if imp is not None and imp.max_crater_diameter_m is not None:
-            out["num_over_max_crater"] = int(self.state.num_too_large)
-        if self.stop_n is None:
-            return out
-        npf = imp.npf_per_m2 if imp is not None else None
-        craters = []
-        for pos, d in self.large:
-            if pos >= self.state.position:  # drawn, not formed yet (a run stopped by stop_after)
-                continue
-            row = {"position": pos, "diameter_m": d}
-            if npf is not None and pos >= self.num_explicit:
-                row["npf_per_m2"] = float(npf_at_index(pos - self.num_explicit, self.num_random, npf))
-            craters.append(row)
-        stopped = len(craters) >= self.stop_n
-        out["stop_rule"] = {"crater_diameter_m": self.stop_d_m, "crater_count": self.stop_n, "craters": craters,
-                            "stopped": stopped, "stopped_at_position": craters[-1]["position"] if stopped else None,
-                            "stopped_npf_per_m2": craters[-1].get("npf_per_m2") if stopped else None,
-                            "num_impacts_planned": self.num_explicit + self.num_random}
-        return out
+        """run.json entries of the run's rules (:func:`ctem.run.rules.rules_summary`)."""
+        return rules_summary(self.cfg, self.stop_rule, position=self.state.position,
+                             num_explicit=self.num_explicit, num_random=self.num_random,
+                             num_too_large=self.state.num_too_large)
 
     def chunk_bounds(self, pos: int):
         """``(chunk_id, first, end)`` of the chunk holding position `pos`: -1 for the
