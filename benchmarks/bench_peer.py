@@ -273,6 +273,11 @@ def render_same_run(measured, append=None):
                                    for r in rounds)
     loads = measured.get("load_1min")
     load = f"1-minute load average {min(loads):.0f}-{max(loads):.0f}" if loads else "load not recorded"
+    if loads and max(loads) < 2:
+        load_text = f"The machine was otherwise quiet ({load}): wall and CPU times agree."
+    else:
+        load_text = (f"The machine's cores were shared with other work ({load}), so wall times are upper bounds, "
+                     "up to several times the CPU times; both sides ran under the same load.")
     q0 = rounds[0]["peer"]
     n = q0["num_craters"]
     lines = [SAME_RUN_TITLE + f" (first {n} craters, ejecta cut at 4 R, {len(rounds)} rounds)", "",
@@ -285,9 +290,7 @@ def render_same_run(measured, append=None):
              f"tally; wall / CPU) over all {n} craters, numba compilation excluded. Peer: one Simulation.emplace() "
              f"of craters 2-{n}, the tallies it runs inside timed apart ('excl. tallies') or not (wall / CPU); "
              "crater 1 is emplaced on its own before, as the warm-up ('first crater'). Ratios: peer excl. "
-             "tallies over ours. Peak memory: each process's maximum resident set (os.wait4). The machine's "
-             f"cores were shared with other work ({load}), so wall times are upper bounds, several times the CPU "
-             "times; both sides ran under the same load.", "",
+             "tallies over ours. Peak memory: each process's maximum resident set (os.wait4). " + load_text, "",
              "| round | ours ms/crater, loop | ours ms/crater, run (wall / CPU) | peer ms/crater excl. tallies "
              "(wall / CPU) | peer ms/crater incl. tallies (wall / CPU) | ratio vs our loop (wall) | ratio vs our "
              "run (wall / CPU) | one tally, ours / peer [s] | peer grid set-up [s] | peer first crater (wall / "
