@@ -199,20 +199,10 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     the id column of an impact not formed is set to 0. The caller makes room for
     ``crater_diameter_m`` and the tag layers' ids.
     """
-    alt_diameter_m, alt_forms, alt_params, alt_index, alt_rays, burial_depth_m, formable, layer_out, next_id = layered
-    ej_params, table_index, profiles, ray_reach_m = ejecta
-    n = elevation_m.shape[0]
+    formable, layer_out, next_id = layered[6], layered[7], layered[8]
     spec = np.zeros(WIN_SIZE, dtype=np.int64)
     for i in range(impacts.shape[0]):
-        row = int(np.floor(impacts[i, IMPACT_Y_M] / pixel_size_m + 0.5)) % n
-        col = int(np.floor(impacts[i, IMPACT_X_M] / pixel_size_m + 0.5)) % n
-        layer = LAYER_BEDROCK if burial_depth_m[i] > ejecta_thickness_m[row, col] else LAYER_REGOLITH
-        if layer == LAYER_BEDROCK:
-            impacts[i, IMPACT_DIAMETER_M] = alt_diameter_m[i]
-            forms[i, :] = alt_forms[i, :]
-            ej_params[i, :] = alt_params[i, :]
-            table_index[i] = alt_index[i]
-            ray_reach_m[i, :] = alt_rays[i, :]
+        layer = choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, layered)
         if (formable[i] >> layer) & 1 == 0:
             layer_out[i] = layer + LAYER_NOT_FORMED
             impacts[i, IMPACT_ID] = 0.0
@@ -225,6 +215,26 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
             crater_diameter_m[crater_id] = impacts[i, IMPACT_DIAMETER_M]
         form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
                     ejecta, options, scratch, stats, dirty_tiles, tile_px, spec)
+
+
+@jit
+def choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, layered):
+    """The layer impact `i` forms in (:func:`form_batch_layered`'s rule: the bedrock where its
+    excavation depth exceeds the ejecta cover at its centre pixel); where it is the bedrock,
+    the bedrock's rows are copied over the regolith's in `impacts`, `forms` and `ejecta`."""
+    alt_diameter_m, alt_forms, alt_params, alt_index, alt_rays, burial_depth_m = layered[:6]
+    ej_params, table_index, _, ray_reach_m = ejecta
+    n = ejecta_thickness_m.shape[0]
+    row = int(np.floor(impacts[i, IMPACT_Y_M] / pixel_size_m + 0.5)) % n
+    col = int(np.floor(impacts[i, IMPACT_X_M] / pixel_size_m + 0.5)) % n
+    layer = LAYER_BEDROCK if burial_depth_m[i] > ejecta_thickness_m[row, col] else LAYER_REGOLITH
+    if layer == LAYER_BEDROCK:
+        impacts[i, IMPACT_DIAMETER_M] = alt_diameter_m[i]
+        forms[i, :] = alt_forms[i, :]
+        ej_params[i, :] = alt_params[i, :]
+        table_index[i] = alt_index[i]
+        ray_reach_m[i, :] = alt_rays[i, :]
+    return layer
 
 
 @jit

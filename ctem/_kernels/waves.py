@@ -43,7 +43,7 @@ import numpy as np
 from ctem._kernels.ejecta import EJ_MAX_RADIUS_M
 from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M, LAYER_BEDROCK,
                                 LAYER_NOT_FORMED, LAYER_REGOLITH, OPT_COLLAPSE, OPT_EJECTA, STAT_SIZE,
-                                form_impact)
+                                choose_layer, form_impact)
 from ctem._kernels.stamp import FORM_REACH_M, FORM_SIZE, WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE, WIN_WIDTH, window_spec
 from ctem._kernels.tags import footprint_radius_m
 from ctem._kernels.tally import axis_runs
@@ -175,20 +175,10 @@ def choose_layers(order, lo, hi, ejecta_thickness_m, crater_diameter_m, pixel_si
     ``base + count`` if it is formed, and then starts a new count: ``base`` moves past it.
     The impacts not formed get id 0 and ``layer_out >= LAYER_NOT_FORMED``.
     """
-    alt_diameter_m, alt_forms, alt_params, alt_index, alt_rays, burial_depth_m, formable, layer_out, next_id = layered
-    ej_params, table_index, profiles, ray_reach_m = ejecta
-    n = ejecta_thickness_m.shape[0]
+    formable, layer_out = layered[6], layered[7]
     for k in range(lo, hi):
         i = order[k]
-        row = int(np.floor(impacts[i, IMPACT_Y_M] / pixel_size_m + 0.5)) % n
-        col = int(np.floor(impacts[i, IMPACT_X_M] / pixel_size_m + 0.5)) % n
-        layer = LAYER_BEDROCK if burial_depth_m[i] > ejecta_thickness_m[row, col] else LAYER_REGOLITH
-        if layer == LAYER_BEDROCK:
-            impacts[i, IMPACT_DIAMETER_M] = alt_diameter_m[i]
-            forms[i, :] = alt_forms[i, :]
-            ej_params[i, :] = alt_params[i, :]
-            table_index[i] = alt_index[i]
-            ray_reach_m[i, :] = alt_rays[i, :]
+        layer = choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, layered)
         tracked = impacts[i, IMPACT_ID] > 0.0
         if rank[i] < 0 and tracked:  # a barrier: close the count before it
             ids[0] += ids[1]
