@@ -74,25 +74,25 @@ def draw_diameters_px(num, d_min, d_max, rng):
 
 
 class Craters:
-    """Crater form vectors (plane entries left 0), ejecta parameters and ray reaches, precomputed."""
+    """Crater form records (plane fields left 0), ejecta records and ray reaches, precomputed."""
 
     def __init__(self, n, pixel_size_m, xy_m, diameter_m, rays_u):
         table = ejecta.ejecta_table(0.55)
         dtr_m = float(scaling.transition_diameter_m(1.62))
         self.xy_m, self.diameter_m, self.profile = xy_m, diameter_m, table.profile
         m = diameter_m.size
-        self.forms = np.zeros((m, stamp.FORM_SIZE))
-        self.params = np.zeros((m, ejecta_kernel.EJ_SIZE))
+        self.forms = np.zeros(m, dtype=stamp.FORM_DTYPE)
+        self.params = np.zeros(m, dtype=ejecta_kernel.EJECTA_DTYPE)
         self.rays_m = np.zeros_like(rays_u)
         for k, d in enumerate(diameter_m):
             form = morphology.crater_dimensions(float(d), transition_diameter_m=dtr_m, pixel_size_m=pixel_size_m,
                                                 side_m=n * pixel_size_m)
             blanket = ejecta.ejecta_blanket(form, float(d) / 2 / 1.25, table)
-            self.forms[k] = form.kernel_vector()
-            self.params[k] = blanket.kernel_params()
+            self.forms[k] = form.kernel_record()
+            self.params[k] = blanket.kernel_record()
             cont_m, max_m = blanket.continuous_radius_m, blanket.max_radius_m
             self.rays_m[k] = cont_m + (max_m - cont_m) * rays_u[k]
-        reach_m = max(self.params[:, ejecta_kernel.EJ_MAX_RADIUS_M].max(), diameter_m.max())
+        reach_m = max(self.params["max_radius_m"].max(), diameter_m.max())
         w = min(n, int(2 * reach_m / pixel_size_m) + 8)
         self.scratch = (np.zeros((w, w)), np.zeros((w, w)), np.zeros((3, w, w)))
 
@@ -121,11 +121,11 @@ def python_loop(surface, craters, pixel_size_m):
         form, params, rays = craters.forms[k], craters.params[k], craters.rays_m[k]
         t0 = time.perf_counter()
         plane = stamp.mean_plane(surface.elevation, pixel_size_m, x_m, y_m, 0.5 * d_m)
-        form[stamp.FORM_PLANE:stamp.FORM_PLANE + 3] = plane
+        form["plane_z0_m"], form["plane_dzdx"], form["plane_dzdy"] = plane
         updates["plane+form"] += stamp.form_crater(surface.elevation, surface.ejecta, surface.tag_id,
                                                    surface.tag_baseline, pixel_size_m, x_m, y_m, form)
         t1 = time.perf_counter()
-        stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[ejecta_kernel.EJ_MAX_RADIUS_M], 1)
+        stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params["max_radius_m"], 1)
         h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
         updates["ejecta"] += ejecta_kernel.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params,
                                                          craters.profile, rays)
@@ -161,12 +161,12 @@ def compiled_loop(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel
         d_m = diameter_m[k]
         form = forms[k]
         z0_m, dzdx, dzdy = stamp.mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * d_m)
-        form[stamp.FORM_PLANE] = z0_m
-        form[stamp.FORM_PLANE + 1] = dzdx
-        form[stamp.FORM_PLANE + 2] = dzdy
+        form.plane_z0_m = z0_m
+        form.plane_dzdx = dzdx
+        form.plane_dzdy = dzdy
         total += stamp.form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, x_m, y_m,
                                    form)
-        stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[k, ejecta_kernel.EJ_MAX_RADIUS_M], 1)
+        stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[k].max_radius_m, 1)
         total += ejecta_kernel.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[k], profile, rays_m[k])
         for a in range(spec[stamp.WIN_HEIGHT]):
             for b in range(spec[stamp.WIN_WIDTH]):
@@ -193,13 +193,13 @@ def compiled_stamping(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, p
         y_m = xy_m[k, 1]
         form = forms[k]
         z0_m, dzdx, dzdy = stamp.mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * diameter_m[k])
-        form[stamp.FORM_PLANE] = z0_m
-        form[stamp.FORM_PLANE + 1] = dzdx
-        form[stamp.FORM_PLANE + 2] = dzdy
+        form.plane_z0_m = z0_m
+        form.plane_dzdx = dzdx
+        form.plane_dzdy = dzdy
         num_form += stamp.form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, x_m,
                                       y_m, form)
         if with_ejecta:
-            stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[k, ejecta_kernel.EJ_MAX_RADIUS_M], 1)
+            stamp.window_spec(spec, n, pixel_size_m, x_m, y_m, params[k].max_radius_m, 1)
             num_ejecta += ejecta_kernel.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[k], profile,
                                                       rays_m[k])
             ejecta_kernel.add_window(elevation_m, ejecta_thickness_m, spec, window)
@@ -240,7 +240,7 @@ def stamping_by_size(grid, rng, pixel_size_m=1.0):
         cells = 0
         for k in range(num):
             stamp.window_spec(spec, grid, pixel_size_m, xy_m[k, 0], xy_m[k, 1],
-                              craters.params[k, ejecta_kernel.EJ_MAX_RADIUS_M], 1)
+                              craters.params[k]["max_radius_m"], 1)
             cells += int(spec[stamp.WIN_HEIGHT] * spec[stamp.WIN_WIDTH])
         out[str(d_px)] = {"num": num, "ejecta_window_cells": cells, **run_stamping(grid, craters, pixel_size_m)}
     return out
@@ -298,16 +298,16 @@ def twin_speed(rng):
     stamp.window_spec(spec, n, pix, 100.3, 77.8, blanket.max_radius_m, 1)
     h, w = spec[3], spec[4]
     win = np.zeros((h, w))
-    ejecta_kernel.ejecta_window(win, spec, pix, 100.3, 77.8, blanket.kernel_params(), table.profile, rays)
+    ejecta_kernel.ejecta_window(win, spec, pix, 100.3, 77.8, blanket.kernel_record(), table.profile, rays)
     kappa = 2.5 * win / pix
     cspec = np.zeros(stamp.WIN_SIZE, np.int64)
     stamp.window_spec(cspec, n, pix, 100.3, 77.8, d, 1)
-    vec = form.kernel_vector(0.0, 0.0, 0.0)
+    vec = form.kernel_record(0.0, 0.0, 0.0)
     tid, tb = np.zeros((n, n, 1), np.int32), np.zeros((n, n, 1), np.float32)
     cases = {
         "mean_plane": (lambda m: m.mean_plane(z, pix, 100.3, 77.8, d / 2)),
         "form_crater": (lambda m: m.form_crater(z.copy(), z.copy(), tid, tb.copy(), pix, 100.3, 77.8, vec)),
-        "ejecta_window": (lambda m: m.ejecta_window(win.copy(), spec, pix, 100.3, 77.8, blanket.kernel_params(),
+        "ejecta_window": (lambda m: m.ejecta_window(win.copy(), spec, pix, 100.3, 77.8, blanket.kernel_record(),
                                                     table.profile, rays)),
         "diffuse_window": (lambda m: m.diffuse_window(z.copy(), spec, kappa, np.empty((2, h, w)))),
         "collapse_window": (lambda m: m.collapse_window(10 * z, z.copy(), cspec, pix, 0.7, 1e-6, 100000,
@@ -350,7 +350,7 @@ def measure(num_craters, grid, seed, num_tiny):
     t0 = time.perf_counter()
     seconds, updates = python_loop(Surface(grid), craters, pix)
     t_python = time.perf_counter() - t0
-    craters.forms[:, stamp.FORM_PLANE:] = 0.0
+    craters.forms["plane_z0_m"] = craters.forms["plane_dzdx"] = craters.forms["plane_dzdy"] = 0.0
     t_compiled = run_compiled(Surface(grid), craters, pix)
     stamping = run_stamping(grid, craters, pix)
     tiny = {}

@@ -219,14 +219,15 @@ class EjectaBlanket:
         t = self.thickness_scale_m * np.interp(logs, centres, self.table.thickness)
         return np.where((d >= self.radius_m) & (d <= self.max_radius_m), t, 0.0)
 
-    def kernel_params(self) -> np.ndarray:
-        """The ``params`` vector of :func:`ctem._kernels.ejecta.ejecta_window`."""
-        p = np.empty(_ejecta.EJ_SIZE)
-        p[_ejecta.EJ_TRANSIENT_RADIUS_M] = self.transient_radius_m
-        p[_ejecta.EJ_THICKNESS_SCALE_M] = self.thickness_scale_m
-        p[_ejecta.EJ_INNER_RADIUS_M] = self.radius_m
-        p[_ejecta.EJ_CONTINUOUS_RADIUS_M] = self.continuous_radius_m
-        p[_ejecta.EJ_MAX_RADIUS_M] = self.max_radius_m
+    def kernel_record(self) -> np.void:
+        """The ``params`` record (:data:`ctem._kernels.ejecta.EJECTA_DTYPE`) of
+        :func:`ctem._kernels.ejecta.ejecta_window`."""
+        p = np.zeros(1, dtype=_ejecta.EJECTA_DTYPE)[0]
+        p["transient_radius_m"] = self.transient_radius_m
+        p["thickness_scale_m"] = self.thickness_scale_m
+        p["inner_radius_m"] = self.radius_m
+        p["continuous_radius_m"] = self.continuous_radius_m
+        p["max_radius_m"] = self.max_radius_m
         return p
 
 
@@ -331,7 +332,7 @@ def emplace_ejecta(surface: Surface, x_m, y_m, blanket: EjectaBlanket, *, rng: n
     _stamp.window_spec(spec, n, pix, x_m, y_m, blanket.max_radius_m, 1)
     height, width = int(spec[_stamp.WIN_HEIGHT]), int(spec[_stamp.WIN_WIDTH])
     window = np.zeros((height, width))
-    num_pixels = _ejecta.ejecta_window(window, spec, pix, x_m, y_m, blanket.kernel_params(),
+    num_pixels = _ejecta.ejecta_window(window, spec, pix, x_m, y_m, blanket.kernel_record(),
                                        blanket.table.profile, ray_reach_m)
     num_substeps = 0
     if soften_factor > 0:

@@ -114,18 +114,19 @@ class CraterForm:
         """``D / 2`` [m]."""
         return 0.5 * self.diameter_m
 
-    def kernel_vector(self, z0_m=0.0, dzdx=0.0, dzdy=0.0) -> np.ndarray:
-        """The ``form`` vector of :func:`ctem._kernels.stamp.form_crater` for a given plane."""
-        v = np.empty(_stamp.FORM_SIZE)
-        v[_stamp.FORM_RADIUS_M] = self.radius_m
-        v[_stamp.FORM_DEPTH_M] = self.depth_m
-        v[_stamp.FORM_RIM_HEIGHT_M] = self.rim_height_m
-        v[_stamp.FORM_FLOOR_M] = self.floor_m
-        v[_stamp.FORM_RIM_DROP] = self.rim_drop
-        v[_stamp.FORM_BLEND_FACTOR] = self.blend_factor
-        v[_stamp.FORM_BLEND_EXPONENT] = self.blend_exponent
-        v[_stamp.FORM_REACH_M] = self.reach_m
-        v[_stamp.FORM_PLANE : _stamp.FORM_PLANE + 3] = (z0_m, dzdx, dzdy)
+    def kernel_record(self, z0_m=0.0, dzdx=0.0, dzdy=0.0) -> np.void:
+        """The ``form`` record (:data:`ctem._kernels.stamp.FORM_DTYPE`) of
+        :func:`ctem._kernels.stamp.form_crater` for a given plane."""
+        v = np.zeros(1, dtype=_stamp.FORM_DTYPE)[0]
+        v["radius_m"] = self.radius_m
+        v["depth_m"] = self.depth_m
+        v["rim_height_m"] = self.rim_height_m
+        v["floor_m"] = self.floor_m
+        v["rim_drop"] = self.rim_drop
+        v["blend_factor"] = self.blend_factor
+        v["blend_exponent"] = self.blend_exponent
+        v["reach_m"] = self.reach_m
+        v["plane_z0_m"], v["plane_dzdx"], v["plane_dzdy"] = z0_m, dzdx, dzdy
         return v
 
     def profile_m(self, r_m):
@@ -238,7 +239,7 @@ def form_crater(surface: Surface, x_m: float, y_m: float, form: CraterForm, *,
     y_m = float(surface.wrap_m(y_m))
     plane = _stamp.mean_plane(surface.elevation_m, surface.pixel_size_m, x_m, y_m, form.radius_m)
     _stamp.form_crater(surface.elevation_m, surface.ejecta_thickness_m, tag_id, tag_baseline_m,
-                       surface.pixel_size_m, x_m, y_m, form.kernel_vector(*plane))
+                       surface.pixel_size_m, x_m, y_m, form.kernel_record(*plane))
     return tuple(float(v) for v in plane)
 
 

@@ -1,6 +1,6 @@
 """Compiled ejecta-blanket kernel: thickness on a crater window, then emplacement.
 
-Kernel rules (docs/architecture.md): only ndarrays and scalars, outputs modified in
+Kernel rules (docs/architecture.md): only ndarrays, records and scalars, outputs modified in
 place, only the wrapped window of the crater, no grid allocated, no random numbers (the
 ray reaches are drawn by the caller). Twins in ``tests/reference/ejecta.py``. The ray
 geometry is :mod:`ctem._kernels.ejecta_rays`, the profile and its deposition
@@ -11,8 +11,8 @@ float64 scratch array of at least ``(height, width)``. Window cell ``(i, j)`` is
 pixel ``((row0 + i) mod n, (col0 + j) mod n)``. When the ejecta reach exceeds half the
 grid the window is the whole periodic grid and the thickness of every periodic image of
 the crater within the reach is summed into it. At landing distance ``l`` the
-continuous-blanket thickness is ``params[EJ_THICKNESS_SCALE_M] *
-T_hat(ln(l / params[EJ_TRANSIENT_RADIUS_M]))``, 0 outside ``[R, l_max]``; beyond ``l_c``
+continuous-blanket thickness is ``params.thickness_scale_m *
+T_hat(ln(l / params.transient_radius_m))``, 0 outside ``[R, l_max]``; beyond ``l_c``
 only the pixels inside a ray receive ejecta, ``T(l) / c(l)``.
 
 Speed. :func:`ejecta_window` works row by row on contiguous runs of pixels: the
@@ -37,13 +37,18 @@ from ctem._kernels.fastmath_trig import cos, sin
 from ctem._kernels.stamp import disk_columns, offset_range, window_fields
 from ctem._numba import jit
 
-# Layout of the ``params`` vector of :func:`ejecta_window`.
-EJ_TRANSIENT_RADIUS_M = 0  #: R_t, the length unit of the profile [m]
-EJ_THICKNESS_SCALE_M = 1  #: thickness unit of the profile [m]
-EJ_INNER_RADIUS_M = 2  #: final rim radius R; no ejecta inside [m]
-EJ_CONTINUOUS_RADIUS_M = 3  #: outer radius of the continuous blanket l_c [m]
-EJ_MAX_RADIUS_M = 4  #: truncation radius l_max (>= every ray reach) [m]
-EJ_SIZE = 5
+#: The record of one crater's ejecta blanket, the ``params`` argument of
+#: :func:`ejecta_window` (all in m); an array of them, one per impact, is what the impact
+#: loop reads. Its fields:
+#:
+#: - ``transient_radius_m``: R_t, the length unit of the profile [m]
+#: - ``thickness_scale_m``: thickness unit of the profile [m]
+#: - ``inner_radius_m``: final rim radius R; no ejecta inside [m]
+#: - ``continuous_radius_m``: outer radius of the continuous blanket l_c [m]
+#: - ``max_radius_m``: truncation radius l_max (>= every ray reach) [m]; 0 = no ejecta
+EJECTA_DTYPE = np.dtype([("transient_radius_m", np.float64), ("thickness_scale_m", np.float64),
+                         ("inner_radius_m", np.float64), ("continuous_radius_m", np.float64),
+                         ("max_radius_m", np.float64)])
 
 
 @jit(inline="always")
@@ -99,9 +104,9 @@ def _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, row_c, col_c, par
     Below :data:`SECTOR_PARTITION_MIN_PIXELS` the row passes cost more than they save
     (allocations, short runs); this loop needs no scratch. ``window`` is already zeroed.
     """
-    rt_m = params[EJ_TRANSIENT_RADIUS_M]
-    scale_m = params[EJ_THICKNESS_SCALE_M]
-    cont_m = params[EJ_CONTINUOUS_RADIUS_M]
+    rt_m = params.transient_radius_m
+    scale_m = params.thickness_scale_m
+    cont_m = params.continuous_radius_m
     num_rays = ray_reach_m.shape[0]
     sector = 2.0 * np.pi / num_rays
     log_rt = log_pos(rt_m)
@@ -113,10 +118,10 @@ def _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, row_c, col_c, par
     col_f = int(np.floor(col_c))
     row_fr = row_c - row_f
     col_fr = col_c - col_f
-    reach_px = params[EJ_MAX_RADIUS_M] / pixel_size_m
+    reach_px = params.max_radius_m / pixel_size_m
     a_lo, a_hi, _, _ = offset_range(row_c, reach_px, n)
     b_lo, b_hi, _, _ = offset_range(col_c, reach_px, n)
-    r2_in = (params[EJ_INNER_RADIUS_M] / pixel_size_m) ** 2
+    r2_in = (params.inner_radius_m / pixel_size_m) ** 2
     r2_max = reach_px * reach_px
     num_updates = 0
     for k in range(a_lo, a_hi + 1):
@@ -386,8 +391,8 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
         Window (:func:`ctem._kernels.stamp.window_spec` with reach ``l_max``, margin 1).
     pixel_size_m, x_m, y_m : float
         Pixel side and crater centre [m].
-    params : ndarray (EJ_SIZE,) float64
-        Indexed by the ``EJ_*`` constants.
+    params : EJECTA_DTYPE record
+        The blanket's radii and thickness unit (:data:`EJECTA_DTYPE`).
     profile : ndarray float64
         Dimensionless profile (:mod:`ctem._kernels.ejecta_deposit`), at least two bins.
     ray_reach_m : ndarray (N,) float64
@@ -414,7 +419,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     if height * width < SECTOR_PARTITION_MIN_PIXELS:
         return _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, y_m / pixel_size_m, x_m / pixel_size_m,
                                      params, profile, ray_reach_m)
-    cont_m = params[EJ_CONTINUOUS_RADIUS_M]
+    cont_m = params.continuous_radius_m
     num_rays = ray_reach_m.shape[0]
     sector = 2.0 * np.pi / num_rays
     row_c = y_m / pixel_size_m
@@ -422,7 +427,7 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     row_f = int(np.floor(row_c))
     col_f = int(np.floor(col_c))
     row_fr = row_c - row_f
-    reach_px = params[EJ_MAX_RADIUS_M] / pixel_size_m
+    reach_px = params.max_radius_m / pixel_size_m
     a_lo, a_hi, _, _ = offset_range(row_c, reach_px, n)
     b_lo, b_hi, _, _ = offset_range(col_c, reach_px, n)
     run_max = max(b_hi - b_lo + 3, 1)
@@ -432,8 +437,8 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
     ray_span_table(ray_reach_m, cont_m, ray_table)
     tables = np.empty((4, num_rays))
     num_spans, max_span_m = _sector_tables(ray_reach_m, cont_m, pixel_size_m, sector, tables)
-    c = _Crater(n, pixel_size_m, col_c - col_f, (params[EJ_INNER_RADIUS_M] / pixel_size_m) ** 2, reach_px * reach_px,
-                cont_m, cont_m + max_span_m, params[EJ_THICKNESS_SCALE_M], log_pos(params[EJ_TRANSIENT_RADIUS_M]),
+    c = _Crater(n, pixel_size_m, col_c - col_f, (params.inner_radius_m / pixel_size_m) ** 2, reach_px * reach_px,
+                cont_m, cont_m + max_span_m, params.thickness_scale_m, log_pos(params.transient_radius_m),
                 sector, num_rays, num_spans)
     cot = sector_edges(num_rays)
     hints = np.full((2, 2 * num_rays), _NO_HINT, np.int64)

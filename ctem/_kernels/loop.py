@@ -1,6 +1,6 @@
 """The compiled impact loop: one call forms a whole batch of pre-drawn, pre-scaled impacts.
 
-Kernel rules (docs/architecture.md): only ndarrays and scalars, everything modified in
+Kernel rules (docs/architecture.md): only ndarrays, records, tuples and scalars, everything modified in
 place, no grid allocated (scratch windows are passed in), no random numbers (every draw,
 ray reaches included, is made in Python, in bulk, by :mod:`ctem.run`), only the wrapped
 window of each crater is touched (each stage kernel guarantees that). The loop returns to
@@ -34,7 +34,7 @@ its heights to rounding (1e-12 m; tag baselines and depths to float32 rounding).
 Changed tiles (for the incremental tally, :mod:`ctem.tally`): :func:`form_batch_marking`
 also marks, for each impact, every tile of a coarse periodic tile grid that meets the
 window its stages may change: the union of the crater form's reach
-(``FORM_REACH_M``), the ejecta and blanketing-diffusion window (``EJ_MAX_RADIUS_M``), the
+(``form.reach_m``), the ejecta and blanketing-diffusion window (``params.max_radius_m``), the
 tagged footprint and the collapse window (half-width ``D``), all centred on the impact,
 plus the one-pixel margin of ``window_spec``. Outside it no elevation, ejecta cover, tag
 or tag baseline changes. :func:`form_batch` is the same loop without the tile grid.
@@ -50,12 +50,14 @@ Moving the stages into :func:`form_impact` left the shipped presets' bits unchan
 (mare-nostrum 300^2 seed 2, compiled afresh).
 """
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ctem._kernels.collapse import collapse_window
 from ctem._kernels.diffusion import diffuse_window
-from ctem._kernels.ejecta import EJ_MAX_RADIUS_M, add_window, ejecta_window
-from ctem._kernels.stamp import (FORM_PLANE, FORM_REACH_M, WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE,
+from ctem._kernels.ejecta import add_window, ejecta_window
+from ctem._kernels.stamp import (WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE,
                                  WIN_WIDTH, form_crater, mean_plane, window_spec)
 from ctem._kernels.tags import footprint_radius_m, tag_crater
 from ctem._kernels.tally import mark_window
@@ -78,15 +80,18 @@ STAT_DIFFUSION_SUBSTEPS = 5  #: explicit sub-steps of the blanketing diffusion
 STAT_COLLAPSE_ITER = 6  #: slope-collapse passes
 STAT_SIZE = 7
 
-#: Entries of the ``options`` vector of :func:`form_batch`.
-OPT_COOKIE_CUT_RATIO = 0  #: as ``ctem._kernels.tags.tag_crater``
-OPT_SOFTEN_FACTOR = 1  #: K_d / (b_e l_px); 0 = no blanketing diffusion
-OPT_EJECTA = 2  #: 1 = emplace ejecta
-OPT_COLLAPSE = 3  #: 1 = slope collapse
-OPT_CRITICAL_TANGENT = 4  #: tan of the angle of repose
-OPT_COLLAPSE_TOLERANCE_M = 5  #: collapse tolerance [m]
-OPT_COLLAPSE_MAX_ITER = 6  #: bound on collapse passes
-OPT_SIZE = 7
+class LoopOptions(NamedTuple):
+    """The switches and constants of the impact loop, the ``options`` argument of
+    :func:`form_batch` (a named tuple: numba types it field by field; built by
+    ``ctem.run.loop.loop_options`` from the configuration)."""
+
+    cookie_cut_ratio: float  #: as ``ctem._kernels.tags.tag_crater`` [dimensionless]
+    soften_factor: float  #: K_d / (b_e l_px); 0 = no blanketing diffusion [dimensionless]
+    ejecta: bool  #: emplace ejecta
+    collapse: bool  #: slope collapse
+    critical_tangent: float  #: tan of the angle of repose [dimensionless]
+    collapse_tolerance_m: float  #: collapse tolerance [m]
+    collapse_max_iter: int  #: bound on collapse passes
 
 #: Layer codes of :func:`form_batch_layered` (``ctem.run.layers``).
 LAYER_REGOLITH = 0  #: scaled in the regolith
@@ -129,15 +134,15 @@ def form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
         One row per impact (``IMPACT_*`` columns). An impact of id 0 is formed but not
         tracked: no tags, no cookie cutting (it could only cut craters smaller than
         itself, and none of those is tracked either).
-    forms : (m, FORM_SIZE) float64 ndarray
-        Crater form vectors of ``ctem._kernels.stamp.form_crater``; the plane entries
+    forms : (m,) ``ctem._kernels.stamp.FORM_DTYPE`` ndarray
+        Crater form records of ``ctem._kernels.stamp.form_crater``; the plane fields
         are overwritten with each impact's pre-impact mean plane.
     ejecta : tuple (params, table_index, profiles, ray_reach_m)
-        ``params`` (m, EJ_SIZE) float64 (``ctem._kernels.ejecta``), ``table_index`` (m,)
+        ``params`` (m,) ``EJECTA_DTYPE`` records (``ctem._kernels.ejecta``), ``table_index`` (m,)
         int64 rows of ``profiles`` (T, P) float64, ``ray_reach_m`` (m, num_rays) float64.
-        A crater with ``params[i, EJ_MAX_RADIUS_M] <= 0`` gets no ejecta.
-    options : (OPT_SIZE,) float64 ndarray
-        ``OPT_*`` entries.
+        A crater with ``params[i].max_radius_m <= 0`` gets no ejecta.
+    options : LoopOptions
+        The loop's switches and constants.
     scratch : tuple (window, kappa, work)
         float64 scratch of shapes (H, W), (H, W), (3, H, W), at least as large as every
         ejecta and collapse window of the batch.
@@ -180,7 +185,7 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
         column, ``forms`` and ``ejecta``.
     layered : tuple (diameter_m, forms, params, table_index, ray_reach_m, burial_depth_m, formable, layer_out, next_id)
         The bedrock's values, shaped as the regolith's: ``diameter_m`` (m,) float64 [m],
-        ``forms`` (m, FORM_SIZE), ``params`` (m, EJ_SIZE), ``table_index`` (m,) int64 (rows
+        ``forms`` (m,) FORM_DTYPE, ``params`` (m,) EJECTA_DTYPE, ``table_index`` (m,) int64 (rows
         of the same ``profiles``), ``ray_reach_m`` (m, num_rays); then ``burial_depth_m``
         (m,) float64 [m]; ``formable`` (m,) uint8, bit ``LAYER_REGOLITH`` (1) set where the
         impact leaves a resolvable mark in the regolith, bit ``LAYER_BEDROCK`` (2) in the
@@ -230,8 +235,8 @@ def choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, la
     layer = LAYER_BEDROCK if burial_depth_m[i] > ejecta_thickness_m[row, col] else LAYER_REGOLITH
     if layer == LAYER_BEDROCK:
         impacts[i, IMPACT_DIAMETER_M] = alt_diameter_m[i]
-        forms[i, :] = alt_forms[i, :]
-        ej_params[i, :] = alt_params[i, :]
+        forms[i] = alt_forms[i]
+        ej_params[i] = alt_params[i]
         table_index[i] = alt_index[i]
         ray_reach_m[i, :] = alt_rays[i, :]
     return layer
@@ -246,31 +251,31 @@ def form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pix
     ej_params, table_index, profiles, ray_reach_m = ejecta
     window, kappa, work = scratch
     n = elevation_m.shape[0]
-    cookie = options[OPT_COOKIE_CUT_RATIO]
-    soften = options[OPT_SOFTEN_FACTOR]
-    do_ejecta = options[OPT_EJECTA] > 0.0
-    do_collapse = options[OPT_COLLAPSE] > 0.0
+    cookie = options.cookie_cut_ratio
+    soften = options.soften_factor
+    do_ejecta = options.ejecta
+    do_collapse = options.collapse
     x_m = impacts[i, IMPACT_X_M]
     y_m = impacts[i, IMPACT_Y_M]
     diameter_m = impacts[i, IMPACT_DIAMETER_M]
     crater_id = int(impacts[i, IMPACT_ID])
     form = forms[i]
     # The union of the stage windows below, all centred on the impact.
-    reach_m = max(form[FORM_REACH_M], footprint_radius_m(diameter_m, pixel_size_m))
-    if do_ejecta and ej_params[i, EJ_MAX_RADIUS_M] > 0.0:
-        reach_m = max(reach_m, ej_params[i, EJ_MAX_RADIUS_M])
+    reach_m = max(form.reach_m, footprint_radius_m(diameter_m, pixel_size_m))
+    if do_ejecta and ej_params[i].max_radius_m > 0.0:
+        reach_m = max(reach_m, ej_params[i].max_radius_m)
     if do_collapse:
         reach_m = max(reach_m, diameter_m)
     window_spec(spec, n, pixel_size_m, x_m, y_m, reach_m, 1)
     mark_window(dirty_tiles, tile_px, spec[WIN_ROW0], spec[WIN_HEIGHT], spec[WIN_COL0], spec[WIN_WIDTH], n)
     z0_m, dzdx, dzdy = mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * diameter_m)
-    form[FORM_PLANE] = z0_m
-    form[FORM_PLANE + 1] = dzdx
-    form[FORM_PLANE + 2] = dzdy
+    form.plane_z0_m = z0_m
+    form.plane_dzdx = dzdx
+    form.plane_dzdy = dzdy
     stats[STAT_UPDATES] += form_crater(elevation_m, ejecta_thickness_m, tag_id,
                                        tag_baseline_m, pixel_size_m, x_m, y_m, form)
-    if do_ejecta and ej_params[i, EJ_MAX_RADIUS_M] > 0.0:
-        window_spec(spec, n, pixel_size_m, x_m, y_m, ej_params[i, EJ_MAX_RADIUS_M], 1)
+    if do_ejecta and ej_params[i].max_radius_m > 0.0:
+        window_spec(spec, n, pixel_size_m, x_m, y_m, ej_params[i].max_radius_m, 1)
         stats[STAT_EJECTA_PIXELS] += ejecta_window(window, spec, pixel_size_m, x_m, y_m,
                                                    ej_params[i], profiles[table_index[i]],
                                                    ray_reach_m[i])
@@ -293,5 +298,5 @@ def form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pix
     if do_collapse:
         window_spec(spec, n, pixel_size_m, x_m, y_m, diameter_m, 1)
         stats[STAT_COLLAPSE_ITER] += collapse_window(
-            elevation_m, ejecta_thickness_m, spec, pixel_size_m, options[OPT_CRITICAL_TANGENT],
-            options[OPT_COLLAPSE_TOLERANCE_M], int(options[OPT_COLLAPSE_MAX_ITER]), work)
+            elevation_m, ejecta_thickness_m, spec, pixel_size_m, options.critical_tangent,
+            options.collapse_tolerance_m, options.collapse_max_iter, work)

@@ -1,6 +1,6 @@
 """Compiled crater-form kernels: the pre-impact mean plane and the crater form.
 
-Kernel rules (docs/architecture.md): only ndarrays and scalars as arguments, outputs
+Kernel rules (docs/architecture.md): only ndarrays, records and scalars as arguments, outputs
 modified in place, only the wrapped window of pixels a crater affects is visited, no
 grid is allocated, no random numbers. The pure-NumPy twins with the same names are in
 ``tests/reference/stamp.py``.
@@ -27,17 +27,23 @@ import numpy as np
 from ctem._kernels.form_runs import ROW_RUNS_MIN_WIDTH, blend_run, bowl_run, mixed_run, raise_tags, rim_run
 from ctem._numba import jit
 
-# Layout of the ``form`` parameter vector of :func:`form_crater` (all SI).
-FORM_RADIUS_M = 0  #: final rim radius R [m]
-FORM_DEPTH_M = 1  #: bowl depth d, rim crest to parabola vertex [m]
-FORM_RIM_HEIGHT_M = 2  #: rim height h above the pre-impact plane [m]
-FORM_FLOOR_M = 3  #: flat-floor elevation relative to the plane [m] (-inf: no floor)
-FORM_RIM_DROP = 4  #: exterior rim power-law index [dimensionless]
-FORM_BLEND_FACTOR = 5  #: outer radius of the rim-blending zone in units of R [dimensionless]
-FORM_REACH_M = 6  #: outer radius of the exterior rim uplift [m]
-FORM_PLANE = 7  #: first of (z0_m, dzdx, dzdy): the pre-impact mean plane
-FORM_BLEND_EXPONENT = 10  #: exponent p of the rim-blending weight ``w^p`` [dimensionless]
-FORM_SIZE = 11  #: length of the ``form`` vector
+#: The record of one crater's form, the ``form`` argument of :func:`form_crater` (all SI);
+#: an array of them, one per impact, is what the impact loop reads. Its fields:
+#:
+#: - ``radius_m``: final rim radius R [m]
+#: - ``depth_m``: bowl depth d, rim crest to parabola vertex [m]
+#: - ``rim_height_m``: rim height h above the pre-impact plane [m]
+#: - ``floor_m``: flat-floor elevation relative to the plane [m] (-inf: no floor)
+#: - ``rim_drop``: exterior rim power-law index [dimensionless]
+#: - ``blend_factor``: outer radius of the rim-blending zone in units of R [dimensionless]
+#: - ``reach_m``: outer radius of the exterior rim uplift [m]
+#: - ``plane_z0_m``, ``plane_dzdx``, ``plane_dzdy``: the pre-impact mean plane (height at
+#:   the centre [m], slopes [dimensionless]; set per impact by the loop, :func:`mean_plane`)
+#: - ``blend_exponent``: exponent p of the rim-blending weight ``w^p`` [dimensionless]
+FORM_DTYPE = np.dtype([("radius_m", np.float64), ("depth_m", np.float64), ("rim_height_m", np.float64),
+                       ("floor_m", np.float64), ("rim_drop", np.float64), ("blend_factor", np.float64),
+                       ("reach_m", np.float64), ("plane_z0_m", np.float64), ("plane_dzdx", np.float64),
+                       ("plane_dzdy", np.float64), ("blend_exponent", np.float64)])
 
 
 @jit
@@ -290,7 +296,7 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
       the ejecta cover changes by the same amount, floored at 0;
     * exterior, ``R <= r <= reach``: the rim uplift ``dz = h (R/r)^rimdrop`` is added; for
       ``r < blend*R`` the old terrain is first pulled toward the plane by
-      ``(plane - z_old) ((blend R - r)/((blend - 1) R))^p`` (``p = form[FORM_BLEND_EXPONENT]``:
+      ``(plane - z_old) ((blend R - r)/((blend - 1) R))^p`` (``p = form.blend_exponent``:
       2 in v1.1, 20 in the 2024 code, our default; fully at the rim crest, not at
       all at ``blend*R``); ``dz`` is also added to ``tag_baseline_m[row, col, k]`` for
       every layer with ``tag_id[row, col, k] != 0`` (older craters' reference planes ride
@@ -306,8 +312,8 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
         Reference planes of tagged craters [m]; modified in place.
     pixel_size_m, x_m, y_m : float
         Pixel side and crater centre [m].
-    form : ndarray (FORM_SIZE,) float64
-        Crater parameters, indexed by the ``FORM_*`` constants of this module.
+    form : FORM_DTYPE record
+        Crater parameters (:data:`FORM_DTYPE`).
 
     Returns
     -------
@@ -330,22 +336,22 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     powers are :func:`ctem._kernels.fastmath.pow_pos` (a few 1e-16 relative from ``**``).
     """
     n = elevation_m.shape[0]
-    radius_m = form[FORM_RADIUS_M]
-    blend_px = form[FORM_BLEND_FACTOR] * radius_m / pixel_size_m
-    z0_m = form[FORM_PLANE]
-    row_step_m = pixel_size_m * form[FORM_PLANE + 2]
+    radius_m = form.radius_m
+    blend_px = form.blend_factor * radius_m / pixel_size_m
+    z0_m = form.plane_z0_m
+    row_step_m = pixel_size_m * form.plane_dzdy
     row_c = y_m / pixel_size_m
     col_c = x_m / pixel_size_m
     row_f = np.floor(row_c)
     col_f = np.floor(col_c)
     row_fr = row_c - row_f
     drow0 = int(np.floor(row_c + 0.5) - row_f)
-    reach_px = form[FORM_REACH_M] / pixel_size_m
+    reach_px = form.reach_m / pixel_size_m
     r2_crater = (radius_m / pixel_size_m) ** 2
     c = _Form(n, int(col_f) % n, col_c - col_f, int(np.floor(col_c + 0.5) - col_f), reach_px * reach_px, r2_crater,
-              1.0 / r2_crater, blend_px * blend_px, form[FORM_RIM_HEIGHT_M], 0.5 * form[FORM_RIM_DROP],
-              pixel_size_m * form[FORM_PLANE + 1], form[FORM_DEPTH_M], form[FORM_FLOOR_M], blend_px,
-              blend_px - radius_m / pixel_size_m, form[FORM_BLEND_EXPONENT])
+              1.0 / r2_crater, blend_px * blend_px, form.rim_height_m, 0.5 * form.rim_drop,
+              pixel_size_m * form.plane_dzdx, form.depth_m, form.floor_m, blend_px,
+              blend_px - radius_m / pixel_size_m, form.blend_exponent)
     a_lo, a_hi, r_lo, r_hi = offset_range(row_c, reach_px, n)
     b_lo, b_hi, c_lo, c_hi = offset_range(col_c, reach_px, n)
     # scratch for the uplift of a run, only where some row is cut into runs (no allocation for small craters)

@@ -40,11 +40,11 @@ still marks (concurrent marks of the same tile all write 1).
 import numba
 import numpy as np
 
-from ctem._kernels.ejecta import EJ_MAX_RADIUS_M
+from ctem._kernels.ejecta import EJECTA_DTYPE
 from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M, LAYER_BEDROCK,
-                                LAYER_NOT_FORMED, LAYER_REGOLITH, OPT_COLLAPSE, OPT_EJECTA, STAT_SIZE,
+                                LAYER_NOT_FORMED, LAYER_REGOLITH, STAT_SIZE,
                                 choose_layer, form_impact)
-from ctem._kernels.stamp import FORM_REACH_M, FORM_SIZE, WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE, WIN_WIDTH, window_spec
+from ctem._kernels.stamp import FORM_DTYPE, WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE, WIN_WIDTH, window_spec
 from ctem._kernels.tags import footprint_radius_m
 from ctem._kernels.tally import axis_runs
 from ctem._numba import jit
@@ -73,7 +73,7 @@ def impact_reach_m(form, diameter_m, pixel_size_m, ejecta_max_radius_m, do_eject
     form's reach, the tagged footprint, the ejecta truncation radius (if emplaced) and the
     collapse box's half-width ``D`` (if collapse is on); as
     :func:`ctem._kernels.loop.form_impact`."""
-    reach_m = max(form[FORM_REACH_M], footprint_radius_m(diameter_m, pixel_size_m))
+    reach_m = max(form.reach_m, footprint_radius_m(diameter_m, pixel_size_m))
     if do_ejecta and ejecta_max_radius_m > 0.0:
         reach_m = max(reach_m, ejecta_max_radius_m)
     if do_collapse:
@@ -109,10 +109,10 @@ def _tiles_max_or_set(tile_wave, tile_px, spec, n, value):
 def batch_reach_m(impacts, forms, ej_params, options, pixel_size_m, reach_m):
     """:func:`impact_reach_m` of every impact of a batch, into `reach_m` (the larger of the
     value already there and the impact's: call it for each layer of a layered target)."""
-    do_ejecta = options[OPT_EJECTA] > 0.0
-    do_collapse = options[OPT_COLLAPSE] > 0.0
+    do_ejecta = options.ejecta
+    do_collapse = options.collapse
     for i in range(impacts.shape[0]):
-        r = impact_reach_m(forms[i], impacts[i, IMPACT_DIAMETER_M], pixel_size_m, ej_params[i, EJ_MAX_RADIUS_M],
+        r = impact_reach_m(forms[i], impacts[i, IMPACT_DIAMETER_M], pixel_size_m, ej_params[i].max_radius_m,
                            do_ejecta, do_collapse)
         reach_m[i] = max(reach_m[i], r)
 
@@ -274,11 +274,11 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
             stats[s] += thread_stats[t, s]
 
 
-def no_layers(ej_params, rays):
+def no_layers(rays):
     """A `layered` argument of :func:`form_waves` for a batch without layers (never read),
     of the types a layered batch passes, so that both use one compiled kernel."""
     one = np.zeros(1)
-    return (one, np.zeros((1, FORM_SIZE)), np.zeros((1, ej_params.shape[1])), np.zeros(1, dtype=np.int64),
+    return (one, np.zeros(1, dtype=FORM_DTYPE), np.zeros(1, dtype=EJECTA_DTYPE), np.zeros(1, dtype=np.int64),
             np.zeros((1, rays.shape[1])), one, np.zeros(1, dtype=np.uint8), np.zeros(1, dtype=np.int8),
             np.zeros(1, dtype=np.int64))
 

@@ -9,7 +9,7 @@
 
 from ctem.degradation import diffuse_periodic
 from ctem.run.impacts import (EjectaModel, Sampler, cavity_volume_m3, drawn_diameters, explicit_impacts,
-                              form_vectors, num_random_impacts, resolvable, resolve_target)
+                              form_records, num_random_impacts, resolvable, resolve_target)
 from ctem.run.loop import LoopResult, loop_options, simulate
 from ctem.run.outputs import (LOCK_NAME, RUN_JSON, RunDirectory, resolved_config, smallest_counted_m,
                               surface_id_for, surface_meta, write_run_directory)
@@ -17,7 +17,7 @@ from ctem.run.result import RunResult, open_run, run_config
 from ctem.run.state import CHECKPOINT_NAME, FORMED_COLUMNS, RunState, truth_table
 
 __all__ = ["simulate", "run_config", "open_run", "RunResult", "LoopResult", "RunDirectory", "RunState",
-           "truth_table", "write_run_directory", "form_vectors", "resolvable", "drawn_diameters",
+           "truth_table", "write_run_directory", "form_records", "resolvable", "drawn_diameters",
            "num_random_impacts", "explicit_impacts", "resolve_target", "cavity_volume_m3", "Sampler",
            "EjectaModel", "loop_options", "diffuse_periodic", "surface_id_for", "surface_meta",
            "resolved_config", "smallest_counted_m", "CHECKPOINT_NAME", "FORMED_COLUMNS", "LOCK_NAME",

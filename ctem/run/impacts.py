@@ -282,16 +282,17 @@ def explicit_impacts(cfg: SimulationConfig, target) -> tuple[dict, str]:
     return out, note
 
 
-def form_vectors(diameter_m, *, transition_diameter_m: float, pixel_size_m: float,
+def form_records(diameter_m, *, transition_diameter_m: float, pixel_size_m: float,
                  side_m: float, blend_exponent: float | None = None) -> np.ndarray:
-    """Crater form vectors of :func:`ctem._kernels.stamp.form_crater` for many craters at once.
+    """Crater form records (:data:`ctem._kernels.stamp.FORM_DTYPE`) of
+    :func:`ctem._kernels.stamp.form_crater` for many craters at once.
 
     Vectorised :func:`ctem.morphology.crater_dimensions` (default rim-height and floor
-    models), with the plane entries zero (the loop fills them). Tested equal to it.
+    models), with the plane fields zero (the loop fills them). Tested equal to it.
     """
 
     d = np.asarray(diameter_m, dtype=float)
-    out = np.zeros((d.size, stamp.FORM_SIZE))
+    out = np.zeros(d.size, dtype=stamp.FORM_DTYPE)
     rim = np.asarray(morphology.rim_height_m(d, transition_diameter_m), dtype=float)
     radius = 0.5 * d
     floor = np.where(d > transition_diameter_m, rim - np.asarray(scaling.pike_floor_depth_m(d), float), -np.inf)
@@ -299,14 +300,14 @@ def form_vectors(diameter_m, *, transition_diameter_m: float, pixel_size_m: floa
     reach = radius * portable.power(np.maximum(rim / cutoff, 1.0), 1.0 / morphology.RIM_DROP)
     blend = morphology.RIM_BLEND_FACTOR * radius
     reach = np.minimum(np.maximum(reach, blend), np.maximum(side_m, blend))
-    out[:, stamp.FORM_RADIUS_M] = radius
-    out[:, stamp.FORM_DEPTH_M] = morphology.DEPTH_TO_DIAMETER * d
-    out[:, stamp.FORM_RIM_HEIGHT_M] = rim
-    out[:, stamp.FORM_FLOOR_M] = floor
-    out[:, stamp.FORM_RIM_DROP] = morphology.RIM_DROP
-    out[:, stamp.FORM_BLEND_FACTOR] = morphology.RIM_BLEND_FACTOR
-    out[:, stamp.FORM_BLEND_EXPONENT] = morphology.RIM_BLEND_EXPONENT if blend_exponent is None else blend_exponent
-    out[:, stamp.FORM_REACH_M] = reach
+    out["radius_m"] = radius
+    out["depth_m"] = morphology.DEPTH_TO_DIAMETER * d
+    out["rim_height_m"] = rim
+    out["floor_m"] = floor
+    out["rim_drop"] = morphology.RIM_DROP
+    out["blend_factor"] = morphology.RIM_BLEND_FACTOR
+    out["blend_exponent"] = morphology.RIM_BLEND_EXPONENT if blend_exponent is None else blend_exponent
+    out["reach_m"] = reach
     return out
 
 
@@ -330,7 +331,7 @@ def resolvable(diameter_m, cfg: SimulationConfig) -> np.ndarray:
 
 
 def cavity_volume_m3(forms: np.ndarray) -> np.ndarray:
-    """Cavity volume below the pre-impact plane of each form vector [m^3], analytically.
+    """Cavity volume below the pre-impact plane of each form record [m^3], analytically.
 
     For the parabolic bowl ``z = -(d - h) + d (r/R)^2`` clipped at the floor ``f``:
     with ``r0^2 = R^2 (d - h) / d`` (where z = 0) and ``rf^2 = R^2 (f + d - h) / d``
@@ -339,10 +340,10 @@ def cavity_volume_m3(forms: np.ndarray) -> np.ndarray:
     equal to :meth:`ctem.morphology.CraterForm.cavity_volume_m3` (tested).
     """
 
-    r = forms[:, stamp.FORM_RADIUS_M]
-    d = forms[:, stamp.FORM_DEPTH_M]
-    h = forms[:, stamp.FORM_RIM_HEIGHT_M]
-    f = forms[:, stamp.FORM_FLOOR_M]
+    r = forms["radius_m"]
+    d = forms["depth_m"]
+    h = forms["rim_height_m"]
+    f = forms["floor_m"]
     r0sq = r * r * (d - h) / d
     with np.errstate(invalid="ignore"):
         rfsq = np.where(np.isfinite(f), np.clip(r * r * (f + d - h) / d, 0.0, r0sq), 0.0)
@@ -386,7 +387,7 @@ class EjectaModel:
         share one :meth:`profiles` array."""
 
         m = int(sel.sum())
-        params = np.zeros((m, ek.EJ_SIZE))
+        params = np.zeros(m, dtype=ek.EJECTA_DTYPE)
         index = np.zeros(m, dtype=np.int64)
         rays = np.zeros((m, chunk["rays_u"].shape[1]))
         if not self.cfg.ejecta.enabled or m == 0:
@@ -420,11 +421,11 @@ class EjectaModel:
             frac[w] = self.tables[ti].fraction_between(radius[w] / rt[w], lmax[w] / rt[w])
         ok = frac > 0
         launched = ejecta.launched_volume_m3(excavated, frac)
-        params[:, ek.EJ_TRANSIENT_RADIUS_M] = rt
-        params[:, ek.EJ_THICKNESS_SCALE_M] = launched / rt**2
-        params[:, ek.EJ_INNER_RADIUS_M] = radius
-        params[:, ek.EJ_CONTINUOUS_RADIUS_M] = cont
-        params[:, ek.EJ_MAX_RADIUS_M] = np.where(ok, lmax, 0.0)
+        params["transient_radius_m"] = rt
+        params["thickness_scale_m"] = launched / rt**2
+        params["inner_radius_m"] = radius
+        params["continuous_radius_m"] = cont
+        params["max_radius_m"] = np.where(ok, lmax, 0.0)
         rays[:] = cont[:, None] + (lmax - cont)[:, None] * chunk["rays_u"][sel]
         return params, index, rays
 
@@ -449,7 +450,7 @@ def drawn_diameters(cfg: SimulationConfig) -> np.ndarray:
 
 
 
-__all__ = ["resolve_target", "num_random_impacts", "Sampler", "explicit_impacts", "form_vectors",
+__all__ = ["resolve_target", "num_random_impacts", "Sampler", "explicit_impacts", "form_records",
            "max_speed_m_s", "smallest_impactor_m", "regolith_scaling",
            "resolvable", "cavity_volume_m3", "EjectaModel", "drawn_diameters", "basin_variant",
            "largest_diameter_m", "over_max_crater", "npf_at_index"]

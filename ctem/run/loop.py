@@ -62,11 +62,10 @@ from ctem import degradation, scaling
 from ctem import tally as tally_mod
 from ctem.run import layers, parallel
 from ctem.run.rules import StopRule, rules_summary
-from ctem._kernels import ejecta as ek
 from ctem._kernels import loop
 from ctem.config import SimulationConfig, to_toml
 from ctem.io import write_dem
-from ctem.run.impacts import (EjectaModel, Sampler, explicit_impacts, form_vectors, largest_diameter_m,
+from ctem.run.impacts import (EjectaModel, Sampler, explicit_impacts, form_records, largest_diameter_m,
                                num_random_impacts, over_max_crater, resolvable, resolve_target)
 from ctem.run.state import CHECKPOINT_NAME, RunState, truth_table
 
@@ -85,17 +84,16 @@ class LoopResult:
     forming by ``impactors.max_crater_diameter_m``, the craters and position of the stop rule."""
 
 
-def loop_options(cfg: SimulationConfig, pixel_size_m: float) -> np.ndarray:
-    """The ``options`` vector of :func:`ctem._kernels.loop.form_batch` for a config."""
-    options = np.zeros(loop.OPT_SIZE)
-    options[loop.OPT_COOKIE_CUT_RATIO] = cfg.tally.cookie_cut_ratio
-    options[loop.OPT_SOFTEN_FACTOR] = cfg.ejecta.soften_factor if cfg.ejecta.blanketing else 0.0
-    options[loop.OPT_EJECTA] = 1.0 if cfg.ejecta.enabled else 0.0
-    options[loop.OPT_COLLAPSE] = 1.0 if cfg.degradation.slope_collapse else 0.0
-    options[loop.OPT_CRITICAL_TANGENT] = cfg.degradation.critical_slope
-    options[loop.OPT_COLLAPSE_TOLERANCE_M] = degradation.COLLAPSE_TOLERANCE_PX * pixel_size_m
-    options[loop.OPT_COLLAPSE_MAX_ITER] = degradation.MAX_NUM_COLLAPSE_ITER
-    return options
+def loop_options(cfg: SimulationConfig, pixel_size_m: float) -> loop.LoopOptions:
+    """The ``options`` of :func:`ctem._kernels.loop.form_batch` for a config."""
+    return loop.LoopOptions(
+        cookie_cut_ratio=float(cfg.tally.cookie_cut_ratio),
+        soften_factor=float(cfg.ejecta.soften_factor) if cfg.ejecta.blanketing else 0.0,
+        ejecta=bool(cfg.ejecta.enabled),
+        collapse=bool(cfg.degradation.slope_collapse),
+        critical_tangent=float(cfg.degradation.critical_slope),
+        collapse_tolerance_m=float(degradation.COLLAPSE_TOLERANCE_PX * pixel_size_m),
+        collapse_max_iter=int(degradation.MAX_NUM_COLLAPSE_ITER))
 
 
 class _Run:
@@ -278,7 +276,7 @@ class _Run:
         state.num_untracked += m - ids.size
         impacts[tracked[sel], loop.IMPACT_ID] = ids
         impacts[:, loop.IMPACT_DIAMETER_M] = chunk["diameter_m"][sel]
-        forms, (ej_params, ej_index, rays) = self._vectors(chunk, sel, None)
+        forms, (ej_params, ej_index, rays) = self._records(chunk, sel, None)
         lay, cache = state.layers, state.tally_cache
         parallel.form_batch(state.surface.elevation_m, state.surface.ejecta_thickness_m,
                            (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
@@ -287,18 +285,18 @@ class _Run:
                            self._scratch(ej_params, chunk["diameter_m"][sel]), state.stats,
                            cache.dirty_tiles, cache.tile_px)
 
-    def _vectors(self, chunk: dict, sel: np.ndarray, target):
-        """Form vectors and ejecta arrays of the selected impacts, sized by `chunk` in `target`."""
-        forms = form_vectors(chunk["diameter_m"][sel], transition_diameter_m=self.transition_m,
+    def _records(self, chunk: dict, sel: np.ndarray, target):
+        """Form records and ejecta arrays of the selected impacts, sized by `chunk` in `target`."""
+        forms = form_records(chunk["diameter_m"][sel], transition_diameter_m=self.transition_m,
                              pixel_size_m=self.cfg.surface.pixel_size_m, side_m=self.cfg.surface.side_m,
                              blend_exponent=self.cfg.degradation.rim_blend_exponent)
         return forms, self.ejecta_model.arrays(chunk, sel, forms, target)
 
     def _scratch(self, *reaches):
         """Kernel scratch as large as the widest ejecta or collapse window of `reaches`
-        (ejecta parameter arrays and diameters [m])."""
+        (ejecta record arrays and diameters [m])."""
         px, n = self.cfg.surface.pixel_size_m, self.cfg.surface.grid_size
-        reach = max(float(np.max(r[:, ek.EJ_MAX_RADIUS_M] if r.ndim == 2 else r)) for r in reaches)
+        reach = max(float(np.max(r["max_radius_m"] if r.dtype.names else r)) for r in reaches)
         size = int(min(n, 2 * np.ceil(reach / px) + 6))
         return np.zeros((size, size)), np.zeros((size, size)), np.zeros((3, size, size))
 
@@ -318,11 +316,11 @@ class _Run:
             reg = chunk["regolith"]
         reg_chunk = {**chunk, **reg}
         impacts[:, loop.IMPACT_DIAMETER_M] = reg["diameter_m"][sel]
-        forms, (ej_params, ej_index, rays) = self._vectors(reg_chunk, sel, self.regolith or self.target)
+        forms, (ej_params, ej_index, rays) = self._records(reg_chunk, sel, self.regolith or self.target)
         if one_layer:  # never read: the bedrock is never chosen
             alt_forms, alt_params, alt_index, alt_rays = forms, ej_params, ej_index, rays
         else:
-            alt_forms, (alt_params, alt_index, alt_rays) = self._vectors(chunk, sel, None)
+            alt_forms, (alt_params, alt_index, alt_rays) = self._records(chunk, sel, None)
         scratch = self._scratch(ej_params, alt_params, reg["diameter_m"][sel], chunk["diameter_m"][sel])
         layer_out = np.zeros(m, dtype=np.int8)
         next_id = np.array([state.num_craters + 1], dtype=np.int64)

@@ -72,7 +72,7 @@ def form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
     if layered is None:
         order, wave_start, big, rank = waves.schedule(impacts, forms, ej_params, options, pixel_size_m, n,
                                                       thread_window_px=side)
-        layered_arg, use_layers = waves.no_layers(ej_params, rays), False
+        layered_arg, use_layers = waves.no_layers(rays), False
     else:
         alt_diameter_m, alt_forms, alt_params = layered[0], layered[1], layered[2]
         order, wave_start, big, rank = waves.schedule(

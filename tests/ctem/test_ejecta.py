@@ -126,8 +126,8 @@ def test_ejecta_window_matches_reference(row_c, col_c, diameter_m, rng):
     stamp.window_spec(spec, n, PIX_M, x_m, y_m, blanket.max_radius_m, 1)
     h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
     got, want = np.full((h + 2, w + 2), 7.0), np.zeros((h, w))
-    kernel.ejecta_window(got, spec, PIX_M, x_m, y_m, blanket.kernel_params(), TABLE.profile, rays)
-    reference.ejecta_window(want, spec, PIX_M, x_m, y_m, blanket.kernel_params(), TABLE.profile, rays)
+    kernel.ejecta_window(got, spec, PIX_M, x_m, y_m, blanket.kernel_record(), TABLE.profile, rays)
+    reference.ejecta_window(want, spec, PIX_M, x_m, y_m, blanket.kernel_record(), TABLE.profile, rays)
     np.testing.assert_allclose(got[:h, :w], want, rtol=1e-12, atol=1e-12)
     if diameter_m == 150.0:
         assert blanket.max_radius_m > 0.5 * n * PIX_M and h == n  # wrapped, accumulated blanket

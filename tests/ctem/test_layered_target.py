@@ -17,7 +17,7 @@ from ctem import scaling
 from ctem._kernels import loop
 from ctem.config import parse_config
 from ctem.errors import UserError
-from ctem.run import EjectaModel, Sampler, form_vectors, resolve_target, simulate
+from ctem.run import EjectaModel, Sampler, form_records, resolve_target, simulate
 from ctem.run.layers import burial_depth_m, centre_cover_m, one_pixel_impactor_diameter_m, regolith_target
 from ctem.run.outputs import run_summary
 from ctem.sandbox import sinus_medii_config
@@ -199,12 +199,13 @@ def test_compiled_layered_batch_equals_the_twin(rng):
     model = EjectaModel(cfg, target)
     arrays = {}
     for name, t in (("regolith", regolith), ("bedrock", target)):
-        forms = form_vectors(per_layer[name]["diameter_m"], transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
+        forms = form_records(per_layer[name]["diameter_m"], transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
         arrays[name] = (forms, *model.arrays(per_layer[name], sel, forms, t))
     burial = burial_depth_m(per_layer["regolith"]["transient_diameter_m"])
     flags = np.full(m, 3, dtype=np.uint8)
     flags[::7] = 1  # these leave no mark in the bedrock: not formed there
-    options = np.array([1.0, 2.5, 1.0, 1.0, 0.7, 1e-6, 1000.0])
+    options = loop.LoopOptions(cookie_cut_ratio=1.0, soften_factor=2.5, ejecta=True, collapse=True,
+                               critical_tangent=0.7, collapse_tolerance_m=1e-6, collapse_max_iter=1000)
     cover0 = np.where(rng.random((n, n)) < 0.5, 0.0, 1.5)  # half the pixels covered deeper than any burial
     out = []
     for impl in ("compiled", "twin"):

@@ -35,7 +35,7 @@ def test_form_crater_matches_reference(row_c, col_c, diameter_m, rng):
     x_m, y_m = col_c * PIX_M, row_c * PIX_M
     plane = kernel.mean_plane(elevation, PIX_M, x_m, y_m, form.radius_m)
     np.testing.assert_allclose(plane, reference.mean_plane(elevation, PIX_M, x_m, y_m, form.radius_m), atol=1e-12)
-    vec = form.kernel_vector(*plane)
+    vec = form.kernel_record(*plane)
     e2, j2, b2 = elevation.copy(), ejecta.copy(), baseline.copy()
     kernel.form_crater(elevation, ejecta, tag_id, baseline, PIX_M, x_m, y_m, vec)
     reference.form_crater(e2, j2, tag_id, b2, PIX_M, x_m, y_m, vec)

@@ -50,7 +50,7 @@ def test_sector_partition_for_any_number_of_rays_matches_reference(num_rays, rng
         table, blanket, rays, spec = _blanket_and_spec(n, 90.0, row_c, col_c, rng, num_rays)
         h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
         assert h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS
-        args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
+        args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_record(), table.profile, rays)
         got, want = np.zeros((h, w)), np.zeros((h, w))
         count = ejecta_kernel.ejecta_window(got, *args)
         assert count == ejecta_reference.ejecta_window(want, *args)
@@ -104,7 +104,7 @@ def _assert_plain_rule(spec, row_c, col_c, blanket, table, rays):
     """The kernel's window equals :func:`_plain_window`'s: the same pixels, the same count, the
     thickness to rounding. Returns the kernel's window, its count and the call's arguments."""
     h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
-    args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_params(), table.profile, rays)
+    args = (spec, PIX_M, col_c * PIX_M, row_c * PIX_M, blanket.kernel_record(), table.profile, rays)
     got, plain = np.full((h, w), np.nan), np.zeros((h, w))
     count = ejecta_kernel.ejecta_window(got, *args)
     assert count == _plain_window(plain, *args)
@@ -144,8 +144,8 @@ def test_ejecta_window_on_a_larger_grid_matches_reference(row_c, col_c, diameter
     h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
     assert (h * w >= ejecta_kernel.SECTOR_PARTITION_MIN_PIXELS) == (diameter_m == 80.0)
     got, want = np.full((h + 1, w + 3), 5.0), np.zeros((h, w))
-    count = ejecta_kernel.ejecta_window(got, spec, PIX_M, x_m, y_m, blanket.kernel_params(), table.profile, rays)
-    assert count == ejecta_reference.ejecta_window(want, spec, PIX_M, x_m, y_m, blanket.kernel_params(),
+    count = ejecta_kernel.ejecta_window(got, spec, PIX_M, x_m, y_m, blanket.kernel_record(), table.profile, rays)
+    assert count == ejecta_reference.ejecta_window(want, spec, PIX_M, x_m, y_m, blanket.kernel_record(),
                                                    table.profile, rays)
     np.testing.assert_allclose(got[:h, :w], want, rtol=1e-12, atol=1e-15)
     assert np.all(got[h:] == 5.0) and np.all(got[:, w:] == 5.0)  # nothing outside the window

@@ -44,7 +44,7 @@ def test_form_crater_on_a_larger_grid_matches_reference(row_c, col_c, rng):
     tag_id = rng.integers(0, 3, size=(n, n, 3)).astype(np.int32)
     baseline = rng.normal(size=(n, n, 3)).astype(np.float32)
     x_m, y_m = col_c * PIX_M, row_c * PIX_M
-    vec = form.kernel_vector(*stamp.mean_plane(elevation, PIX_M, x_m, y_m, form.radius_m))
+    vec = form.kernel_record(*stamp.mean_plane(elevation, PIX_M, x_m, y_m, form.radius_m))
     e2, j2, b2 = elevation.copy(), ejecta_m.copy(), baseline.copy()
     stamp.form_crater(elevation, ejecta_m, tag_id, baseline, PIX_M, x_m, y_m, vec)
     stamp_reference.form_crater(e2, j2, tag_id, b2, PIX_M, x_m, y_m, vec)

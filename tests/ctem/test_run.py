@@ -7,7 +7,7 @@ import pytest
 from ctem import morphology, scaling
 from ctem._kernels import loop, stamp
 from ctem.config import load_config, parse_config
-from ctem.run import form_vectors, resolvable, run_config, simulate
+from ctem.run import form_records, resolvable, run_config, simulate
 from ctem.tags import TagLayers
 from tests.reference import loop as reference
 
@@ -82,10 +82,11 @@ def test_compiled_batch_equals_one_impact_at_a_time_twin(rng, centre):
     impacts = np.empty((m, loop.IMPACT_SIZE))
     impacts[:, 0], impacts[:, 1], impacts[:, 2] = chunk["x_m"], chunk["y_m"], chunk["diameter_m"]
     impacts[:, 3] = np.arange(1, m + 1)
-    forms = form_vectors(impacts[:, 2], transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
+    forms = form_records(impacts[:, 2], transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
     model = EjectaModel(cfg, resolve_target(cfg))
     params, index, rays = model.arrays(chunk, sel, forms)
-    options = np.array([1.0, 2.5, 1.0, 1.0, 0.7, 1e-6, 1000.0])
+    options = loop.LoopOptions(cookie_cut_ratio=1.0, soften_factor=2.5, ejecta=True, collapse=True,
+                               critical_tangent=0.7, collapse_tolerance_m=1e-6, collapse_max_iter=1000)
     states = []
     for impl in (loop.form_batch, reference.form_batch):
         z = np.sin(np.arange(n) / 5.0)[None, :] * np.ones((n, 1))
@@ -118,14 +119,14 @@ def test_compiled_batch_equals_one_impact_at_a_time_twin(rng, centre):
     assert st1[loop.STAT_DIFFUSION_SUBSTEPS] > 0 and st1[loop.STAT_COLLAPSE_ITER] > 0
 
 
-def test_cavity_volume_of_form_vectors_equals_morphology():
+def test_cavity_volume_of_form_records_equals_morphology():
     # the analytic cavity volume (what the "excavated" normalisation puts in the blanket)
     # equals morphology's quadrature
     from ctem.run import cavity_volume_m3
 
     dtr = float(scaling.transition_diameter_m(1.62))
     d = np.array([3.0, 12.0, 3e4])
-    v = form_vectors(d, transition_diameter_m=dtr, pixel_size_m=1.0, side_m=1e9)
+    v = form_records(d, transition_diameter_m=dtr, pixel_size_m=1.0, side_m=1e9)
     for row, di in zip(cavity_volume_m3(v), d):
         f = morphology.crater_dimensions(di, transition_diameter_m=dtr, pixel_size_m=1.0, side_m=1e9)
         assert row == pytest.approx(f.cavity_volume_m3(), rel=1e-5)
@@ -155,7 +156,7 @@ def test_run_blanket_holds_the_cavity_volume_to_pixel_sampling(centre_m):
         layers.append(simulate(cfg, progress=False).state.surface.ejecta_thickness_m)
     blanket_m3 = float((layers[0] - layers[1]).sum()) * px**2
     dtr = float(scaling.transition_diameter_m(1.62))
-    cavity_m3 = cavity_volume_m3(form_vectors(np.array([diameter_m]), transition_diameter_m=dtr,
+    cavity_m3 = cavity_volume_m3(form_records(np.array([diameter_m]), transition_diameter_m=dtr,
                                               pixel_size_m=px, side_m=n * px))[0]
     # the thickness at both edges: the gravity-regime table (ctem-lunar: mu 0.55, Ybar 0),
     # R_t = R / 1.25 (simple crater), scaled so that R..2R holds the cavity volume
@@ -172,14 +173,18 @@ def test_run_blanket_holds_the_cavity_volume_to_pixel_sampling(centre_m):
     assert blanket_m3 == pytest.approx(cavity_m3, abs=4 * sd_m3)
 
 
-def test_form_vectors_equal_crater_dimensions():
+def test_form_records_equal_crater_dimensions():
     dtr = float(scaling.transition_diameter_m(1.62))
     d = np.array([0.7, 3.0, 150.0, 2.5e4, 3e5])
-    v = form_vectors(d, transition_diameter_m=dtr, pixel_size_m=2.0, side_m=1e6)
+    v = form_records(d, transition_diameter_m=dtr, pixel_size_m=2.0, side_m=1e6)
+    assert v.dtype == stamp.FORM_DTYPE
     for row, di in zip(v, d):
         f = morphology.crater_dimensions(di, transition_diameter_m=dtr, pixel_size_m=2.0, side_m=1e6)
-        np.testing.assert_allclose(row[: stamp.FORM_PLANE], f.kernel_vector()[: stamp.FORM_PLANE], rtol=1e-12)
-        assert row[stamp.FORM_BLEND_EXPONENT] == f.kernel_vector()[stamp.FORM_BLEND_EXPONENT] == 20.0
+        want = f.kernel_record()
+        for name in ("radius_m", "depth_m", "rim_height_m", "floor_m", "rim_drop", "blend_factor", "reach_m"):
+            np.testing.assert_allclose(row[name], want[name], rtol=1e-12, err_msg=name)
+        assert row["plane_z0_m"] == row["plane_dzdx"] == row["plane_dzdy"] == 0.0
+        assert row["blend_exponent"] == want["blend_exponent"] == 20.0
 
 
 def test_subresolution_rule_as_v11():

@@ -8,10 +8,8 @@ from ctem import tally as tally_mod
 from ctem import scaling
 from ctem._kernels import loop
 from ctem._kernels import tally as kernel
-from ctem._kernels.ejecta import EJ_MAX_RADIUS_M
-from ctem._kernels.stamp import FORM_REACH_M
 from ctem.config import parse_config
-from ctem.run import EjectaModel, form_vectors, resolve_target, simulate
+from ctem.run import EjectaModel, form_records, resolve_target, simulate
 from ctem.run.loop import loop_options
 from ctem.tags import TagLayers, tag_crater
 from tests.reference import tally as reference
@@ -132,7 +130,7 @@ def test_marked_tiles_cover_every_change_of_a_batch(rng):
     chunk.update(transient_diameter_m=sc["transient_diameter_m"],
                  gravity_transient_radius_m=sc["gravity_transient_radius_m"])
     sel = np.ones(m, dtype=bool)
-    forms = form_vectors(d_m, transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
+    forms = form_records(d_m, transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
     model = EjectaModel(cfg, target)
     params, index, rays = model.arrays(chunk, sel, forms)
     layers = TagLayers.empty(n, num_layers=4, max_num_craters=2 * m)
@@ -166,7 +164,7 @@ def test_marked_tiles_cover_every_change_of_a_batch(rng):
     expected = np.zeros_like(dirty)
     assert cfg.ejecta.enabled and cfg.degradation.slope_collapse
     for i in range(m):
-        reach_m = max(forms[i, FORM_REACH_M], 1.05 * d_m[i] / 2, d_m[i] / 2 + px, params[i, EJ_MAX_RADIUS_M],
+        reach_m = max(forms[i]["reach_m"], 1.05 * d_m[i] / 2, d_m[i] / 2 + px, params[i]["max_radius_m"],
                       d_m[i])
         first = [int(np.ceil(c - reach_m)) - 1 for c in (impacts[i, 1], impacts[i, 0])]
         last = [int(np.floor(c + reach_m)) + 1 for c in (impacts[i, 1], impacts[i, 0])]

@@ -7,9 +7,10 @@ import pytest
 
 import ctem
 from ctem._kernels import loop, waves
+from ctem._kernels.ejecta import EJECTA_DTYPE
 from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE, WIN_WIDTH, window_spec
 from ctem.run import parallel
-from ctem.run.impacts import form_vectors
+from ctem.run.impacts import form_records
 from ctem.tags import TagLayers
 
 
@@ -63,14 +64,10 @@ def test_waves_are_a_level_schedule_of_the_window_overlaps():
 
 
 def _forms_and_options(impacts, n, px, *, collapse=True):
-    forms = form_vectors(impacts[:, loop.IMPACT_DIAMETER_M], transition_diameter_m=1e9, pixel_size_m=px,
+    forms = form_records(impacts[:, loop.IMPACT_DIAMETER_M], transition_diameter_m=1e9, pixel_size_m=px,
                          side_m=n * px)
-    options = np.zeros(loop.OPT_SIZE)
-    options[loop.OPT_COOKIE_CUT_RATIO] = 1.0
-    options[loop.OPT_COLLAPSE] = 1.0 if collapse else 0.0
-    options[loop.OPT_CRITICAL_TANGENT] = 0.7
-    options[loop.OPT_COLLAPSE_TOLERANCE_M] = 1e-3 * px
-    options[loop.OPT_COLLAPSE_MAX_ITER] = 50
+    options = loop.LoopOptions(cookie_cut_ratio=1.0, soften_factor=0.0, ejecta=False, collapse=collapse,
+                               critical_tangent=0.7, collapse_tolerance_m=1e-3 * px, collapse_max_iter=50)
     return forms, options
 
 
@@ -94,7 +91,7 @@ def _run(threads, n, px, impacts, forms, options, elevation, cover, lay, layered
     dirty = np.zeros((-(-n // 8), -(-n // 8)), dtype=np.uint8)
     imp = impacts.copy()
     lay_args = None if layered is None else tuple(a.copy() for a in layered)
-    ejecta = (np.zeros((m, 5)), np.zeros(m, dtype=np.int64), np.zeros((1, 3)), np.zeros((m, 1)))
+    ejecta = (np.zeros(m, dtype=EJECTA_DTYPE), np.zeros(m, dtype=np.int64), np.zeros((1, 3)), np.zeros((m, 1)))
     parallel.form_batch(z, c, tags, dmap, px, imp, forms.copy(), ejecta, options, scratch, stats, dirty, 8,
                         lay_args, threads=threads)
     return z, c, tags, dmap, imp, stats, dirty, lay_args
@@ -136,7 +133,7 @@ def test_two_threads_give_the_one_thread_bits_on_two_layers_with_barriers():
     alt_forms, _ = _forms_and_options(np.column_stack([impacts[:, :2], alt_d, impacts[:, 3:]]), n, px)
     formable = rng.choice(np.array([3, 3, 3, 3, 3, 3, 1, 2, 0], dtype=np.uint8), m)
     burial = rng.uniform(0.0, 0.6, m)
-    layered = (alt_d, alt_forms, np.zeros((m, 5)), np.zeros(m, dtype=np.int64), np.zeros((m, 1)), burial,
+    layered = (alt_d, alt_forms, np.zeros(m, dtype=EJECTA_DTYPE), np.zeros(m, dtype=np.int64), np.zeros((m, 1)), burial,
                formable, np.zeros(m, dtype=np.int8), np.array([1], dtype=np.int64))
     state = _state(n, m, rng)
     one = _run(1, n, px, impacts, forms, options, *state, layered=layered)

@@ -6,13 +6,6 @@ whole multiples of the grid), summed, and then read out into the window.
 
 import numpy as np
 
-from ctem._kernels.ejecta import (
-    EJ_CONTINUOUS_RADIUS_M,
-    EJ_INNER_RADIUS_M,
-    EJ_MAX_RADIUS_M,
-    EJ_THICKNESS_SCALE_M,
-    EJ_TRANSIENT_RADIUS_M,
-)
 from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_WIDTH
 
 
@@ -52,8 +45,8 @@ def ray_coverage(ray_reach_m, continuous_m, l_m):
 def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_reach_m):
     """Whole-grid blanket of every periodic image, read out into ``window``."""
     n = spec[WIN_N]
-    rt, scale = params[EJ_TRANSIENT_RADIUS_M], params[EJ_THICKNESS_SCALE_M]
-    inner, cont, lmax = params[EJ_INNER_RADIUS_M], params[EJ_CONTINUOUS_RADIUS_M], params[EJ_MAX_RADIUS_M]
+    rt, scale = params["transient_radius_m"], params["thickness_scale_m"]
+    inner, cont, lmax = params["inner_radius_m"], params["continuous_radius_m"], params["max_radius_m"]
     num_rays = ray_reach_m.size
     sector = 2 * np.pi / num_rays
     rows, cols = np.indices((n, n), dtype=float)

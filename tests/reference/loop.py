@@ -4,21 +4,18 @@ Each impact goes through the NumPy twins of the stage kernels (tests/reference/s
 ejecta.py, diffusion.py, tags.py, collapse.py) in the documented order (plane, form, ejecta
 with blanketing diffusion, tag, collapse), from a plain Python loop with its own windows
 (:func:`window_spec`). No compiled code is called: only the layout constants (the columns
-of the packed arrays) come from ``ctem._kernels``. The compiled batch must give the same
+of the ``impacts`` array, the counters, the window fields) come from ``ctem._kernels``; the
+form and ejecta records and the loop options are read by field name. The compiled batch must give the same
 arrays to rounding.
 """
 
 import numpy as np
 
-from ctem._kernels.ejecta import EJ_MAX_RADIUS_M
 from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M, LAYER_BEDROCK,
-                                LAYER_NOT_FORMED, LAYER_REGOLITH,
-                                OPT_COLLAPSE, OPT_COLLAPSE_MAX_ITER, OPT_COLLAPSE_TOLERANCE_M,
-                                OPT_COOKIE_CUT_RATIO, OPT_CRITICAL_TANGENT, OPT_EJECTA,
-                                OPT_SOFTEN_FACTOR, STAT_COLLAPSE_ITER, STAT_CUT,
+                                LAYER_NOT_FORMED, LAYER_REGOLITH, STAT_COLLAPSE_ITER, STAT_CUT,
                                 STAT_DIFFUSION_SUBSTEPS, STAT_DROPPED, STAT_EJECTA_PIXELS,
                                 STAT_TAGGED)
-from ctem._kernels.stamp import FORM_PLANE, WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_SIZE, WIN_WIDTH
+from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_N, WIN_ROW0, WIN_SIZE, WIN_WIDTH
 from tests.reference import collapse, diffusion, ejecta, stamp, tags
 
 
@@ -88,27 +85,27 @@ def _form_impact(i, elevation_m, ejecta_thickness_m, tag_layers, crater_diameter
     n = elevation_m.shape[0]
     x_m, y_m, d_m = impacts[i, IMPACT_X_M], impacts[i, IMPACT_Y_M], impacts[i, IMPACT_DIAMETER_M]
     plane = stamp.mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * d_m)
-    forms[i, FORM_PLANE:FORM_PLANE + 3] = plane
+    forms[i]["plane_z0_m"], forms[i]["plane_dzdx"], forms[i]["plane_dzdy"] = plane
     stamp.form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_size_m, x_m, y_m,
                       forms[i])
-    if options[OPT_EJECTA] > 0 and params[i, EJ_MAX_RADIUS_M] > 0:
-        spec = window_spec(n, pixel_size_m, x_m, y_m, params[i, EJ_MAX_RADIUS_M], 1)
+    if options.ejecta and params[i]["max_radius_m"] > 0:
+        spec = window_spec(n, pixel_size_m, x_m, y_m, params[i]["max_radius_m"], 1)
         window = np.zeros((spec[WIN_HEIGHT], spec[WIN_WIDTH]))
         stats[STAT_EJECTA_PIXELS] += ejecta.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[i],
                                                           profiles[index[i]], rays[i])
-        if options[OPT_SOFTEN_FACTOR] > 0:
-            kappa = options[OPT_SOFTEN_FACTOR] * window / pixel_size_m
+        if options.soften_factor > 0:
+            kappa = options.soften_factor * window / pixel_size_m
             stats[STAT_DIFFUSION_SUBSTEPS] += diffusion.diffuse_window(elevation_m, spec, kappa, None)
         ejecta.add_window(elevation_m, ejecta_thickness_m, spec, window)
     if int(impacts[i, IMPACT_ID]) > 0:
         t, c, d = tags.tag_crater(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m,
                                   elevation_m, pixel_size_m, x_m, y_m, d_m, int(impacts[i, IMPACT_ID]),
-                                  *plane, crater_diameter_m, options[OPT_COOKIE_CUT_RATIO])
+                                  *plane, crater_diameter_m, options.cookie_cut_ratio)
         stats[STAT_TAGGED] += t
         stats[STAT_CUT] += c
         stats[STAT_DROPPED] += d
-    if options[OPT_COLLAPSE] > 0:
+    if options.collapse:
         spec = window_spec(n, pixel_size_m, x_m, y_m, d_m, 1)
         stats[STAT_COLLAPSE_ITER] += collapse.collapse_window(
-            elevation_m, ejecta_thickness_m, spec, pixel_size_m, options[OPT_CRITICAL_TANGENT],
-            options[OPT_COLLAPSE_TOLERANCE_M], int(options[OPT_COLLAPSE_MAX_ITER]), None)
+            elevation_m, ejecta_thickness_m, spec, pixel_size_m, options.critical_tangent,
+            options.collapse_tolerance_m, options.collapse_max_iter, None)

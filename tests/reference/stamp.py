@@ -6,18 +6,6 @@ array-modifying kernels are twinned by functions that modify their arguments the
 
 import numpy as np
 
-from ctem._kernels.stamp import (
-    FORM_BLEND_EXPONENT,
-    FORM_BLEND_FACTOR,
-    FORM_DEPTH_M,
-    FORM_FLOOR_M,
-    FORM_PLANE,
-    FORM_RADIUS_M,
-    FORM_REACH_M,
-    FORM_RIM_DROP,
-    FORM_RIM_HEIGHT_M,
-)
-
 
 def _offsets_px(n, row_c, col_c):
     """Minimum-image offsets ``(dy, dx)`` in [-n/2, n/2) of every pixel from the centre."""
@@ -57,10 +45,10 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     """Same as the kernel, over the whole grid: interior and blend from the minimum image,
     the rim uplift summed over every periodic image within the reach."""
     n = elevation_m.shape[0]
-    radius_m, depth_m, rim_m = form[FORM_RADIUS_M], form[FORM_DEPTH_M], form[FORM_RIM_HEIGHT_M]
-    floor_m, drop, blend_m = form[FORM_FLOOR_M], form[FORM_RIM_DROP], form[FORM_BLEND_FACTOR] * form[FORM_RADIUS_M]
-    reach_m = form[FORM_REACH_M]
-    z0_m, dzdx, dzdy = form[FORM_PLANE : FORM_PLANE + 3]
+    radius_m, depth_m, rim_m = form["radius_m"], form["depth_m"], form["rim_height_m"]
+    floor_m, drop, blend_m = form["floor_m"], form["rim_drop"], form["blend_factor"] * form["radius_m"]
+    reach_m = form["reach_m"]
+    z0_m, dzdx, dzdy = form["plane_z0_m"], form["plane_dzdx"], form["plane_dzdy"]
     row_c, col_c = y_m / pixel_size_m, x_m / pixel_size_m
     dy, dx = _offsets_px(n, row_c, col_c)
     drow, dcol = _plane_offsets(n, row_c, col_c)
@@ -74,7 +62,7 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     ejecta_thickness_m[interior] = np.maximum(ejecta_thickness_m[interior] + new[interior] - old[interior], 0.0)
     blend = (~interior) & (r_m < blend_m)
     w = (blend_m - r_m) / (blend_m - radius_m)
-    new[blend] += (plane_m[blend] - old[blend]) * w[blend] ** form[FORM_BLEND_EXPONENT]
+    new[blend] += (plane_m[blend] - old[blend]) * w[blend] ** form["blend_exponent"]
     # rim uplift of every periodic image of the crater
     uplift = np.zeros_like(old)
     num_images = int(np.ceil(reach_m / (n * pixel_size_m))) + 1
