@@ -274,12 +274,26 @@ def crater_window(x_m, y_m, diameter_m, pixel_size_m, n):
     return row0, num_rows, col0, num_cols
 
 
+#: Operations of :func:`visit_tiles`.
+TILES_SET = 0  #: set every tile met to `value`; returns `value`
+TILES_ANY = 1  #: 1 at the first tile met that is not 0, else 0
+TILES_MAX = 2  #: the largest value of the tiles met (0 if none)
+
+
 @jit
-def _visit_tiles(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n, mark):
-    """Visit the tiles that meet a wrapped pixel window: set each to 1 (`mark`), or else
-    return True at the first one already set (False if none is)."""
+def visit_tiles(tiles, tile_px, row0, num_rows, col0, num_cols, n, op, value):
+    """Visit the tiles of a tile grid that meet a wrapped pixel window and apply `op`
+    (:data:`TILES_SET`, :data:`TILES_ANY`, :data:`TILES_MAX`) to them; the one tile walk of
+    the dirty-tile marks (:func:`mark_window`, :func:`stale_craters`) and of the wave
+    schedule (``ctem._kernels.waves.assign_waves``).
+
+    Tile ``(a, b)`` holds the pixels ``a*tile_px <= row < (a+1)*tile_px``, likewise for
+    columns; the window is rows ``(row0 + i) mod n`` for ``i < num_rows``, likewise
+    columns (``num_rows >= n``: every row).
+    """
     r = axis_runs(row0, num_rows, n)
     c = axis_runs(col0, num_cols, n)
+    best = 0
     for ra in range(2):
         r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
         if r_hi <= r_lo:
@@ -290,11 +304,14 @@ def _visit_tiles(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n, mark):
                 continue
             for a in range(r_lo // tile_px, (r_hi - 1) // tile_px + 1):
                 for b in range(c_lo // tile_px, (c_hi - 1) // tile_px + 1):
-                    if mark:
-                        dirty_tiles[a, b] = 1
-                    elif dirty_tiles[a, b] != 0:
-                        return True
-    return False
+                    if op == TILES_SET:
+                        tiles[a, b] = value
+                    elif op == TILES_ANY:
+                        if tiles[a, b] != 0:
+                            return 1
+                    elif tiles[a, b] > best:
+                        best = tiles[a, b]
+    return value if op == TILES_SET else best
 
 
 @jit
@@ -314,7 +331,7 @@ def mark_window(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n):
     n : int
         Grid size [px].
     """
-    _visit_tiles(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n, True)
+    visit_tiles(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n, TILES_SET, 1)
 
 
 @jit
@@ -352,7 +369,7 @@ def stale_craters(crater_x_m, crater_y_m, crater_diameter_m, erased, pixel_size_
         if crater_diameter_m[cid] > 0.0 and not erased[cid]:
             row0, num_rows, col0, num_cols = crater_window(crater_x_m[cid], crater_y_m[cid],
                                                            crater_diameter_m[cid], pixel_size_m, n)
-            if _visit_tiles(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n, False):
+            if visit_tiles(dirty_tiles, tile_px, row0, num_rows, col0, num_cols, n, TILES_ANY, 0) != 0:
                 stale[cid] = 1
                 num_stale += 1
     return num_stale

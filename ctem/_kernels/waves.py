@@ -46,7 +46,7 @@ from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT
                                 choose_layer, form_impact)
 from ctem._kernels.stamp import FORM_DTYPE, WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE, WIN_WIDTH, window_spec
 from ctem._kernels.tags import footprint_radius_m
-from ctem._kernels.tally import axis_runs
+from ctem._kernels.tally import TILES_MAX, TILES_SET, visit_tiles
 from ctem._numba import jit
 
 #: Side of the wave tiles [px]: large enough that a small crater's window meets a few
@@ -82,27 +82,10 @@ def impact_reach_m(form, diameter_m, pixel_size_m, ejecta_max_radius_m, do_eject
 
 
 @jit
-def _tiles_max_or_set(tile_wave, tile_px, spec, n, value):
-    """The largest wave held by a tile that meets the window `spec` (``value < 0``), or set
-    every such tile to `value` (``value >= 0``; returns it)."""
-    r = axis_runs(spec[WIN_ROW0], spec[WIN_HEIGHT], n)
-    c = axis_runs(spec[WIN_COL0], spec[WIN_WIDTH], n)
-    best = 0
-    for ra in range(2):
-        r_lo, r_hi = (r[0], r[1]) if ra == 0 else (r[2], r[3])
-        if r_hi <= r_lo:
-            continue
-        for ca in range(2):
-            c_lo, c_hi = (c[0], c[1]) if ca == 0 else (c[2], c[3])
-            if c_hi <= c_lo:
-                continue
-            for a in range(r_lo // tile_px, (r_hi - 1) // tile_px + 1):
-                for b in range(c_lo // tile_px, (c_hi - 1) // tile_px + 1):
-                    if value >= 0:
-                        tile_wave[a, b] = value
-                    elif tile_wave[a, b] > best:
-                        best = tile_wave[a, b]
-    return value if value >= 0 else best
+def _wave_tiles(tile_wave, tile_px, spec, n, op, value):
+    """:func:`ctem._kernels.tally.visit_tiles` on the window `spec`."""
+    return visit_tiles(tile_wave, tile_px, spec[WIN_ROW0], spec[WIN_HEIGHT], spec[WIN_COL0], spec[WIN_WIDTH], n,
+                       op, value)
 
 
 @jit
@@ -154,8 +137,8 @@ def assign_waves(impacts, reach_m, barrier, pixel_size_m, n, tile_px, wave, wind
             w = num_waves + 1
             floor = w + 1
         else:
-            w = max(_tiles_max_or_set(tile_wave, tile_px, spec, n, -1) + 1, floor)
-        _tiles_max_or_set(tile_wave, tile_px, spec, n, w)
+            w = max(_wave_tiles(tile_wave, tile_px, spec, n, TILES_MAX, 0) + 1, floor)
+        _wave_tiles(tile_wave, tile_px, spec, n, TILES_SET, w)
         wave[i] = w
         window_px[i] = max(spec[WIN_HEIGHT], spec[WIN_WIDTH])
         num_waves = max(num_waves, w)
