@@ -13,8 +13,25 @@ division by zero).
 import functools
 
 import numba
+import numpy as np
 
 #: Decorator for every kernel: ``numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")``.
 jit = functools.partial(numba.njit, cache=True, nogil=True, fastmath=False, error_model="numpy")
 
-__all__ = ["jit"]
+
+
+def record(dtype: np.dtype, **fields) -> np.void:
+    """One record of the structured `dtype` (a kernel's named-record argument, such as
+    ``ctem._kernels.stamp.FORM_DTYPE``) with the given fields; every field must be given."""
+    missing = set(dtype.names) - set(fields)
+    unknown = set(fields) - set(dtype.names)
+    if missing or unknown:
+        raise ValueError(f"fields: missing {sorted(missing)}, unknown {sorted(unknown)} for a record of "
+                         f"{list(dtype.names)}")
+    out = np.zeros(1, dtype=dtype)[0]
+    for name, value in fields.items():
+        out[name] = value
+    return out
+
+
+__all__ = ["jit", "record"]

@@ -43,6 +43,7 @@ from ctem import portable, scaling
 from ctem._kernels import diffusion as _diffusion
 from ctem._kernels import ejecta as _ejecta
 from ctem._kernels import stamp as _stamp
+from ctem._numba import record
 from ctem.errors import UserError
 from ctem.surface import Surface
 
@@ -222,13 +223,9 @@ class EjectaBlanket:
     def kernel_record(self) -> np.void:
         """The ``params`` record (:data:`ctem._kernels.ejecta.EJECTA_DTYPE`) of
         :func:`ctem._kernels.ejecta.ejecta_window`."""
-        p = np.zeros(1, dtype=_ejecta.EJECTA_DTYPE)[0]
-        p["transient_radius_m"] = self.transient_radius_m
-        p["thickness_scale_m"] = self.thickness_scale_m
-        p["inner_radius_m"] = self.radius_m
-        p["continuous_radius_m"] = self.continuous_radius_m
-        p["max_radius_m"] = self.max_radius_m
-        return p
+        return record(_ejecta.EJECTA_DTYPE, transient_radius_m=self.transient_radius_m,
+                      thickness_scale_m=self.thickness_scale_m, inner_radius_m=self.radius_m,
+                      continuous_radius_m=self.continuous_radius_m, max_radius_m=self.max_radius_m)
 
 
 def ejecta_blanket(form, transient_radius_m, table: EjectaTable, *, normalisation="excavated",

@@ -37,6 +37,7 @@ import numpy as np
 
 from ctem import portable, scaling
 from ctem._kernels import stamp as _stamp
+from ctem._numba import record
 from ctem.errors import UserError
 from ctem.surface import Surface
 
@@ -117,17 +118,10 @@ class CraterForm:
     def kernel_record(self, z0_m=0.0, dzdx=0.0, dzdy=0.0) -> np.void:
         """The ``form`` record (:data:`ctem._kernels.stamp.FORM_DTYPE`) of
         :func:`ctem._kernels.stamp.form_crater` for a given plane."""
-        v = np.zeros(1, dtype=_stamp.FORM_DTYPE)[0]
-        v["radius_m"] = self.radius_m
-        v["depth_m"] = self.depth_m
-        v["rim_height_m"] = self.rim_height_m
-        v["floor_m"] = self.floor_m
-        v["rim_drop"] = self.rim_drop
-        v["blend_factor"] = self.blend_factor
-        v["blend_exponent"] = self.blend_exponent
-        v["reach_m"] = self.reach_m
-        v["plane_z0_m"], v["plane_dzdx"], v["plane_dzdy"] = z0_m, dzdx, dzdy
-        return v
+        return record(_stamp.FORM_DTYPE, radius_m=self.radius_m, depth_m=self.depth_m,
+                      rim_height_m=self.rim_height_m, floor_m=self.floor_m, rim_drop=self.rim_drop,
+                      blend_factor=self.blend_factor, blend_exponent=self.blend_exponent, reach_m=self.reach_m,
+                      plane_z0_m=z0_m, plane_dzdx=dzdx, plane_dzdy=dzdy)
 
     def profile_m(self, r_m):
         """Elevation relative to the plane at distance ``r_m`` on a flat, empty surface [m].

@@ -255,3 +255,17 @@ def test_snapshots_are_written(tmp_path):
     from ctem.io import read_dem
 
     assert read_dem(snaps[-1]).std() > 0
+
+
+def test_kernel_records_are_built_by_name_with_every_field():
+    from ctem._kernels.ejecta import EJECTA_DTYPE
+    from ctem._numba import record
+
+    rec = record(EJECTA_DTYPE, transient_radius_m=1.0, thickness_scale_m=2.0, inner_radius_m=3.0,
+                 continuous_radius_m=4.0, max_radius_m=5.0)
+    assert [float(rec[k]) for k in EJECTA_DTYPE.names] == [1.0, 2.0, 3.0, 4.0, 5.0]
+    with pytest.raises(ValueError, match=r"missing \['continuous_radius_m', 'inner_radius_m'"):
+        record(EJECTA_DTYPE, transient_radius_m=1.0, thickness_scale_m=2.0, max_radius_m=5.0)
+    with pytest.raises(ValueError, match=r"unknown \['radius'\]"):
+        record(EJECTA_DTYPE, transient_radius_m=1.0, thickness_scale_m=2.0, inner_radius_m=3.0,
+               continuous_radius_m=4.0, max_radius_m=5.0, radius=1.0)
