@@ -73,7 +73,11 @@ def _check(diameter_m, area_m2):
     return d
 
 
-def rplot_table(diameter_m, area_m2: float, *, bin_centre: bool = False):
+#: Craters binned at a time by :func:`rplot_table`: its temporaries do not grow with the list.
+RPLOT_CHUNK = 1 << 18
+
+
+def rplot_table(diameter_m, area_m2: float, *, bin_centre: bool = False, where=None):
     """R-plot table of a crater list (interfaces.md "R-plot convention").
 
     Parameters
@@ -84,6 +88,9 @@ def rplot_table(diameter_m, area_m2: float, *, bin_centre: bool = False):
         Counting area [m^2].
     bin_centre : bool
         Use ``sqrt(b1*b2)`` as the bin diameter instead of the craters' geometric mean.
+    where : bool array_like, optional
+        Only the craters where it is True (for example the countable ones of a truth
+        table), without a copy of the list.
 
     Returns
     -------
@@ -91,6 +98,12 @@ def rplot_table(diameter_m, area_m2: float, *, bin_centre: bool = False):
         One row per non-empty bin, columns :data:`RPLOT_COLUMNS`: ``bin_low_m``,
         ``bin_high_m`` [m], ``diameter_mean_m`` [m], ``n``, ``n_cumulative`` (craters
         at or above ``bin_low_m``), ``r`` [dimensionless].
+
+    Notes
+    -----
+    The craters are binned :data:`RPLOT_CHUNK` at a time; the sums of ``ln D`` per bin
+    are taken in the list's order (``np.add.at``), as one ``np.bincount`` over the whole
+    list takes them, so the table has the same bits for any chunk size.
 
     Examples
     --------
@@ -101,24 +114,34 @@ def rplot_table(diameter_m, area_m2: float, *, bin_centre: bool = False):
     4.1718
     """
     d = _check(diameter_m, area_m2)
-    if d.size == 0:
+    sel = None if where is None else np.asarray(where, dtype=bool).ravel()
+    if sel is not None and sel.shape != d.shape:
+        raise ValueError(f"where: must have one entry per crater ({d.size}), got {sel.size}")
+    if d.size == 0 or (sel is not None and not sel.any()):
         return pd.DataFrame({c: np.array([], dtype=float if c not in ("n", "n_cumulative") else int)
                              for c in RPLOT_COLUMNS})
-    k = bin_index(d)
-    # counts by bin with bincount over the offset index (no sort: a 6-million-crater run's
-    # table in a fraction of a second)
-    k0 = int(k.min())
-    offset = k - k0
-    counts = np.bincount(offset)
+    # the bin range from the extreme diameters (bin_index is monotonic), then counts and
+    # sums of ln D by bin, chunk by chunk (no sort: a 6-million-crater run's table in a
+    # fraction of a second, in a few MB)
+    k0 = int(bin_index(np.min(d, where=sel, initial=np.inf) if sel is not None else d.min()))
+    size = int(bin_index(np.max(d, where=sel, initial=0.0) if sel is not None else d.max())) - k0 + 1
+    counts = np.zeros(size, dtype=np.int64)
+    log_sum = np.zeros(size)
+    for a in range(0, d.size, RPLOT_CHUNK):
+        part = d[a:a + RPLOT_CHUNK] if sel is None else d[a:a + RPLOT_CHUNK][sel[a:a + RPLOT_CHUNK]]
+        offset = bin_index(part) - k0
+        counts += np.bincount(offset, minlength=size)
+        if not bin_centre:
+            np.add.at(log_sum, offset, np.log(part))
     full = np.flatnonzero(counts)
     ks = full + k0
-    n = counts[full].astype(np.int64)
+    n = counts[full]
     low = bin_edge_m(ks)
     high = bin_edge_m(ks + 1)
     if bin_centre:
         mean = np.sqrt(low * high)
     else:
-        mean = np.exp(np.bincount(offset, weights=np.log(d))[full] / n)
+        mean = np.exp(log_sum[full] / n)
     n_cum = np.cumsum(n[::-1])[::-1]
     r = mean**3 * n / (area_m2 * (high - low))
     return pd.DataFrame({"bin_low_m": low, "bin_high_m": high, "diameter_mean_m": mean,
@@ -178,7 +201,8 @@ def plot_rplot(series, path, *, title: str = "", reference=None, bin_centre: boo
     ----------
     series : dict
         ``label -> (diameter_m, area_m2)``, one curve per crater list (for example
-        produced, tracked and countable craters).
+        produced, tracked and countable craters), or ``label -> (table, area_m2)`` with
+        the list's :func:`rplot_table` already made (a DataFrame: it is drawn as it is).
     path : str or Path
         PNG to write.
     title : str
@@ -200,7 +224,8 @@ def plot_rplot(series, path, *, title: str = "", reference=None, bin_centre: boo
     fig, (ax_r, ax_c) = plt.subplots(1, 2, figsize=(11, 4.5))
     for i, (label, (diameter_m, area_m2)) in enumerate(series.items()):
         c = colours[i % len(colours)]
-        t = rplot_table(diameter_m, area_m2, bin_centre=bin_centre)
+        t = diameter_m if isinstance(diameter_m, pd.DataFrame) else rplot_table(diameter_m, area_m2,
+                                                                                   bin_centre=bin_centre)
         if len(t):
             # both panels from the binned table: a figure of 6 million craters costs as
             # much as one of a hundred
@@ -230,5 +255,5 @@ def plot_rplot(series, path, *, title: str = "", reference=None, bin_centre: boo
     save_figure(fig, path, dpi=110)
 
 
-__all__ = ["BIN_ANCHOR_M", "RPLOT_COLUMNS", "bin_index", "bin_edge_m", "rplot_table",
+__all__ = ["BIN_ANCHOR_M", "RPLOT_COLUMNS", "RPLOT_CHUNK", "bin_index", "bin_edge_m", "rplot_table",
            "cumulative_sfd", "read_crater_list", "plot_rplot"]

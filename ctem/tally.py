@@ -120,7 +120,6 @@ class TallyResult:
     """
 
     crater_id: np.ndarray
-    n_pixels: np.ndarray
     n_rim: np.ndarray
     n_bowl: np.ndarray
     status: np.ndarray
@@ -138,6 +137,11 @@ class TallyResult:
     erased_now: np.ndarray
     num_slots_erased: int
     num_measured: int = 0
+
+    @property
+    def n_pixels(self) -> np.ndarray:
+        """Tagged pixels, ``n_rim + n_bowl`` (computed when asked: not held per crater)."""
+        return self.n_rim + self.n_bowl
 
     def observed_columns(self) -> dict[str, np.ndarray]:
         """The truth.csv observed columns (``ctem.catalog.TRUTH_OBSERVED``), by crater id order."""
@@ -322,7 +326,8 @@ def measure_changed(layers: TagLayers, elevation_m: np.ndarray, cache: TallyCach
 def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityParams = PAPER,
           mode: str = "remove", min_pixels: int = MIN_PIXELS, bowl_fraction: float = BOWL_FRACTION,
           sigma_ddof: int = 0, transition_diameter_m: float | None = None,
-          cache: TallyCache | None = None, crater_x_m=None, crater_y_m=None) -> TallyResult:
+          cache: TallyCache | None = None, crater_x_m=None, crater_y_m=None,
+          share_cache: bool = False) -> TallyResult:
     """Measure and score every tracked crater; in ``mode="remove"`` erase the uncountable ones.
 
     Modifies `layers` in place in ``"remove"`` mode (tags and ``layers.erased``), and
@@ -354,6 +359,13 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
         ``layers.erased`` are taken to have no tag left (as tallies leave them).
     crater_x_m, crater_y_m : arrays by crater id [m], optional
         Crater centres; needed with `cache`.
+    share_cache : bool
+        With `cache` in ``"measure"`` mode: the result's measure and count columns may be
+        views of the cache's arrays instead of copies (where the scored ids are one run of
+        consecutive ids, as at the end of a run without erasures), valid until the cache
+        next changes (a ``"remove"`` tally changes it itself, so it always copies). The
+        same values; a run's final tally uses it, so that its 6 million craters are not
+        held twice (at 64 bytes a crater).
 
     Returns
     -------
@@ -379,9 +391,12 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
         # Craters erased before have no tag and never get one again: their outcome is an
         # empty crater's (the fills of _spread), so only the others are scored.
         live = ~layers.erased[ids]
-    sub = ids[live]
-    m, c = measures[sub], counts[sub]
-    p_d, p_sigma, p, threshold, countable = _score(m, c, live, layers.crater_diameter_m[ids], params,
+    sub = ids if live.all() else ids[live]
+    if share_cache and cache is not None and mode == "measure" and sub.size and sub[-1] - sub[0] + 1 == sub.size:
+        m, c = measures[sub[0]:sub[-1] + 1], counts[sub[0]:sub[-1] + 1]  # views: the ids are consecutive
+    else:
+        m, c = measures[sub], counts[sub]
+    p_d, p_sigma, p, threshold, countable = _score(m, c, live, layers.crater_diameter_m, ids, params,
                                                    transition_diameter_m)
     n_pixels = c[:, 0] + c[:, 1]
     erased_before = layers.erased[sub] | (n_pixels == 0)
@@ -394,7 +409,7 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
             num_slots = _erase(layers, sub[erased_now].astype(np.int64), cache, crater_x_m, crater_y_m)
     spread = functools.partial(_spread, live)
     return TallyResult(
-        crater_id=ids.astype(np.int64), n_pixels=spread(n_pixels, 0), n_rim=spread(c[:, 0], 0),
+        crater_id=ids.astype(np.int64, copy=False), n_rim=spread(c[:, 0], 0),
         n_bowl=spread(c[:, 1], 0), status=spread(c[:, 2], STATUS_TOO_FEW_PIXELS),
         r_d=spread(m[:, 0], np.nan), r_sigma=spread(m[:, 1], np.nan), sigma_m=spread(m[:, 2], np.nan),
         current_depth_m=spread(m[:, 3], np.nan), original_depth_m=spread(m[:, 4], np.nan),
@@ -404,24 +419,35 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
     )
 
 
-def _score(m: np.ndarray, c: np.ndarray, live: np.ndarray, diameter_m: np.ndarray, params: CountabilityParams,
-           transition_diameter_m: float | None):
+#: Craters scored at a time by :func:`_score` (bounds its temporaries).
+SCORE_CHUNK = 1 << 18
+
+
+def _score(m: np.ndarray, c: np.ndarray, live: np.ndarray, diameter_m: np.ndarray, ids: np.ndarray,
+           params: CountabilityParams, transition_diameter_m: float | None):
     """p_d, p_sigma, p-score, threshold and countability of the scored craters.
 
     `m`, `c`: their measures and counts (rows of :func:`measure`'s outputs); `live`: which
-    of the tracked craters are scored; `diameter_m`: the tracked craters' diameters [m].
+    of the tracked craters (ids `ids`) are scored; `diameter_m`: diameters by crater id [m].
     The p-score is ``min(p_d(R_d), p_sigma(R_sigma))`` (paper Eqs. 15-16), 0 where the
     crater was not measured; the threshold (one per tracked crater) is
     ``threshold * min(2 D_tr / D, 1)`` with a transition diameter, else the parameters'.
     """
+    num = m.shape[0]
     measured = c[:, 2] == STATUS_MEASURED
-    p_d = np.where(measured, p_depth(np.where(measured, m[:, 0], 0.0), params), 0.0)
-    p_sigma = np.where(measured, p_shape(np.where(measured, m[:, 1], 0.0), params), 0.0)
-    p = np.minimum(p_d, p_sigma)
-    threshold = np.full(live.shape, params.threshold)
-    if transition_diameter_m is not None:
-        threshold *= np.minimum(2.0 * transition_diameter_m / diameter_m, 1.0)
-    countable = measured & (p >= threshold[live])
+    p_d, p_sigma, p = np.empty(num), np.empty(num), np.empty(num)
+    for a in range(0, num, SCORE_CHUNK):  # in chunks: the temporaries do not grow with the crater count
+        b = min(a + SCORE_CHUNK, num)
+        ok = measured[a:b]
+        p_d[a:b] = np.where(ok, p_depth(np.where(ok, m[a:b, 0], 0.0), params), 0.0)
+        p_sigma[a:b] = np.where(ok, p_shape(np.where(ok, m[a:b, 1], 0.0), params), 0.0)
+        np.minimum(p_d[a:b], p_sigma[a:b], out=p[a:b])
+    if transition_diameter_m is None:  # one threshold for all: a read-only view, no array per crater
+        threshold = np.broadcast_to(np.float64(params.threshold), live.shape)
+        countable = measured & (p >= params.threshold)
+    else:
+        threshold = params.threshold * np.minimum(2.0 * transition_diameter_m / diameter_m[ids], 1.0)
+        countable = measured & (p >= threshold[live])
     return p_d, p_sigma, p, threshold, countable
 
 

@@ -93,7 +93,9 @@ def measure_craters(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, el
     n = tag_id.shape[0]
     num_layers = tag_id.shape[2]
     num_ids = measures.shape[0]
-    # CSR grouping of the stored tags by crater id.
+    # CSR grouping of the stored tags by crater id: start[c] .. start[c + 1] are crater c's
+    # slots, each ``(row * n + col) * L + k``, in int32 where every slot fits (half the
+    # memory: 4 bytes a stored tag, on a 2000^2 grid of 10 layers 80 MB less)
     start = np.zeros(num_ids + 1, dtype=np.int64)
     for row in range(n):
         for col in range(n):
@@ -103,16 +105,41 @@ def measure_craters(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, el
                     start[cid + 1] += 1
     for cid in range(num_ids):
         start[cid + 1] += start[cid]
-    slot = np.empty(start[num_ids], dtype=np.int64)
-    fill = start[:num_ids].copy()
+    if n * n * num_layers <= np.iinfo(np.int32).max:
+        slot32 = np.empty(start[num_ids], dtype=np.int32)
+        _group_slots(tag_id, start, slot32)
+        _measure_all(slot32, start, n, num_layers, tag_is_rim, tag_baseline_m, tag_original_depth_m,
+                     elevation_m, bowl_fraction, min_pixels, sigma_ddof, measures, counts)
+    else:
+        slot64 = np.empty(start[num_ids], dtype=np.int64)
+        _group_slots(tag_id, start, slot64)
+        _measure_all(slot64, start, n, num_layers, tag_is_rim, tag_baseline_m, tag_original_depth_m,
+                     elevation_m, bowl_fraction, min_pixels, sigma_ddof, measures, counts)
+
+
+@jit
+def _group_slots(tag_id, start, slot):
+    """Fill `slot` with the slots of each crater in grid order, using `start` (the CSR
+    offsets) as the write positions and then restoring it (no copy of `start`)."""
+    n = tag_id.shape[0]
+    num_layers = tag_id.shape[2]
     for row in range(n):
         for col in range(n):
             for k in range(num_layers):
                 cid = tag_id[row, col, k]
                 if cid != 0:
-                    slot[fill[cid]] = (row * n + col) * num_layers + k
-                    fill[cid] += 1
+                    slot[start[cid]] = (row * n + col) * num_layers + k
+                    start[cid] += 1
+    for cid in range(start.shape[0] - 1, 0, -1):  # start[c] is now c's end, start[c + 1]'s old value
+        start[cid] = start[cid - 1]
+    start[0] = 0
 
+
+@jit
+def _measure_all(slot, start, n, num_layers, tag_is_rim, tag_baseline_m, tag_original_depth_m, elevation_m,
+                 bowl_fraction, min_pixels, sigma_ddof, measures, counts):
+    """:func:`_measure_one` of every crater id, from the grouped slots."""
+    num_ids = measures.shape[0]
     max_entries = 0
     for cid in range(num_ids):
         max_entries = max(max_entries, start[cid + 1] - start[cid])

@@ -121,11 +121,6 @@ class _Run:
         self.cfg_text = to_toml(cfg.to_dict())
         self.out_dir = Path(out_dir) if out_dir is not None else None
         self.checkpoint = self.out_dir / CHECKPOINT_NAME if self.out_dir is not None else None
-        if resume:
-            self.state = RunState.load(self.checkpoint, cfg, self.cfg_text)
-            self._grow_after_resume()
-        else:
-            self.state = RunState.fresh(cfg, capacity=self.total)
         self.snapshots = [int(round(self.total * (i + 1) / (cfg.output.snapshots + 1)))
                           for i in range(cfg.output.snapshots)]
         self.kappa_on = cfg.impactors is not None and cfg.impactors.subresolution == "diffuse"
@@ -138,6 +133,11 @@ class _Run:
         self.regolith = layers.regolith_target(cfg.target, self.target.gravity_m_s2)
         self.track_min_m = cfg.impactors.track_min_diameter_m if cfg.impactors is not None else None
         self.num_random = n_rand
+        if resume:
+            self.state = RunState.load(self.checkpoint, cfg, self.cfg_text)
+            self._grow_after_resume()
+        else:
+            self.state = RunState.fresh(cfg, capacity=self.expected_craters())
         self.stop_rule = None if cfg.run.stop_count is None else StopRule(cfg.run.stop_crater_diameter_m,
                                                                           cfg.run.stop_count)
         if self.stop_rule is not None and self.state.position > 0:
@@ -171,14 +171,29 @@ class _Run:
             flags[tracked & (flags > 0)] = (1 << loop.LAYER_REGOLITH) | (1 << loop.LAYER_BEDROCK)
         return flags > 0, flags, tracked
 
+    def expected_craters(self) -> int:
+        """Room for the crater ids the run is expected to give, allocated once: every explicit
+        crater, and of the random impacts the share that the first chunk forms and tracks,
+        with a tenth and 1024 to spare; the per-crater arrays grow by doubling beyond. (Room
+        for every impact would be 130 bytes an impact: 10 GB for the 81 million impacts of a
+        512^2 Sinus Medii run, of which 0.2 % are tracked.)"""
+        if self.num_random == 0:
+            return self.total
+        end = min(self.num_explicit + self.cfg.run.batch_size, self.total)
+        chunk, (ok, _, tracked, _) = self.chunk_at(0, self.num_explicit, end)
+        share = float(np.mean(ok if tracked is None else ok & tracked))
+        return self.num_explicit + min(self.num_random, int(np.ceil(1.1 * share * self.num_random)) + 1024)
+
     def _grow_after_resume(self):
-        """A checkpoint holds the crater ids formed so far: make room for the whole run."""
+        """A checkpoint holds the crater ids formed so far: make room for the rest of the run
+        (:meth:`expected_craters`, less those already formed)."""
+        room = self.state.num_craters + max(self.expected_craters() - self.state.num_craters, 1024)
         for k, v in self.state.craters.items():
-            grown = np.zeros(self.total + 1)
+            grown = np.zeros(max(room + 1, v.size))
             grown[: v.size] = v
             self.state.craters[k] = grown
-        self.state.layers.ensure_capacity(self.total)
-        self.state.tally_cache.ensure_capacity(self.total + 1)
+        self.state.layers.ensure_capacity(room)
+        self.state.tally_cache.ensure_capacity(room + 1)
 
     # -- the sequence
     def chunk_at(self, chunk_id: int, c0: int, c1: int):
@@ -372,7 +387,8 @@ class _Run:
             cache = None if self.full_tally else state.tally_cache
             res = tally_mod.tally(state.layers, state.surface.elevation_m, params=self.params, mode=mode,
                                   min_pixels=cfg.tally.smallest_countable_px, cache=cache,
-                                  crater_x_m=state.craters["x_m"], crater_y_m=state.craters["y_m"])
+                                  crater_x_m=state.craters["x_m"], crater_y_m=state.craters["y_m"],
+                                  share_cache=final)  # nothing changes the cache after the final tally
             if cache is None:
                 state.tally_cache.forget()  # its stored measures are out of date now
             state.num_tallies += 1

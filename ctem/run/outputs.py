@@ -227,11 +227,19 @@ def truth_name(cfg: SimulationConfig, num_craters: int) -> str:
     return f"truth.{fmt}"
 
 
-def crater_sets(truth) -> dict:
-    """Diameters [m] of the produced, tracked (not erased) and countable craters."""
-    return {"produced": truth["diameter_m"].to_numpy(),
-            "tracked": truth.loc[~truth["erased"], "diameter_m"].to_numpy(),
-            "countable": truth.loc[truth["countable"], "diameter_m"].to_numpy()}
+def crater_masks(truth) -> dict:
+    """The produced, tracked (not erased) and countable craters of a truth table, as masks of
+    its rows (None: every row)."""
+    return {"produced": None, "tracked": ~truth["erased"].to_numpy(bool),
+            "countable": truth["countable"].to_numpy(bool)}
+
+
+def rplot_tables(truth, area_m2: float, *, bin_centre: bool = False) -> dict:
+    """:func:`ctem.rplot.rplot_table` of each of :func:`crater_masks`, binned from the
+    truth's own diameter column (no copy of a 6-million-row list)."""
+    d = truth["diameter_m"].to_numpy(float)
+    return {name: rplot_table(d, area_m2, bin_centre=bin_centre, where=mask)
+            for name, mask in crater_masks(truth).items()}
 
 
 def write_run_directory(out_dir, cfg: SimulationConfig, result, *, command="ctem run",
@@ -260,11 +268,10 @@ def write_run_directory(out_dir, cfg: SimulationConfig, result, *, command="ctem
     truth = result.truth
     area = cfg.surface.side_m**2
     if cfg.output.rplots:
-        sets = crater_sets(truth)
-        for name, d in sets.items():
-            io.atomic_write_text(out / f"rplot_{name}.csv",
-                                 rplot_table(d, area).to_csv(index=False, float_format="%.9g"))
-        plot_rplot({k: (v, area) for k, v in sets.items() if v.size}, out / "rplot.png",
+        tables = rplot_tables(truth, area)
+        for name, table in tables.items():
+            io.atomic_write_text(out / f"rplot_{name}.csv", table.to_csv(index=False, float_format="%.9g"))
+        plot_rplot({k: (t, area) for k, t in tables.items() if len(t)}, out / "rplot.png",
                    title=f"{meta.surface_id}: {truth.shape[0]} craters")
     summary = run_summary(cfg, result)
     t2 = time.perf_counter()
@@ -282,4 +289,4 @@ def write_run_directory(out_dir, cfg: SimulationConfig, result, *, command="ctem
 
 
 __all__ = ["RunDirectory", "LOCK_NAME", "RUN_JSON", "RUN_FILES", "write_run_directory", "surface_id_for",
-           "resolved_config", "smallest_counted_m", "surface_meta", "run_summary", "crater_sets", "base_config", "truth_name"]
+           "resolved_config", "smallest_counted_m", "surface_meta", "run_summary", "crater_masks", "rplot_tables", "base_config", "truth_name"]

@@ -24,7 +24,7 @@ from ctem.config import SimulationConfig, check_memory, load_config
 from ctem.errors import UserError
 from ctem.rplot import rplot_table
 from ctem.run.loop import LoopResult, simulate
-from ctem.run.outputs import RUN_JSON, RunDirectory, run_summary, surface_meta, write_run_directory
+from ctem.run.outputs import RUN_JSON, RunDirectory, crater_masks, run_summary, surface_meta, write_run_directory
 from ctem.run.state import RunState
 
 
@@ -103,13 +103,11 @@ class RunResult:
     def rplot(self, which: str = "countable", *, bin_centre: bool = False) -> pd.DataFrame:
         """The R-plot table (:func:`ctem.rplot.rplot_table`) of ``"countable"``,
         ``"tracked"`` (not erased) or ``"produced"`` craters over the whole surface."""
-        sets = {"countable": self.truth["countable"].to_numpy(bool),
-                "tracked": ~self.truth["erased"].to_numpy(bool),
-                "produced": np.ones(len(self.truth), bool)}
-        if which not in sets:
-            raise UserError(f"which: must be one of {', '.join(sets)} (got {which!r})")
-        d = self.truth["diameter_m"].to_numpy(float)[sets[which]]
-        return rplot_table(d, self.area_m2, bin_centre=bin_centre)
+        masks = crater_masks(self.truth)
+        if which not in masks:
+            raise UserError(f"which: must be one of {', '.join(masks)} (got {which!r})")
+        return rplot_table(self.truth["diameter_m"].to_numpy(float), self.area_m2, bin_centre=bin_centre,
+                           where=masks[which])
 
     def __repr__(self) -> str:
         n = self.elevation_m.shape

@@ -198,6 +198,8 @@ def truth_table(state: RunState, res):
     """The truth.csv table (interfaces.md) of a state and its final tally."""
     n = state.num_craters
     ids = np.arange(1, n + 1)
+    if np.array_equal(res.crater_id, ids):
+        ids = res.crater_id  # the same ids: one array, not two
     t = {"crater_id": ids}
     for k in FORMED_COLUMNS:
         t[k] = state.craters[k][1:n + 1]  # views: the table shares the state's memory

@@ -76,3 +76,24 @@ def test_bad_inputs_are_one_line_errors(tmp_path, capsys):
     assert main(["rplot", str(cat), "--area-m2", "0"]) == 2
     with pytest.raises(UserError, match="diameter_m"):
         rplot_table([1.0, -2.0], 1.0)
+
+
+def test_chunked_binning_and_masks_give_the_one_pass_tables_bit_for_bit(rng, monkeypatch):
+    import ctem.rplot as rplot_mod
+
+    d = np.exp(rng.uniform(np.log(0.5), np.log(5000.0), 20_001))
+    keep = rng.random(d.size) < 0.3
+    whole = rplot_table(d, 1e7)
+    subset = rplot_table(d[keep], 1e7)
+    # the plain rule: counts and geometric means by bin, one crater at a time
+    k = bin_index(d)
+    for row in whole.itertuples():
+        sel = k == bin_index([row.bin_low_m])[0]
+        assert row.n == sel.sum()
+        assert row.diameter_mean_m == pytest.approx(np.exp(np.log(d[sel]).mean()), rel=1e-12)
+    monkeypatch.setattr(rplot_mod, "RPLOT_CHUNK", 777)  # many chunks, ragged at the end
+    pd.testing.assert_frame_equal(rplot_table(d, 1e7), whole, check_exact=True)
+    pd.testing.assert_frame_equal(rplot_table(d, 1e7, where=keep), subset, check_exact=True)
+    assert len(rplot_table(d, 1e7, where=np.zeros(d.size, bool))) == 0
+    with pytest.raises(ValueError, match="where: must have one entry per crater"):
+        rplot_table(d, 1e7, where=keep[:10])

@@ -269,3 +269,23 @@ def test_kernel_records_are_built_by_name_with_every_field():
     with pytest.raises(ValueError, match=r"unknown \['radius'\]"):
         record(EJECTA_DTYPE, transient_radius_m=1.0, thickness_scale_m=2.0, inner_radius_m=3.0,
                continuous_radius_m=4.0, max_radius_m=5.0, radius=1.0)
+
+
+@pytest.mark.parametrize("room", ["every impact", "one id"])
+def test_room_for_crater_ids_changes_no_bit_and_does_not_grow_with_untracked_impacts(monkeypatch, room):
+    # A Sinus Medii run tracks a few per mille of its impacts: the per-crater arrays are sized
+    # by the tracked share of the first chunk, not by the impacts. Room for every impact (the
+    # old rule) or for one id (every array grown by doubling as ids come) gives the same bits.
+    from ctem.run import loop as loop_mod
+    from ctem.sandbox import sinus_medii_config
+
+    cfg = sinus_medii_config(grid=64, seed=3, impactors_over_1m_per_km2=40.0)
+    base = simulate(cfg, progress=False)
+    capacity = base.state.craters["x_m"].size
+    assert base.num_impacts > 50 * base.state.num_craters > 0
+    assert base.state.num_craters < capacity < 0.05 * base.num_impacts
+    monkeypatch.setattr(loop_mod._Run, "expected_craters",
+                        (lambda self: self.total) if room == "every impact" else (lambda self: 1))
+    other = simulate(cfg, progress=False)
+    assert np.array_equal(other.state.surface.elevation_m, base.state.surface.elevation_m)
+    assert other.truth.equals(base.truth)

@@ -59,6 +59,31 @@ def test_measurement_kernel_matches_reference(rng, ddof, bowl_fraction, min_pixe
     assert (c_k[1:, 2] == STATUS_TOO_FEW_PIXELS).sum() >= 1
 
 
+def test_slots_held_as_int32_or_int64_give_the_same_measures(rng):
+    # measure_craters keeps the tag slots in int32 where every slot fits (n^2 L < 2^31) and in
+    # int64 beyond; the int64 path, run here on the same small grid, must give the same bits
+    layers, z = bombarded(rng, smooth=0.15)
+    m32, c32, _, _ = run_both(layers, z)
+    num_ids = layers.crater_diameter_m.size
+    n, num_layers = layers.tag_id.shape[0], layers.tag_id.shape[2]
+    start = np.zeros(num_ids + 1, dtype=np.int64)
+    np.add.at(start, layers.tag_id[layers.tag_id != 0] + 1, 1)
+    start = np.cumsum(start)
+    slot = np.empty(start[-1], dtype=np.int64)
+    before = start.copy()
+    kernel._group_slots(layers.tag_id, start, slot)
+    np.testing.assert_array_equal(start, before)  # the offsets are given back as they were
+    # each crater's slots, in increasing order, are where its tags are
+    flat = layers.tag_id.ravel()
+    for cid in range(1, num_ids):
+        np.testing.assert_array_equal(slot[start[cid]:start[cid + 1]], np.flatnonzero(flat == cid))
+    m64, c64 = np.empty_like(m32), np.empty_like(c32)
+    kernel._measure_all(slot, start, n, num_layers, layers.tag_is_rim, layers.tag_baseline_m,
+                        layers.tag_original_depth_m, z, 0.2, 10, 0, m64, c64)
+    np.testing.assert_array_equal(c64[1:], c32[1:])
+    np.testing.assert_array_equal(m64[1:], m32[1:])
+
+
 def test_fresh_crater_has_r_d_one_and_sigma_zero():
     # Right after formation the current and original depths agree: R_d = 1 and
     # sigma = 0 up to the float32 storage of the tags (sigma / depth < 1e-6).

@@ -266,3 +266,21 @@ def test_tally_with_a_cache_needs_the_centres():
     cache = tally_mod.TallyCache.empty(16, 1.0)
     with pytest.raises(ValueError, match="crater_x_m"):
         tally_mod.tally(layers, np.zeros((16, 16)), cache=cache)
+
+
+def test_a_measure_mode_final_tally_shares_the_cache_and_gives_the_copying_tallys_values():
+    # A "measure" run tallies once, at its end: with the cache (incremental) the result's
+    # measure columns are views of the cache's arrays (no second copy of 64 B a crater),
+    # and the truth is the full (copying) tally's, bit for bit.
+    cfg = small_run(countability={"mode": "measure"})
+    full, _ = tallies_of(cfg, full_tally=True)
+    inc, _ = tallies_of(cfg)
+    assert full.truth.equals(inc.truth)
+    assert inc.state.num_tallies == full.state.num_tallies == 1
+    measures = inc.state.tally_cache.measures
+    assert np.shares_memory(inc.truth["r_d"].to_numpy(), measures)
+    assert not np.shares_memory(full.truth["r_d"].to_numpy(), full.state.tally_cache.measures)
+    # a remove-mode tally erases after scoring, so it never shares: its truth keeps the
+    # values measured before the erasure (tested bit for bit against full tallies above)
+    rem = simulate(small_run(), progress=False)
+    assert not np.shares_memory(rem.truth["r_d"].to_numpy(), rem.state.tally_cache.measures)
