@@ -1,11 +1,11 @@
-"""Validation section of the Sinus Medii equilibrium test (MRF15 Sec. 2.4, Fig. 8; issue 15).
+"""Validation section of the Sinus Medii equilibrium test (MRF15 Sec. 2.4, Fig. 8).
 
 The test is ``ctem validate sinus-medii`` (:func:`ctem.validate.validate_sinus_medii`) on the
 preset :func:`ctem.sandbox.sinus_medii_config` (3.6 m/px) on two seeds, for the default target
 (the stored input's regolith over bedrock) and for the one-layer reading of the paper (dry
-soil, Ybar 0.18 MPa): at the default exposure on 256^2 px, and at 512^2 px (the issue's
-smallest size) with a quarter of it (and the one-layer reading with three quarters). A run
-takes tens of minutes, so the run directories are kept under ``build/validation/`` (or
+soil, Ybar 0.18 MPa), at the default exposure on 512^2 px (the smallest grid on which the
+level is to be judged). A run takes minutes to tens of minutes, so the run directories are
+kept under ``build/validation/`` (or
 ``$CTEM_VALIDATION_RUNS``) and reused when their config.toml is the config of this script;
 a missing one is run. Every number below is read from those runs' validation.json and
 run.json. Figures: ``docs/figures/sinus_medii_*.png``.
@@ -23,16 +23,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 FIGURES = ROOT / "docs" / "figures"
-GRID = 256
+GRID = 512
 SEEDS = (1, 2)
 #: (key, label, layered)
 TARGETS = (("two-layer", "regolith over bedrock (the stored input; default)", True),
            ("one-layer", "one dry-soil layer, Ybar 0.18 MPa (the paper's wording)", False))
-#: Other exposures on 512^2, to show whether the level has settled: (target key, layered, grid,
-#: seed, impactors > 1 m per km^2).
-OTHERS = tuple((key, layered, 512, seed, exposure) for key, layered, exposure in
-               (("two-layer", True, 70.0), ("one-layer", False, 70.0), ("one-layer", False, 210.0))
-               for seed in (1, 2))
+#: Other grids or exposures, to show whether the level has settled: (target key, layered, grid,
+#: seed, impactors > 1 m per km^2). None at present: the runs above are at the default exposure
+#: on the grid the level is judged on.
+OTHERS: tuple = ()
 
 
 def runs_dir() -> Path:
@@ -134,10 +133,9 @@ def section() -> str:
         "cutoff, the smallest impactor that makes a 1 px crater at the top speed (69.5 km/s), vertical, in the "
         "weaker layer (init_domain.f90). The exposure is our choice: "
         f"{SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2:g} impactors larger than 1 m per km^2 (the same on both targets); "
-        f"the table gives {GRID}^2 runs at it and 512^2 runs at less, to show whether the level has settled "
-        "(512^2 runs at the default exposure take over an hour each on this machine and were not made). Craters "
-        "below 7.2 m (2 px) in the weaker layer are formed but not tracked; tallies run at a fixed cadence, "
-        "200 per run.",
+        f"the table gives {GRID}^2 runs at it, each on the machine's cores (the same bits on any number of "
+        "threads). Craters below 7.2 m (2 px) in the weaker layer are formed but not tracked; tallies run at a "
+        "fixed cadence, 200 per run.",
         "",
     ]
     lines += ["| run | seed | smallest impactor [m] | impacts | craters tracked | formed untracked (< 7.2 m) | "
@@ -155,7 +153,7 @@ def section() -> str:
         lines.append(f"| {key} | {seed} | {d_min:.4f} | {info['num_impacts']} | {info['num_craters']} | "
                      f"{info.get('num_untracked', 0)} | {reg} | {info['num_skipped']} | {half.mean():.3f} | "
                      f"{half.std(ddof=1):.3f} | {q} | {'yes' if rep['settled'] else 'no'} | "
-                     f"{info['timings_s']['total'] / 60:.0f} |")
+                     f"{info['timings_s'].get('wall', info['timings_s']['total']) / 60:.0f} |")
     lines += ["", "| run | R_10_60, mean of the seeds | spread between seeds | Gault | verdict (band) |",
               "|---|---|---|---|---|"]
     labels = {key: label for key, label, _ in TARGETS}
@@ -176,8 +174,9 @@ def section() -> str:
               f"{sum(settled['two-layer'])} of {len(settled['two-layer'])} runs (settled: the last quarter's mean "
               "within the quarter scatters of the third's; a run that is not has its last quarter above the third), "
               f"and the one-layer level in {sum(settled['one-layer'])} of {len(settled['one-layer'])}."
-              + " Other exposures: " + "; ".join(f"{k}: {level[k]:.3f} ({'settled' if all(settled[k]) else 'not settled'})"
-                                            for k in per_target if k not in ("two-layer", "one-layer")) + "."]
+              + ("" if not longer else " Other runs: " + "; ".join(
+                  f"{k}: {level[k]:.3f} ({'settled' if all(settled[k]) else 'not settled'})"
+                  for k in per_target if k not in ("two-layer", "one-layer")) + ".")]
     lines += ["", "R per bin at the final tally (seed 1):", "",
               "| D bin [m] | Gault (1970) | " + " | ".join(k for k, _, _ in TARGETS) + " |",
               "|---|---|" + "---|" * len(TARGETS)]
