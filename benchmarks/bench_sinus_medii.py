@@ -1,0 +1,77 @@
+"""The Sinus Medii test as a user runs it: ``ctem validate sinus-medii --grid N --seed S``,
+the whole command in a fresh process, on the machine's cores.
+
+Prints the wall time, the peak resident memory (``os.wait4``), the impacts and craters, the
+share of the run's time in the tallies and in the impact loop (``run.json``), the tallies'
+cost per tally, and the level R_10_60 with its verdict (``validation.json``). Issue 15's
+targets: the default 1000^2 within 20 minutes on 2 cores, the paper's 2000^2 within 90, in
+at most 8 GB.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_sinus_medii.py [--grid 1000] [--seed 1] [--json OUT]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_runs import ROOT, machine  # noqa: E402  (the benchmarks' one machine line)
+
+
+def one_run(grid: int, seed: int, out: Path) -> dict:
+    """One ``ctem validate sinus-medii`` command in a fresh process: wall, peak, run.json, report."""
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [sys.executable, "-m", "ctem.cli", "validate", "sinus-medii", "--grid", str(grid), "--seed", str(seed),
+           "--out", str(out), "--no-progress"]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    err = proc.stderr.read().decode(errors="replace")
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(err[-2000:])
+    info = json.loads((out / "run.json").read_text())
+    report = json.loads((out / "validation.json").read_text())
+    t = info["timings_s"]
+    return {"grid": grid, "seed": seed, "wall_s": wall, "peak_mb": usage.ru_maxrss / 1024.0,
+            "num_impacts": info["num_impacts"], "num_craters": info["num_craters"],
+            "num_untracked": info.get("num_untracked", 0), "num_tallies": info["num_tallies"],
+            "loop_s": t.get("form_tag", 0.0), "tally_s": t.get("tally", 0.0), "total_s": t.get("total", 0.0),
+            "r_10_60": report.get("R_10_60"), "verdict": report.get("verdict"), "settled": report.get("settled")}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--grid", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--json", metavar="OUT")
+    args = p.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        row = one_run(args.grid, args.seed, Path(tmp) / "sm")
+    print(f"bench_sinus_medii: {machine()}; load average {os.getloadavg()[0]:.2f} at the end")
+    print(f"  ctem validate sinus-medii --grid {row['grid']} --seed {row['seed']}: {row['wall_s'] / 60:.1f} min wall, "
+          f"peak {row['peak_mb']:.0f} MB")
+    print(f"  {row['num_impacts']:,} impacts, {row['num_craters']:,} craters tracked, "
+          f"{row['num_untracked']:,} formed untracked, {row['num_tallies']} tallies")
+    total = max(row["total_s"], 1e-9)
+    print(f"  impact loop {row['loop_s']:.0f} s ({100 * row['loop_s'] / total:.0f} %), tallies {row['tally_s']:.0f} s "
+          f"({100 * row['tally_s'] / total:.0f} %, {row['tally_s'] / max(row['num_tallies'], 1):.2f} s a tally)")
+    print(f"  R_10_60 {row['r_10_60']}, verdict {row['verdict']}, settled {row['settled']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"machine": machine(), **row}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
