@@ -176,7 +176,7 @@ class _Run:
         crater, and of the random impacts the share that the first chunk forms and tracks,
         with a tenth and 1024 to spare; the per-crater arrays grow by doubling beyond. (Room
         for every impact would be 130 bytes an impact: 10 GB for the 81 million impacts of a
-        512^2 Sinus Medii run, of which 0.2 % are tracked.)"""
+        512^2 Sinus Medii run, of which 0.6 % are tracked.)"""
         if self.num_random == 0:
             return self.total
         end = min(self.num_explicit + self.cfg.run.batch_size, self.total)
