@@ -20,35 +20,26 @@ import hashlib
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_runs import ROOT, machine  # noqa: E402  (the benchmarks' one machine line)
+from bench_runs import machine, timed_command  # noqa: E402  (the benchmarks' one machine line)
 
 
 def one_run(grid: int, threads: int, workdir: Path) -> dict:
     """One ``ctem sandbox`` command in a fresh process; its wall time, peak memory and run.json."""
     out = workdir / f"mn{grid}_t{threads}"
     shutil.rmtree(out, ignore_errors=True)
-    env = {**os.environ, "NUMBA_NUM_THREADS": str(threads), "PYTHONPATH": str(ROOT)}
     cmd = [sys.executable, "-m", "ctem.cli", "sandbox", "mare-nostrum", "--grid", str(grid), "--seed", "1",
            "--out", str(out), "--no-progress"]
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    err = proc.stderr.read().decode(errors="replace")
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(err[-2000:])
+    wall, peak_mb = timed_command(cmd, {"NUMBA_NUM_THREADS": str(threads)})
     info = json.loads((out / "run.json").read_text())
     digest = hashlib.sha256((out / "dem.tif").read_bytes()).hexdigest()[:16]
     shutil.rmtree(out, ignore_errors=True)
     t = info["timings_s"]
-    return {"threads": threads, "wall_s": wall, "peak_mb": usage.ru_maxrss / 1024.0, "num_craters": info["num_craters"],
+    return {"threads": threads, "wall_s": wall, "peak_mb": peak_mb, "num_craters": info["num_craters"],
             "loop_s": t.get("form_tag", 0.0), "tally_s": t.get("tally", 0.0), "outputs_s": t.get("outputs", 0.0),
             "plots_s": t.get("plots", 0.0), "compile_s": t.get("compile", 0.0), "dem_sha256": digest}
 

@@ -62,6 +62,25 @@ CASE = textwrap.dedent("""
 """)
 
 
+def timed_command(cmd, env: dict | None = None) -> tuple[float, float]:
+    """Run `cmd` (an argument list) in a fresh process from the project root, with the project
+    on ``PYTHONPATH``: its wall time [s] and peak resident memory [MiB] (``os.wait4``). A
+    failure raises with the end of its stderr (kept in a file, so a long one cannot block)."""
+    import tempfile
+    import time
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
+    with tempfile.TemporaryFile() as err:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        if os.waitstatus_to_exitcode(status) != 0:
+            err.seek(0)
+            raise RuntimeError(err.read().decode(errors="replace")[-2000:])
+    return wall, usage.ru_maxrss / 1024.0
+
+
 def machine() -> str:
     """One line describing the machine."""
     cpu = platform.processor() or platform.machine()

@@ -18,14 +18,12 @@ import argparse
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_runs import ROOT, machine  # noqa: E402  (the benchmarks' one machine line)
+from bench_runs import machine, timed_command  # noqa: E402  (the benchmarks' one machine line)
 
 
 def one_run(grid: int, seed: int, out: Path) -> dict:
@@ -33,18 +31,11 @@ def one_run(grid: int, seed: int, out: Path) -> dict:
     shutil.rmtree(out, ignore_errors=True)
     cmd = [sys.executable, "-m", "ctem.cli", "validate", "sinus-medii", "--grid", str(grid), "--seed", str(seed),
            "--out", str(out), "--no-progress"]
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    err = proc.stderr.read().decode(errors="replace")
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(err[-2000:])
+    wall, peak_mb = timed_command(cmd)
     info = json.loads((out / "run.json").read_text())
     report = json.loads((out / "validation.json").read_text())
     t = info["timings_s"]
-    return {"grid": grid, "seed": seed, "wall_s": wall, "peak_mb": usage.ru_maxrss / 1024.0,
+    return {"grid": grid, "seed": seed, "wall_s": wall, "peak_mb": peak_mb,
             "num_impacts": info["num_impacts"], "num_craters": info["num_craters"],
             "num_untracked": info.get("num_untracked", 0), "num_tallies": info["num_tallies"],
             "loop_s": t.get("form_tag", 0.0), "tally_s": t.get("tally", 0.0), "total_s": t.get("total", 0.0),

@@ -237,6 +237,11 @@ def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SI
         )
 
     if num_impacts is None:
+        if side_m / 200.0 <= 1.0:  # the exposure is set by the impactors above 1 m: there must be some
+            smallest = int(np.floor(200.0 / float(pixel_size_m))) + 1
+            raise UserError(f"grid: must be at least {smallest} at {float(pixel_size_m):g} m/px for the Sinus Medii "
+                            f"exposure (impactors up to side/200 = {side_m / 200.0:.3g} m hold none above 1 m); "
+                            f"got {int(grid)} (or set the number of impacts)")
         cfg = config(0)
         sfd = PowerLawSFD(exponent=SINUS_MEDII_SLOPE, d_min_m=smallest_impactor_m(cfg, cfg.target.resolve()),
                           d_max_m=side_m / 200.0)

@@ -287,3 +287,17 @@ def test_bad_layer_and_cutoff_keys_are_refused_in_one_line(data, field):
         parse_config(data)
     msg = str(err.value)
     assert msg.startswith(field) and "\n" not in msg
+
+
+def test_sinus_medii_grid_too_small_for_its_exposure_is_a_one_line_error(capsys):
+    from ctem.cli import main
+    from ctem.errors import UserError
+
+    # the exposure is the impactors above 1 m per km^2; up to side/200 there are none below 56 px
+    with pytest.raises(UserError, match=r"^grid: must be at least 56 at 3.6 m/px .* got 55"):
+        sinus_medii_config(grid=55)
+    assert sinus_medii_config(grid=56).impactors.num_impacts > 0
+    assert sinus_medii_config(grid=20, num_impacts=100).impactors.num_impacts == 100
+    assert main(["validate", "sinus-medii", "--grid", "32", "--out", "unused", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--grid: must be at least 56" in err[0]
