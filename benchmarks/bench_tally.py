@@ -5,9 +5,9 @@ craters, and 10^5 craters tagged (N(>D) ~ D^-2 between 3 and 300 px, random cent
 cookie cutting). Measures: the memory held (and the process's peak RSS), the time per
 tagging call, and the time of one full tally (measure + p-score + removal).
 
-Part ``run``: the sinus-medii preset (remove mode, adaptive cadence from 5000 impacts with
-its floor of 100) on a ``--run-grid`` grid, cut to ``--run-impacts`` impacts, run twice on
-the same machine: with full tallies (every crater measured, ``simulate(full_tally=True)``)
+Part ``run``: the Sinus Medii test's run (``ctem validate sinus-medii``:
+:func:`ctem.sandbox.sinus_medii_config`, remove mode, 200 tallies at a fixed cadence) on a
+``--run-grid`` grid with ``--run-impacts`` impacts, run twice on the same machine: with full tallies (every crater measured, ``simulate(full_tally=True)``)
 and with incremental ones (the default). Prints each run's tally time and its share of
 the run's time, the ratio of the incremental to the full tally time, the craters measured
 per tally, and checks that the two runs give the same surface and truth table. Times are
@@ -19,7 +19,6 @@ Run: ``.venv/bin/python benchmarks/bench_tally.py [--part layers|run|all] [--gri
 """
 
 import argparse
-import dataclasses
 import os
 import resource
 import sys
@@ -89,19 +88,17 @@ def bench_run(args) -> None:
     """Part ``run`` (module docstring)."""
     import ctem.run.loop as run_loop
     from ctem.run import simulate
-    from ctem.sandbox import preset_configs
+    from ctem.sandbox import sinus_medii_config
 
-    cfg = preset_configs()["sinus-medii"]
-    cfg = cfg.replace(surface=dataclasses.replace(cfg.surface, grid_size=args.run_grid),
-                      impactors=dataclasses.replace(cfg.impactors, num_impacts=args.run_impacts))
+    cfg = sinus_medii_config(grid=args.run_grid, num_impacts=args.run_impacts)
     if args.clock == "cpu":
         run_loop.time = _CpuClock
     # Outside the timing: compile (or load from the numba cache) both paths, and build the
     # ejecta tables of these impacts (cached per process, ctem.ejecta.ejecta_table).
-    small = cfg.replace(surface=dataclasses.replace(cfg.surface, grid_size=128))
+    small = sinus_medii_config(grid=128, num_impacts=20_000)
     for full in (True, False):
         simulate(small, progress=False, full_tally=full)
-    print(f"run: sinus-medii preset, {args.run_grid}^2 px of {cfg.surface.pixel_size_m} m, "
+    print(f"run: the Sinus Medii test, {args.run_grid}^2 px of {cfg.surface.pixel_size_m} m, "
           f"{args.run_impacts} impacts, {args.clock} seconds", flush=True)
     results = {}
     for full in (True, False):
