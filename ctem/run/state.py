@@ -197,13 +197,12 @@ class RunState:
 def truth_table(state: RunState, res):
     """The truth.csv table (interfaces.md) of a state and its final tally."""
     n = state.num_craters
-    ids = np.arange(1, n + 1)
-    if np.array_equal(res.crater_id, ids):
-        ids = res.crater_id  # the same ids: one array, not two
+    index_and_ids = np.arange(n + 1)  # formed_index 0..n-1 and crater_id 1..n: views of one array
+    ids = index_and_ids[1:]
     t = {"crater_id": ids}
     for k in FORMED_COLUMNS:
         t[k] = state.craters[k][1:n + 1]  # views: the table shares the state's memory
-    t["formed_index"] = ids - 1
+    t["formed_index"] = index_and_ids[:-1]
     obs = res.observed_columns()
     # the tally reports every formed id in increasing order: usually exactly 1..n, and then
     # its columns are taken as they are (no copy of a 6-million-row table)

@@ -76,3 +76,19 @@ def test_a_damaged_parquet_truth_gives_one_line(tmp_path):
     assert "\n" not in str(err.value)
     with pytest.raises(UserError, match="no truth.csv or truth.parquet"):
         io.truth_file(tmp_path / "nothing")
+
+
+def test_truth_ids_and_formation_order_are_views_of_one_array():
+    # crater_id 1..n and formed_index 0..n-1 of a run's truth share one array (48 MB less on a
+    # 6-million-crater run); their values are what interfaces.md says
+    import numpy as np
+
+    from ctem.run import simulate
+    from ctem.sandbox import sandbox_config
+
+    r = simulate(sandbox_config("mare-nostrum", grid=64, seed=2), progress=False)
+    ids, order = r.truth["crater_id"].to_numpy(), r.truth["formed_index"].to_numpy()
+    assert ids.dtype == order.dtype == np.int64
+    np.testing.assert_array_equal(ids, np.arange(1, len(r.truth) + 1))
+    np.testing.assert_array_equal(order, ids - 1)
+    assert np.shares_memory(ids, order)
