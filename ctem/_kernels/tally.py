@@ -105,22 +105,21 @@ def measure_craters(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, el
                     start[cid + 1] += 1
     for cid in range(num_ids):
         start[cid + 1] += start[cid]
+    # int32 slots where every slot fits, else int64 (two calls: numba types a variable once)
     if n * n * num_layers <= np.iinfo(np.int32).max:
-        slot32 = np.empty(start[num_ids], dtype=np.int32)
-        _group_slots(tag_id, start, slot32)
-        _measure_all(slot32, start, n, num_layers, tag_is_rim, tag_baseline_m, tag_original_depth_m,
-                     elevation_m, bowl_fraction, min_pixels, sigma_ddof, measures, counts)
+        _measure_all(_group_slots(tag_id, start, np.empty(start[num_ids], dtype=np.int32)), start, n, num_layers,
+                     tag_is_rim, tag_baseline_m, tag_original_depth_m, elevation_m, bowl_fraction, min_pixels,
+                     sigma_ddof, measures, counts)
     else:
-        slot64 = np.empty(start[num_ids], dtype=np.int64)
-        _group_slots(tag_id, start, slot64)
-        _measure_all(slot64, start, n, num_layers, tag_is_rim, tag_baseline_m, tag_original_depth_m,
-                     elevation_m, bowl_fraction, min_pixels, sigma_ddof, measures, counts)
+        _measure_all(_group_slots(tag_id, start, np.empty(start[num_ids], dtype=np.int64)), start, n, num_layers,
+                     tag_is_rim, tag_baseline_m, tag_original_depth_m, elevation_m, bowl_fraction, min_pixels,
+                     sigma_ddof, measures, counts)
 
 
 @jit
 def _group_slots(tag_id, start, slot):
     """Fill `slot` with the slots of each crater in grid order, using `start` (the CSR
-    offsets) as the write positions and then restoring it (no copy of `start`)."""
+    offsets) as the write positions and then restoring it (no copy of `start`); returns `slot`."""
     n = tag_id.shape[0]
     num_layers = tag_id.shape[2]
     for row in range(n):
@@ -133,6 +132,7 @@ def _group_slots(tag_id, start, slot):
     for cid in range(start.shape[0] - 1, 0, -1):  # start[c] is now c's end, start[c + 1]'s old value
         start[cid] = start[cid - 1]
     start[0] = 0
+    return slot
 
 
 @jit

@@ -180,20 +180,14 @@ class _Run:
         if self.num_random == 0:
             return self.total
         end = min(self.num_explicit + self.cfg.run.batch_size, self.total)
-        chunk, (ok, _, tracked, _) = self.chunk_at(0, self.num_explicit, end)
+        _, (ok, _, tracked, _) = self.chunk_at(0, self.num_explicit, end)
         share = float(np.mean(ok if tracked is None else ok & tracked))
         return self.num_explicit + min(self.num_random, int(np.ceil(1.1 * share * self.num_random)) + 1024)
 
     def _grow_after_resume(self):
         """A checkpoint holds the crater ids formed so far: make room for the rest of the run
         (:meth:`expected_craters`, less those already formed)."""
-        room = self.state.num_craters + max(self.expected_craters() - self.state.num_craters, 1024)
-        for k, v in self.state.craters.items():
-            grown = np.zeros(max(room + 1, v.size))
-            grown[: v.size] = v
-            self.state.craters[k] = grown
-        self.state.layers.ensure_capacity(room)
-        self.state.tally_cache.ensure_capacity(room + 1)
+        self.state.make_room(self.state.num_craters + max(self.expected_craters() - self.state.num_craters, 1024))
 
     # -- the sequence
     def chunk_at(self, chunk_id: int, c0: int, c1: int):

@@ -72,20 +72,25 @@ class RunState:
         return cls(surface=surface, layers=layers, craters=craters,
                    cadence=cadence, next_tally=cadence, tally_cache=cache)
 
-    def add_craters(self, chunk: dict, sel: np.ndarray) -> np.ndarray:
-        """Give the selected impacts of `chunk` the next ids; return the ids."""
-        m = int(sel.sum())
-        ids = np.arange(self.num_craters + 1, self.num_craters + m + 1)
-        need = self.num_craters + m + 1
-        if need > self.craters["x_m"].size:  # resumed runs: checkpoints hold only the ids so far
-            size = max(need, 2 * self.craters["x_m"].size)
+    def make_room(self, max_crater_id: int) -> None:
+        """Grow the per-crater arrays (formed columns, tag layers' ones, tally cache) so that
+        ids up to `max_crater_id` fit: to that id or to twice the room, whichever is more."""
+        if max_crater_id + 1 > self.craters["x_m"].size:
+            size = max(max_crater_id + 1, 2 * self.craters["x_m"].size)
             for k, v in self.craters.items():
                 grown = np.zeros(size)
                 grown[: v.size] = v
                 self.craters[k] = grown
+        self.layers.ensure_capacity(max_crater_id)
+        self.tally_cache.ensure_capacity(max_crater_id + 1)
+
+    def add_craters(self, chunk: dict, sel: np.ndarray) -> np.ndarray:
+        """Give the selected impacts of `chunk` the next ids; return the ids."""
+        m = int(sel.sum())
+        ids = np.arange(self.num_craters + 1, self.num_craters + m + 1)
+        self.make_room(self.num_craters + m)
         for k in FORMED_COLUMNS:
             self.craters[k][ids] = chunk[k][sel]
-        self.layers.ensure_capacity(int(ids[-1]) if m else 0)
         if m:
             self.layers.crater_diameter_m[ids] = chunk["diameter_m"][sel]
         self.num_craters += m
