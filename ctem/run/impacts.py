@@ -377,6 +377,22 @@ class EjectaModel:
                                                    transient_to_gravity_ratio=ratio))
         return self.keys[key]
 
+    def _table_index(self, mu: float, code: np.ndarray, log_s, ratio) -> np.ndarray:
+        """Table index of each impact from its table `code` (-1: the gravity table; else from
+        its rounded ``log10 s`` and ``R_t/R_g``, `log_s` and `ratio`); tables not made yet are
+        made in the order of the impacts' first use."""
+        codes, first, inverse = np.unique(code, return_index=True, return_inverse=True)
+        order = np.argsort(first)
+        strength = codes[order] != -1
+        s_rounded = np.zeros(order.size)
+        if strength.any():
+            s_rounded[strength] = portable.exp10(log_s[first[order][strength]])
+        table_of = np.empty(codes.size, dtype=np.int64)
+        for k, u in enumerate(order):
+            key = (float(s_rounded[k]), float(ratio[first[u]])) if strength[k] else (0.0, 1.0)
+            table_of[u] = self._table((mu,) + key)
+        return table_of[inverse]
+
     def profiles(self) -> np.ndarray:
         return np.ascontiguousarray(np.stack([t.profile for t in self.tables])) if self.tables \
             else np.zeros((1, 3))
@@ -402,23 +418,23 @@ class EjectaModel:
                                                 impactor_density_kg_m3=self.cfg.target.impactor_density_kg_m3)
             cvps = scaling.c_vps(t, gravity_transient_radius_m=rg, transient_radius_m=rt, transition_strength_pa=yt)
             s_term = cvps**2 * t.strength_pa / (t.density_kg_m3 * t.gravity_m_s2 * rg)
-            log_s = np.round(portable.log10(np.maximum(s_term, 1e-30)) * 4.0) / 4.0
+            quarters = np.round(portable.log10(np.maximum(s_term, 1e-30)) * 4.0)  # log10 s in steps of 0.25
             ratio = np.clip(np.round(rt / rg * 20.0) / 20.0, 0.05, 1.0)
-            s_rounded = portable.exp10(log_s)
-            keys = [(0.0, 1.0) if ls < -3 else (float(sr), float(r)) for ls, sr, r in zip(log_s, s_rounded, ratio)]
+            # one integer per table: the quarter steps of log10 s and the 1/20 steps of R_t/R_g;
+            # a negligible strength term (log10 s < -3) takes the gravity table
+            code = np.where(quarters / 4.0 < -3, -1, quarters.astype(np.int64) * 64 + np.rint(ratio * 20.0).astype(np.int64))
+            index[:] = self._table_index(t.mu, code, quarters / 4.0, ratio)
         else:
-            keys = [(0.0, 1.0)] * m
-        uniq = {k: self._table((t.mu,) + k) for k in dict.fromkeys(keys)}
-        index[:] = [uniq[k] for k in keys]
+            index[:] = self._table_index(t.mu, np.full(m, -1, dtype=np.int64), None, None)
         cont = np.maximum(np.asarray(ejecta.continuous_radius_m(radius)), radius)
         trunc = self.cfg.ejecta.truncation_radii
         lmax = ejecta.MAX_REACH_FACTOR * cont if trunc is None else trunc * radius
         cont = np.minimum(cont, lmax)
         excavated = cavity_volume_m3(forms)
         frac = np.empty(m)
-        for k, ti in uniq.items():
-            w = index == ti
-            frac[w] = self.tables[ti].fraction_between(radius[w] / rt[w], lmax[w] / rt[w])
+        by_table = np.argsort(index, kind="stable")
+        for w in np.split(by_table, np.flatnonzero(np.diff(index[by_table])) + 1):
+            frac[w] = self.tables[index[w[0]]].fraction_between(radius[w] / rt[w], lmax[w] / rt[w])
         ok = frac > 0
         launched = ejecta.launched_volume_m3(excavated, frac)
         params["transient_radius_m"] = rt

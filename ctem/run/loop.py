@@ -301,6 +301,25 @@ class _Run:
                              blend_exponent=self.cfg.degradation.rim_blend_exponent)
         return forms, self.ejecta_model.arrays(chunk, sel, forms, target)
 
+    def _records_where(self, chunk: dict, sel: np.ndarray, flags: np.ndarray, layer: int, target):
+        """:meth:`_records` of the selected impacts, made only where `flags` (one per selected
+        impact, bits as :func:`ctem._kernels.loop.form_batch_layered`'s ``formable``) has the bit
+        of `layer`; the other rows are zero (no form, no ejecta)."""
+        need = ((flags >> layer) & 1).astype(bool)
+        if need.all():
+            return self._records(chunk, sel, target)
+        sub = np.zeros_like(sel)
+        sub[np.flatnonzero(sel)[need]] = True
+        part_forms, part_ejecta = self._records(chunk, sub, target)
+        forms = np.zeros(need.size, dtype=part_forms.dtype)
+        forms[need] = part_forms
+        full = []
+        for part in part_ejecta:
+            a = np.zeros((need.size,) + part.shape[1:], dtype=part.dtype)
+            a[need] = part
+            full.append(a)
+        return forms, tuple(full)
+
     def _scratch(self, *reaches):
         """Kernel scratch as large as the widest ejecta or collapse window of `reaches`
         (ejecta record arrays and diameters [m])."""
@@ -325,11 +344,14 @@ class _Run:
             reg = chunk["regolith"]
         reg_chunk = {**chunk, **reg}
         impacts[:, loop.IMPACT_DIAMETER_M] = reg["diameter_m"][sel]
-        forms, (ej_params, ej_index, rays) = self._records(reg_chunk, sel, self.regolith or self.target)
-        if one_layer:  # never read: the bedrock is never chosen
+        if one_layer:  # the bedrock's are never read: it is never chosen
+            forms, (ej_params, ej_index, rays) = self._records(reg_chunk, sel, self.regolith or self.target)
             alt_forms, alt_params, alt_index, alt_rays = forms, ej_params, ej_index, rays
-        else:
-            alt_forms, (alt_params, alt_index, alt_rays) = self._records(chunk, sel, None)
+        else:  # each layer's records where the impact is formable in it (the kernel reads no other)
+            forms, (ej_params, ej_index, rays) = self._records_where(reg_chunk, sel, flags, loop.LAYER_REGOLITH,
+                                                                     self.regolith)
+            alt_forms, (alt_params, alt_index, alt_rays) = self._records_where(chunk, sel, flags,
+                                                                               loop.LAYER_BEDROCK, None)
         scratch = self._scratch(ej_params, alt_params, reg["diameter_m"][sel], chunk["diameter_m"][sel])
         layer_out = np.zeros(m, dtype=np.int8)
         next_id = np.array([state.num_craters + 1], dtype=np.int64)

@@ -171,6 +171,79 @@ def test_untracked_craters_are_formed_but_get_no_row_and_leave_the_same_surface(
     assert "num_untracked" not in run_summary(random_run(layered=layered), full)
 
 
+def test_each_layers_records_are_made_only_where_the_impact_can_form_in_it(monkeypatch):
+    """The loop reads a layer's records only where the impact leaves a mark in that layer: making
+    them for every impact (as before) gives the same surface and truth, bit for bit."""
+    from ctem.run import loop as run_loop
+
+    cfg = random_run(num=6000, track=7.2)
+    made = []
+    lean = run_loop._Run._records_where
+
+    def counting(self, chunk, sel, flags, layer, target):
+        made.append((layer, int(((flags >> layer) & 1).sum()), int(sel.sum())))
+        return lean(self, chunk, sel, flags, layer, target)
+
+    monkeypatch.setattr(run_loop._Run, "_records_where", counting)
+    sparse = simulate(cfg)
+    monkeypatch.setattr(run_loop._Run, "_records_where",
+                        lambda self, chunk, sel, flags, layer, target: self._records(chunk, sel, target))
+    every = simulate(cfg)
+    np.testing.assert_array_equal(sparse.state.surface.elevation_m, every.state.surface.elevation_m)
+    np.testing.assert_array_equal(sparse.state.surface.ejecta_thickness_m, every.state.surface.ejecta_thickness_m)
+    assert sparse.truth.equals(every.truth) and len(sparse.truth) > 0
+    bedrock = [(need, m) for layer, need, m in made if layer == loop.LAYER_BEDROCK]
+    # most impacts of this population leave no mark in the bedrock: its records are the fewer
+    assert sum(need for need, _ in bedrock) < 0.5 * sum(m for _, m in bedrock)
+
+
+def test_ejecta_tables_follow_each_impacts_rounded_strength_term_in_order_of_first_use():
+    """EjectaModel.arrays groups the impacts by table in bulk; each impact gets the table of its
+    own key (log10 s to 0.25, R_t/R_g to 0.05, the gravity table below log10 s = -3), and the
+    tables are made in the order the impacts first need them."""
+    cfg = layered_config(n=64)
+    target = resolve_target(cfg)
+    rng = np.random.default_rng(11)
+    m = 3000
+    di = 0.03 * 10 ** (5 * rng.random(m))  # 3 cm to 3 km: strength to gravity regime
+    vel, ang = 8000 + 20000 * rng.random(m), 15 + 75 * rng.random(m)
+    sc = scaling.scale_impactors(di, vel, ang, target)
+    chunk = {"diameter_m": sc["final_diameter_m"], "transient_diameter_m": sc["transient_diameter_m"],
+             "gravity_transient_radius_m": sc["gravity_transient_radius_m"], "impactor_diameter_m": di,
+             "impact_velocity_m_s": vel, "impact_angle_deg": ang, "rays_u": rng.random((m, 8))}
+    forms = form_records(chunk["diameter_m"], transition_diameter_m=1e4, pixel_size_m=3.6, side_m=64 * 3.6)
+    model = EjectaModel(cfg, target)
+    _, index, _ = model.arrays(chunk, np.ones(m, dtype=bool), forms)
+    # the rule one impact at a time (the loop this replaced)
+    rt, rg = 0.5 * chunk["transient_diameter_m"], chunk["gravity_transient_radius_m"]
+    yt = scaling.transition_strength_pa(di, vel, ang, target)
+    s = scaling.c_vps(target, gravity_transient_radius_m=rg, transient_radius_m=rt, transition_strength_pa=yt) ** 2 \
+        * target.strength_pa / (target.density_kg_m3 * target.gravity_m_s2 * rg)
+    expected = []
+    for k in range(m):
+        log_s = round(float(np.log10(max(s[k], 1e-30))) * 4.0) / 4.0
+        ratio = min(max(round(rt[k] / rg[k] * 20.0) / 20.0, 0.05), 1.0)
+        expected.append((target.mu, "gravity") if log_s < -3 else (target.mu, log_s, ratio))
+
+    def readable(key):  # a table key as (mu, "gravity") or (mu, log10 s, R_t/R_g)
+        mu, s_key, r_key = key
+        if s_key == 0.0:
+            assert r_key == 1.0
+            return mu, "gravity"
+        assert s_key == pytest.approx(10.0 ** (round(float(np.log10(s_key)) * 4) / 4), rel=1e-14)
+        return mu, round(float(np.log10(s_key)) * 4) / 4, r_key
+
+    by_index = {v: k for k, v in model.keys.items()}
+    assert [readable(by_index[i]) for i in index] == expected
+    assert [readable(k) for k in model.keys] == list(dict.fromkeys(expected))
+    assert len(model.tables) > 5
+    # a strengthless layer: every impact takes the one gravity table
+    regolith = regolith_target(cfg.target, target.gravity_m_s2)
+    _, index, _ = model.arrays(chunk, np.ones(m, dtype=bool), forms, regolith)
+    assert {by_index.get(i, None) for i in index} == {None} and len(set(index.tolist())) == 1
+    assert {v: k for k, v in model.keys.items()}[int(index[0])] == (regolith.mu, 0.0, 1.0)
+
+
 def test_a_layered_run_resumes_bit_for_bit(tmp_path):
     cfg = random_run(num=3000, track=7.2)
     whole = simulate(cfg)
