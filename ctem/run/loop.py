@@ -47,12 +47,23 @@ marks the tiles each impact may change (``form_batch_marking``), the whole-grid 
 marks them all, and a tally measures again only the craters whose footprint meets a marked
 tile. ``simulate(..., full_tally=True)`` measures every crater at every tally instead
 (the same bits; for tests and benchmarks).
+
+Drawing ahead. Drawing and scaling a chunk (``draw_scale``, a quarter of a Sinus Medii
+run) is Python and numpy on one core, while the compiled loop releases the GIL and leaves
+the other cores partly idle between its waves. So when the run is in the main thread and
+numba may use several cores (:func:`ctem.run.parallel.num_threads`), the next random chunk
+is drawn in a background thread while the current one is formed (:meth:`_Run.draw_ahead`).
+A chunk depends only on its index and its bounds (its seed is ``[run.seed, 1, index]``), so
+the surface is the same bits whichever thread draws it; ``draw_scale`` then counts the time
+the loop waited for it.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +139,8 @@ class _Run:
         self.options = loop_options(cfg, cfg.surface.pixel_size_m)
         self.params = cfg.countability.params()
         self.full_tally = bool(full_tally)
+        self._ahead = None  # ((chunk_id, c0, c1), future) of the chunk drawn ahead (draw_ahead)
+        self._drawer = None  # its one-thread executor, made at the first draw ahead
         self.min_cadence = tally_mod.area_scaled_cadence(cfg.tally.min_cadence, cfg.surface.grid_size,
                                                          cfg.tally.cadence_grid_size)
         self.regolith = layers.regolith_target(cfg.target, self.target.gravity_m_s2)
@@ -191,9 +204,36 @@ class _Run:
 
     # -- the sequence
     def chunk_at(self, chunk_id: int, c0: int, c1: int):
-        """``(chunk, formable)`` of chunk `chunk_id` (-1: the explicit craters) at positions ``c0:c1``."""
+        """``(chunk, formable)`` of chunk `chunk_id` (-1: the explicit craters) at positions ``c0:c1``
+        (the one drawn ahead, if it is that chunk)."""
+        ahead, self._ahead = self._ahead, None
+        if ahead is not None and ahead[0] == (chunk_id, c0, c1):
+            return ahead[1].result()
+        return self._draw(chunk_id, c0, c1)
+
+    def _draw(self, chunk_id: int, c0: int, c1: int):
         chunk = self.explicit if chunk_id < 0 else self.sampler.chunk(chunk_id, c1 - c0)
         return chunk, self.formable(chunk, random=chunk_id >= 0)
+
+    def draw_ahead(self, position: int) -> None:
+        """Start drawing the random chunk that holds `position` in a background thread (module
+        docstring, "Drawing ahead"); nothing at the end of the run, in a worker thread or on one core."""
+        if position >= self.total or parallel.num_threads() <= 1 \
+                or threading.current_thread() is not threading.main_thread():
+            return
+        key = self.chunk_bounds(position)
+        if key[0] < 0:
+            return
+        if self._drawer is None:
+            self._drawer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ctem-draw")
+        self._ahead = (key, self._drawer.submit(self._draw, *key))
+
+    def close(self) -> None:
+        """Stop the drawing thread (after the chunk it is drawing, if any)."""
+        self._ahead = None
+        if self._drawer is not None:
+            self._drawer.shutdown(wait=True)
+            self._drawer = None
 
     def watch_stop(self, chunk: dict, ok: np.ndarray, c0: int, first: int, end: int) -> None:
         """Feed the stop rule (:class:`ctem.run.rules.StopRule`) the formable impacts at
@@ -499,23 +539,28 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
     state = run.state
     bar = _progress_bar(run, cfg.run.progress if progress is None else progress)
     stopped = False
-    while state.position < run.total and not stopped:
-        chunk_id, c0, c1 = run.chunk_bounds(state.position)
-        t0 = time.perf_counter()
-        chunk, prep = run.chunk_at(chunk_id, c0, c1)
-        run.watch_stop(chunk, prep[0], c0, state.position, c1)
-        c1 = min(c1, run.total)  # the stop rule may end the run inside this chunk
-        run.timings["draw_scale"] += time.perf_counter() - t0
-        while state.position < c1 and not stopped:
-            pos = state.position
-            end = run.next_stop(pos, c1, stop_after)
+    try:
+        while state.position < run.total and not stopped:
+            chunk_id, c0, c1 = run.chunk_bounds(state.position)
             t0 = time.perf_counter()
-            run.form_segment(chunk, prep, pos - c0, end - c0)
-            run.timings["form_tag"] += time.perf_counter() - t0
-            state.position = end
-            stopped = stop_after is not None and end >= stop_after and end < run.total
-            run.at_boundary(end, stopped, on_tally)
-            _update_bar(bar, run, end - pos)
+            chunk, prep = run.chunk_at(chunk_id, c0, c1)
+            run.watch_stop(chunk, prep[0], c0, state.position, c1)
+            c1 = min(c1, run.total)  # the stop rule may end the run inside this chunk
+            if stop_after is None or c1 < stop_after:
+                run.draw_ahead(c1)
+            run.timings["draw_scale"] += time.perf_counter() - t0
+            while state.position < c1 and not stopped:
+                pos = state.position
+                end = run.next_stop(pos, c1, stop_after)
+                t0 = time.perf_counter()
+                run.form_segment(chunk, prep, pos - c0, end - c0)
+                run.timings["form_tag"] += time.perf_counter() - t0
+                state.position = end
+                stopped = stop_after is not None and end >= stop_after and end < run.total
+                run.at_boundary(end, stopped, on_tally)
+                _update_bar(bar, run, end - pos)
+    finally:
+        run.close()
     if bar is not None:
         bar.close()
     res = run.tally(final=True) if state.position >= run.total else run.observe()

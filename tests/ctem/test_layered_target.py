@@ -197,6 +197,40 @@ def test_each_layers_records_are_made_only_where_the_impact_can_form_in_it(monke
     assert sum(need for need, _ in bedrock) < 0.5 * sum(m for _, m in bedrock)
 
 
+def test_chunks_drawn_ahead_in_a_thread_give_the_same_run(monkeypatch, tmp_path):
+    """With several cores the next chunk is drawn in a background thread while the loop forms
+    the current one (ctem.run.loop, "Drawing ahead"): the same surface and truth as drawing
+    every chunk in turn, also when the run stops part-way and resumes."""
+    import threading
+
+    from ctem.run import loop as run_loop
+    from ctem.run import parallel
+
+    cfg = random_run(num=6000, track=7.2)  # 4 chunks of 1500
+    drawn_by = []
+    draw = run_loop._Run._draw
+
+    def spying(self, chunk_id, c0, c1):
+        drawn_by.append((chunk_id, threading.current_thread() is threading.main_thread()))
+        return draw(self, chunk_id, c0, c1)
+
+    monkeypatch.setattr(run_loop._Run, "_draw", spying)
+    monkeypatch.setattr(parallel, "num_threads", lambda: 1)
+    in_turn = simulate(cfg)
+    assert all(main for _, main in drawn_by)
+    drawn_by.clear()
+    monkeypatch.setattr(parallel, "num_threads", lambda: 2)
+    ahead = simulate(cfg)
+    np.testing.assert_array_equal(in_turn.state.surface.elevation_m, ahead.state.surface.elevation_m)
+    assert in_turn.truth.equals(ahead.truth)
+    # the first chunk in the main thread (also once before, to size the crater arrays), the others ahead
+    assert [j for j, main in drawn_by if not main] == [1, 2, 3]
+    simulate(cfg, out_dir=tmp_path, stop_after=2500)  # stops inside chunk 1, which is not drawn ahead
+    again = simulate(cfg, out_dir=tmp_path, resume=True)
+    np.testing.assert_array_equal(in_turn.state.surface.elevation_m, again.state.surface.elevation_m)
+    assert in_turn.truth.equals(again.truth)
+
+
 def test_ejecta_tables_follow_each_impacts_rounded_strength_term_in_order_of_first_use():
     """EjectaModel.arrays groups the impacts by table in bulk; each impact gets the table of its
     own key (log10 s to 0.25, R_t/R_g to 0.05, the gravity table below log10 s = -3), and the
