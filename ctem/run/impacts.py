@@ -419,13 +419,14 @@ class EjectaModel:
             cvps = scaling.c_vps(t, gravity_transient_radius_m=rg, transient_radius_m=rt, transition_strength_pa=yt)
             s_term = cvps**2 * t.strength_pa / (t.density_kg_m3 * t.gravity_m_s2 * rg)
             quarters = np.round(portable.log10(np.maximum(s_term, 1e-30)) * 4.0)  # log10 s in steps of 0.25
+            log_s = quarters / 4.0
             ratio = np.clip(np.round(rt / rg * 20.0) / 20.0, 0.05, 1.0)
             # one integer per table: the quarter steps of log10 s and the 1/20 steps of R_t/R_g;
             # a negligible strength term (log10 s < -3) takes the gravity table
-            code = np.where(quarters / 4.0 < -3, -1, quarters.astype(np.int64) * 64 + np.rint(ratio * 20.0).astype(np.int64))
-            index[:] = self._table_index(t.mu, code, quarters / 4.0, ratio)
+            code = np.where(log_s < -3, -1, quarters.astype(np.int64) * 64 + np.rint(ratio * 20.0).astype(np.int64))
         else:
-            index[:] = self._table_index(t.mu, np.full(m, -1, dtype=np.int64), None, None)
+            code, log_s, ratio = np.full(m, -1, dtype=np.int64), None, None
+        index[:] = self._table_index(t.mu, code, log_s, ratio)
         cont = np.maximum(np.asarray(ejecta.continuous_radius_m(radius)), radius)
         trunc = self.cfg.ejecta.truncation_radii
         lmax = ejecta.MAX_REACH_FACTOR * cont if trunc is None else trunc * radius

@@ -61,9 +61,8 @@ the loop waited for it.
 from __future__ import annotations
 
 import dataclasses
-import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -192,8 +191,11 @@ class _Run:
         512^2 Sinus Medii run, of which 0.6 % are tracked.)"""
         if self.num_random == 0:
             return self.total
-        end = min(self.num_explicit + self.cfg.run.batch_size, self.total)
-        _, (ok, _, tracked, _) = self.chunk_at(0, self.num_explicit, end)
+        key = (0, self.num_explicit, min(self.num_explicit + self.cfg.run.batch_size, self.total))
+        drawn = Future()
+        drawn.set_result(self.chunk_at(*key))
+        self._ahead = (key, drawn)  # the loop's first random chunk: not drawn again
+        _, (ok, _, tracked, _) = drawn.result()
         share = float(np.mean(ok if tracked is None else ok & tracked))
         return self.num_explicit + min(self.num_random, int(np.ceil(1.1 * share * self.num_random)) + 1024)
 
@@ -218,8 +220,7 @@ class _Run:
     def draw_ahead(self, position: int) -> None:
         """Start drawing the random chunk that holds `position` in a background thread (module
         docstring, "Drawing ahead"); nothing at the end of the run, in a worker thread or on one core."""
-        if position >= self.total or parallel.num_threads() <= 1 \
-                or threading.current_thread() is not threading.main_thread():
+        if position >= self.total or parallel.num_threads() <= 1:  # 1 in any thread but the main one
             return
         key = self.chunk_bounds(position)
         if key[0] < 0:
@@ -351,14 +352,13 @@ class _Run:
         sub = np.zeros_like(sel)
         sub[np.flatnonzero(sel)[need]] = True
         part_forms, part_ejecta = self._records(chunk, sub, target)
-        forms = np.zeros(need.size, dtype=part_forms.dtype)
-        forms[need] = part_forms
-        full = []
-        for part in part_ejecta:
-            a = np.zeros((need.size,) + part.shape[1:], dtype=part.dtype)
-            a[need] = part
-            full.append(a)
-        return forms, tuple(full)
+
+        def widen(part):  # the rows of `sub` back in their places among the selected impacts
+            out = np.zeros((need.size,) + part.shape[1:], dtype=part.dtype)
+            out[need] = part
+            return out
+
+        return widen(part_forms), tuple(widen(p) for p in part_ejecta)
 
     def _scratch(self, *reaches):
         """Kernel scratch as large as the widest ejecta or collapse window of `reaches`

@@ -223,7 +223,7 @@ def test_chunks_drawn_ahead_in_a_thread_give_the_same_run(monkeypatch, tmp_path)
     ahead = simulate(cfg)
     np.testing.assert_array_equal(in_turn.state.surface.elevation_m, ahead.state.surface.elevation_m)
     assert in_turn.truth.equals(ahead.truth)
-    # the first chunk in the main thread (also once before, to size the crater arrays), the others ahead
+    # the first chunk in the main thread (once, also to size the crater arrays), the others ahead
     assert [j for j, main in drawn_by if not main] == [1, 2, 3]
     simulate(cfg, out_dir=tmp_path, stop_after=2500)  # stops inside chunk 1, which is not drawn ahead
     again = simulate(cfg, out_dir=tmp_path, resume=True)
