@@ -266,25 +266,32 @@ def no_layers(rays):
             np.zeros(1, dtype=np.int64))
 
 
-def schedule(impacts, forms, ej_params, options, pixel_size_m, n, *, alt=None, tracked=None, formable=None,
-             thread_window_px=256):
-    """``(order, wave_start, big, rank)`` of a batch for :func:`form_waves`.
-
-    The reach of each impact is :func:`impact_reach_m`; on a layered target `alt` gives
-    the bedrock's ``(diameter_m, forms, ej_params)`` and the reach is the larger of the
-    two. `tracked` (m,) bool and `formable` (m,) uint8 (bits as
-    :func:`ctem._kernels.loop.form_batch_layered`) give the id ranks and barriers of a
-    layered batch. Impacts whose window is wider than `thread_window_px` pixels are `big`.
-    """
-    m = impacts.shape[0]
-    reach = np.zeros(m)
+def union_reach_m(impacts, forms, ej_params, options, pixel_size_m, alt=None):
+    """:func:`impact_reach_m` of every impact of a batch [m]; on a layered target `alt` gives
+    the bedrock's ``(diameter_m, forms, ej_params)`` and the reach is the larger of the two."""
+    reach = np.zeros(impacts.shape[0])
     batch_reach_m(impacts, forms, ej_params, options, pixel_size_m, reach)
-    rank = np.full(m, -1, dtype=np.int64)
-    barrier = np.zeros(m, dtype=np.uint8)
     if alt is not None:
         alt_impacts = impacts.copy()
         alt_impacts[:, IMPACT_DIAMETER_M] = alt[0]
         batch_reach_m(alt_impacts, alt[1], alt[2], options, pixel_size_m, reach)
+    return reach
+
+
+def schedule(impacts, forms, ej_params, options, pixel_size_m, n, *, alt=None, tracked=None, formable=None,
+             thread_window_px=256, reach=None):
+    """``(order, wave_start, big, rank)`` of a batch for :func:`form_waves`.
+
+    The reach of each impact is :func:`union_reach_m` (given as `reach` [m], or computed
+    from `alt` as there). `tracked` (m,) bool and `formable` (m,) uint8 (bits as
+    :func:`ctem._kernels.loop.form_batch_layered`) give the id ranks and barriers of a
+    layered batch. Impacts whose window is wider than `thread_window_px` pixels are `big`.
+    """
+    m = impacts.shape[0]
+    if reach is None:
+        reach = union_reach_m(impacts, forms, ej_params, options, pixel_size_m, alt)
+    rank = np.full(m, -1, dtype=np.int64)
+    barrier = np.zeros(m, dtype=np.uint8)
     if tracked is not None:
         both = (formable & 3) == 3
         barrier[tracked & ~both] = 1

@@ -22,6 +22,8 @@ side) are skipped too, as v1.1 ``maxcrat``.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pandas as pd
 
@@ -367,15 +369,18 @@ class EjectaModel:
         self.cfg, self.target = cfg, target
         self.keys: dict = {}
         self.tables: list = []
+        self._lock = threading.Lock()  # the run's drawing thread and its main thread both make tables
 
     def _table(self, key):
-
-        if key not in self.keys:
-            mu, s_term, ratio = key
-            self.keys[key] = len(self.tables)
-            self.tables.append(ejecta.ejecta_table(mu, strength_term=s_term,
-                                                   transient_to_gravity_ratio=ratio))
-        return self.keys[key]
+        """Index of the table of `key` ``(mu, s, R_t/R_g)``, made and appended if new. A table's
+        index depends on the order the tables were first needed, its values on its key only."""
+        with self._lock:
+            if key not in self.keys:
+                mu, s_term, ratio = key
+                self.tables.append(ejecta.ejecta_table(mu, strength_term=s_term,
+                                                       transient_to_gravity_ratio=ratio))
+                self.keys[key] = len(self.tables) - 1
+            return self.keys[key]
 
     def _table_index(self, mu: float, code: np.ndarray, log_s, ratio) -> np.ndarray:
         """Table index of each impact from its table `code` (-1: the gravity table; else from

@@ -48,14 +48,18 @@ marks them all, and a tally measures again only the craters whose footprint meet
 tile. ``simulate(..., full_tally=True)`` measures every crater at every tally instead
 (the same bits; for tests and benchmarks).
 
-Drawing ahead. Drawing and scaling a chunk (``draw_scale``, a quarter of a Sinus Medii
-run) is Python and numpy on one core, while the compiled loop releases the GIL and leaves
-the other cores partly idle between its waves. So when the run is in the main thread and
-numba may use several cores (:func:`ctem.run.parallel.num_threads`), the next random chunk
-is drawn in a background thread while the current one is formed (:meth:`_Run.draw_ahead`).
-A chunk depends only on its index and its bounds (its seed is ``[run.seed, 1, index]``), so
-the surface is the same bits whichever thread draws it; ``draw_scale`` then counts the time
-the loop waited for it.
+Drawing ahead. Drawing and scaling a chunk and making its records for the compiled loop
+(:meth:`_Run.chunk_records`: crater forms, ejecta parameters, ray reaches) is Python and
+numpy, and on a Sinus Medii run it takes about twice the time the loop takes to form the
+chunk. So when the run is in the main thread and numba may use several cores
+(:func:`ctem.run.parallel.num_threads`), the next :data:`DRAW_AHEAD_CHUNKS` random chunks
+are drawn, each with its records, in background threads while the loop (which releases the
+GIL) forms the current one (:meth:`_Run.draw_ahead`). A chunk depends only on its index and
+its bounds (its seed is ``[run.seed, 1, index]``) and each record only on its impact, so the
+surface is the same bits whichever thread draws it; ``draw_scale`` then counts the time the
+loop waited for it. The ejecta tables the records point to are made by whichever thread
+needs one first (their order in the table list may differ, their values depend on their
+key alone).
 """
 
 from __future__ import annotations
@@ -92,6 +96,13 @@ class LoopResult:
     rules: dict = dataclasses.field(default_factory=dict)
     """run.json entries of the run's rules (:meth:`_Run.rules_summary`): the craters kept from
     forming by ``impactors.max_crater_diameter_m``, the craters and position of the stop rule."""
+
+
+#: Chunks drawn ahead at once, each in a thread of its own (at most the loop's threads):
+#: drawing, scaling and making the records of a Sinus Medii chunk on one core takes about
+#: twice as long as forming it (1000^2, 2-core AMD EPYC, 2026-12-21), so two drawing
+#: threads and the loop share the two cores.
+DRAW_AHEAD_CHUNKS = 2
 
 
 def loop_options(cfg: SimulationConfig, pixel_size_m: float) -> loop.LoopOptions:
@@ -138,8 +149,8 @@ class _Run:
         self.options = loop_options(cfg, cfg.surface.pixel_size_m)
         self.params = cfg.countability.params()
         self.full_tally = bool(full_tally)
-        self._ahead = None  # ((chunk_id, c0, c1), future) of the chunk drawn ahead (draw_ahead)
-        self._drawer = None  # its one-thread executor, made at the first draw ahead
+        self._ahead = {}  # (chunk_id, c0, c1) -> future of the chunks drawn ahead (draw_ahead)
+        self._drawer = None  # their executor, made at the first draw ahead
         self.min_cadence = tally_mod.area_scaled_cadence(cfg.tally.min_cadence, cfg.surface.grid_size,
                                                          cfg.tally.cadence_grid_size)
         self.regolith = layers.regolith_target(cfg.target, self.target.gravity_m_s2)
@@ -194,8 +205,8 @@ class _Run:
         key = (0, self.num_explicit, min(self.num_explicit + self.cfg.run.batch_size, self.total))
         drawn = Future()
         drawn.set_result(self.chunk_at(*key))
-        self._ahead = (key, drawn)  # the loop's first random chunk: not drawn again
-        _, (ok, _, tracked, _) = drawn.result()
+        self._ahead[key] = drawn  # the loop's first random chunk: not drawn again
+        _, (ok, _, tracked, _), _ = drawn.result()
         share = float(np.mean(ok if tracked is None else ok & tracked))
         return self.num_explicit + min(self.num_random, int(np.ceil(1.1 * share * self.num_random)) + 1024)
 
@@ -206,32 +217,65 @@ class _Run:
 
     # -- the sequence
     def chunk_at(self, chunk_id: int, c0: int, c1: int):
-        """``(chunk, formable)`` of chunk `chunk_id` (-1: the explicit craters) at positions ``c0:c1``
-        (the one drawn ahead, if it is that chunk)."""
-        ahead, self._ahead = self._ahead, None
-        if ahead is not None and ahead[0] == (chunk_id, c0, c1):
-            return ahead[1].result()
+        """``(chunk, formable, records)`` of chunk `chunk_id` (-1: the explicit craters) at positions
+        ``c0:c1`` (the one drawn ahead, if it is that chunk); `records` is :meth:`chunk_records`
+        where the chunk was drawn ahead, else None (made when the chunk is formed)."""
+        future = self._ahead.pop((chunk_id, c0, c1), None)
+        for key in [k for k in self._ahead if k[0] <= chunk_id]:  # drawn with other bounds (the end moved)
+            del self._ahead[key]
+        if future is not None:
+            return future.result()
         return self._draw(chunk_id, c0, c1)
 
-    def _draw(self, chunk_id: int, c0: int, c1: int):
+    def _draw(self, chunk_id: int, c0: int, c1: int, records: bool = False):
+        """Draw chunk `chunk_id` and find its formable impacts, with its records if `records`."""
         chunk = self.explicit if chunk_id < 0 else self.sampler.chunk(chunk_id, c1 - c0)
-        return chunk, self.formable(chunk, random=chunk_id >= 0)
+        prep = self.formable(chunk, random=chunk_id >= 0)
+        return chunk, prep, (self.chunk_records(chunk, prep) if records else None)
 
-    def draw_ahead(self, position: int) -> None:
-        """Start drawing the random chunk that holds `position` in a background thread (module
-        docstring, "Drawing ahead"); nothing at the end of the run, in a worker thread or on one core."""
-        if position >= self.total or parallel.num_threads() <= 1:  # 1 in any thread but the main one
+    def chunk_records(self, chunk: dict, prep: tuple):
+        """The compiled loop's records of every formable impact of `chunk` (`prep`: :meth:`formable`),
+        one row per impact where ``ok``, in position order: ``(forms, ejecta)`` of the target
+        or, on a layered target or with untracked craters, ``((forms, ejecta), (alt_forms,
+        alt_ejecta))`` of the regolith and the bedrock (each layer's rows only where the impact
+        can form in it, zero elsewhere: :meth:`_records_where`), the same arrays twice on one
+        layer. Every record depends on its own impact only, so the rows of a segment are a
+        slice of these (:meth:`form_segment`), the values those of records made for the
+        segment; a chunk drawn ahead has them made in the drawing thread."""
+        ok, flags, tracked_all, _ = prep
+        if self.regolith is None and tracked_all is None:
+            return self._records(chunk, ok, None)
+        if self.regolith is None:  # one layer: the "regolith" is the target itself, the bedrock never chosen
+            own = self._records(chunk, ok, self.target)
+            return own, own
+        reg_chunk = {**chunk, **chunk["regolith"]}
+        flags_ok = flags[ok]
+        return (self._records_where(reg_chunk, ok, flags_ok, loop.LAYER_REGOLITH, self.regolith),
+                self._records_where(chunk, ok, flags_ok, loop.LAYER_BEDROCK, None))
+
+    def draw_ahead(self, position: int, end: int) -> None:
+        """Start drawing the random chunks from the one that holds `position` (at most
+        :data:`DRAW_AHEAD_CHUNKS`, none at or after `end`) in background threads (module
+        docstring, "Drawing ahead"); nothing in a worker thread or on one core."""
+        threads = parallel.num_threads()  # 1 in any thread but the main one
+        if threads <= 1:
             return
-        key = self.chunk_bounds(position)
-        if key[0] < 0:
-            return
+        workers = min(threads, DRAW_AHEAD_CHUNKS)
         if self._drawer is None:
-            self._drawer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ctem-draw")
-        self._ahead = (key, self._drawer.submit(self._draw, *key))
+            self._drawer = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="ctem-draw")
+        for _ in range(workers):
+            if position >= min(end, self.total):
+                return
+            key = self.chunk_bounds(position)
+            if key[0] < 0:
+                return
+            if key not in self._ahead:
+                self._ahead[key] = self._drawer.submit(self._draw, *key, records=True)
+            position = key[2]
 
     def close(self) -> None:
-        """Stop the drawing thread (after the chunk it is drawing, if any)."""
-        self._ahead = None
+        """Stop the drawing threads (after the chunks they are drawing, if any)."""
+        self._ahead = {}
         if self._drawer is not None:
             self._drawer.shutdown(wait=True)
             self._drawer = None
@@ -250,7 +294,7 @@ class _Run:
         pos = 0
         while pos < position:
             j, c0, c1 = self.chunk_bounds(pos)
-            chunk, prep = self.chunk_at(j, c0, c1)
+            chunk, prep, _ = self.chunk_at(j, c0, c1)
             self.watch_stop(chunk, prep[0], c0, c0, min(c1, position))
             pos = c1
 
@@ -288,12 +332,13 @@ class _Run:
             self.state.kappa_sum_m2 += float(np.sum(deg.subresolution_factor
                                                     * (0.5 * diameter_m) ** deg.subresolution_slope))
 
-    def form_segment(self, chunk: dict, prep: tuple, a: int, b: int) -> None:
+    def form_segment(self, chunk: dict, prep: tuple, records, a: int, b: int) -> None:
         """Form the resolvable impacts ``a:b`` of `chunk` (positions within the chunk; `prep`
-        is :meth:`formable` of the chunk); count the others as skipped (and add their
-        diffusivity with ``"diffuse"``)."""
+        is :meth:`formable` of the chunk, `records` its :meth:`chunk_records`); count the
+        others as skipped (and add their diffusivity with ``"diffuse"``)."""
         cfg, state, px = self.cfg, self.state, self.cfg.surface.pixel_size_m
         ok, flags, tracked_all, over = prep
+        rows = slice(int(np.count_nonzero(ok[:a])), int(np.count_nonzero(ok[:b])))  # of `records`
         sel = np.zeros(chunk["x_m"].size, dtype=bool)
         sel[a:b] = ok[a:b]
         skipped = np.zeros_like(sel)
@@ -318,7 +363,8 @@ class _Run:
         if self.regolith is not None or tracked_all is not None:
             if m:
                 impacts[tracked[sel], loop.IMPACT_ID] = 1.0  # to be tracked if formed: the loop gives the ids
-                self._form_layered(chunk, sel, None if flags is None else flags[sel], impacts)
+                self._form_layered(chunk, sel, None if flags is None else flags[sel], impacts,
+                                   tuple(_rows(part, rows) for part in records))
             return
         ids = state.add_craters(chunk, tracked)
         if not m:
@@ -326,7 +372,7 @@ class _Run:
         state.num_untracked += m - ids.size
         impacts[tracked[sel], loop.IMPACT_ID] = ids
         impacts[:, loop.IMPACT_DIAMETER_M] = chunk["diameter_m"][sel]
-        forms, (ej_params, ej_index, rays) = self._records(chunk, sel, None)
+        forms, (ej_params, ej_index, rays) = _rows(records, rows)
         lay, cache = state.layers, state.tally_cache
         parallel.form_batch(state.surface.elevation_m, state.surface.ejecta_thickness_m,
                            (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
@@ -368,11 +414,13 @@ class _Run:
         size = int(min(n, 2 * np.ceil(reach / px) + 6))
         return np.zeros((size, size)), np.zeros((size, size)), np.zeros((3, size, size))
 
-    def _form_layered(self, chunk: dict, sel: np.ndarray, flags, impacts: np.ndarray) -> None:
+    def _form_layered(self, chunk: dict, sel: np.ndarray, flags, impacts: np.ndarray, records) -> None:
         """The selected impacts of `chunk` through :func:`ctem._kernels.loop.form_batch_layered`
-        (module docstring); `impacts` has its id column 1 where an impact is to be tracked. A
-        one-layer target (untracked craters only, `flags` None) is given as a "regolith" that is
-        the target itself, with the bedrock never chosen (excavation depth -1 m)."""
+        (module docstring); `impacts` has its id column 1 where an impact is to be tracked;
+        `records` are the regolith's and the bedrock's records of the selected impacts
+        (:meth:`chunk_records`). A one-layer target (untracked craters only, `flags` None) is
+        given as a "regolith" that is the target itself, with the bedrock never chosen
+        (excavation depth -1 m)."""
         state, px = self.state, self.cfg.surface.pixel_size_m
         m = impacts.shape[0]
         state.layers.ensure_capacity(state.num_craters + m)
@@ -382,16 +430,8 @@ class _Run:
             flags = np.full(m, 1 << loop.LAYER_REGOLITH, dtype=np.uint8)
         else:
             reg = chunk["regolith"]
-        reg_chunk = {**chunk, **reg}
         impacts[:, loop.IMPACT_DIAMETER_M] = reg["diameter_m"][sel]
-        if one_layer:  # the bedrock's are never read: it is never chosen
-            forms, (ej_params, ej_index, rays) = self._records(reg_chunk, sel, self.regolith or self.target)
-            alt_forms, alt_params, alt_index, alt_rays = forms, ej_params, ej_index, rays
-        else:  # each layer's records where the impact is formable in it (the kernel reads no other)
-            forms, (ej_params, ej_index, rays) = self._records_where(reg_chunk, sel, flags, loop.LAYER_REGOLITH,
-                                                                     self.regolith)
-            alt_forms, (alt_params, alt_index, alt_rays) = self._records_where(chunk, sel, flags,
-                                                                               loop.LAYER_BEDROCK, None)
+        (forms, (ej_params, ej_index, rays)), (alt_forms, (alt_params, alt_index, alt_rays)) = records
         scratch = self._scratch(ej_params, alt_params, reg["diameter_m"][sel], chunk["diameter_m"][sel])
         layer_out = np.zeros(m, dtype=np.int8)
         next_id = np.array([state.num_craters + 1], dtype=np.int64)
@@ -488,6 +528,13 @@ class _Run:
             self.write_checkpoint()
 
 
+def _rows(records, rows: slice):
+    """The rows `rows` of ``(forms, (params, table_index, ray_reach_m))`` (views: the loop writes
+    into them)."""
+    forms, ejecta = records
+    return forms[rows], tuple(part[rows] for part in ejecta)
+
+
 def _progress_bar(run: _Run, show: bool):
     if not show:
         return None
@@ -543,17 +590,20 @@ def simulate(cfg: SimulationConfig, *, out_dir=None, resume: bool = False, stop_
         while state.position < run.total and not stopped:
             chunk_id, c0, c1 = run.chunk_bounds(state.position)
             t0 = time.perf_counter()
-            chunk, prep = run.chunk_at(chunk_id, c0, c1)
+            chunk, prep, records = run.chunk_at(chunk_id, c0, c1)
             run.watch_stop(chunk, prep[0], c0, state.position, c1)
             c1 = min(c1, run.total)  # the stop rule may end the run inside this chunk
-            if stop_after is None or c1 < stop_after:
-                run.draw_ahead(c1)
+            run.draw_ahead(c1, run.total if stop_after is None else stop_after)
             run.timings["draw_scale"] += time.perf_counter() - t0
+            if records is None:  # not drawn ahead: made here, as part of forming the chunk
+                t0 = time.perf_counter()
+                records = run.chunk_records(chunk, prep)
+                run.timings["form_tag"] += time.perf_counter() - t0
             while state.position < c1 and not stopped:
                 pos = state.position
                 end = run.next_stop(pos, c1, stop_after)
                 t0 = time.perf_counter()
-                run.form_segment(chunk, prep, pos - c0, end - c0)
+                run.form_segment(chunk, prep, records, pos - c0, end - c0)
                 run.timings["form_tag"] += time.perf_counter() - t0
                 state.position = end
                 stopped = stop_after is not None and end >= stop_after and end < run.total

@@ -210,9 +210,9 @@ def test_chunks_drawn_ahead_in_a_thread_give_the_same_run(monkeypatch, tmp_path)
     drawn_by = []
     draw = run_loop._Run._draw
 
-    def spying(self, chunk_id, c0, c1):
+    def spying(self, chunk_id, c0, c1, **kwargs):
         drawn_by.append((chunk_id, threading.current_thread() is threading.main_thread()))
-        return draw(self, chunk_id, c0, c1)
+        return draw(self, chunk_id, c0, c1, **kwargs)
 
     monkeypatch.setattr(run_loop._Run, "_draw", spying)
     monkeypatch.setattr(parallel, "num_threads", lambda: 1)
@@ -224,7 +224,7 @@ def test_chunks_drawn_ahead_in_a_thread_give_the_same_run(monkeypatch, tmp_path)
     np.testing.assert_array_equal(in_turn.state.surface.elevation_m, ahead.state.surface.elevation_m)
     assert in_turn.truth.equals(ahead.truth)
     # the first chunk in the main thread (once, also to size the crater arrays), the others ahead
-    assert [j for j, main in drawn_by if not main] == [1, 2, 3]
+    assert sorted(j for j, main in drawn_by if not main) == [1, 2, 3]
     simulate(cfg, out_dir=tmp_path, stop_after=2500)  # stops inside chunk 1, which is not drawn ahead
     again = simulate(cfg, out_dir=tmp_path, resume=True)
     np.testing.assert_array_equal(in_turn.state.surface.elevation_m, again.state.surface.elevation_m)

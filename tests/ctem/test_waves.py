@@ -105,7 +105,50 @@ def _same(a, b):
             np.testing.assert_array_equal(x, y)
 
 
-def test_two_threads_give_the_one_thread_bits_on_one_layer():
+@pytest.fixture
+def waves_always(monkeypatch):
+    """Every batch through the wave schedule, however small its windows and waves (the rules
+    that send a batch to the one-core loop set apart); yields the calls of ``waves.form_waves``."""
+    calls = []
+    real = waves.form_waves
+
+    def spying(*args):
+        calls.append(args[5].shape[0])
+        return real(*args)
+
+    monkeypatch.setattr(parallel, "MIN_MEAN_WINDOW_PX2", 0.0)
+    monkeypatch.setattr(parallel, "MIN_MEAN_WAVE", 0)
+    monkeypatch.setattr(waves, "form_waves", spying)
+    yield calls
+
+
+def test_small_windows_go_through_the_sequential_kernel(monkeypatch):
+    """A batch of impacts whose windows are small on average (below MIN_MEAN_WINDOW_PX2) is
+    formed by the one-core loop on any thread count; a batch of larger ones by the waves. The
+    same bits either way."""
+    calls = []
+    real = waves.form_waves
+    monkeypatch.setattr(waves, "form_waves", lambda *args: calls.append(args[5].shape[0]) or real(*args))
+    monkeypatch.setattr(parallel, "MIN_MEAN_WAVE", 0)  # the rule on the waves' sizes apart
+    rng = np.random.default_rng(5)
+    n, px = 96, 1.0
+    small = _batch(600, n, px, rng)
+    small[:, loop.IMPACT_DIAMETER_M] = rng.uniform(1.2, 2.0, 600) * px  # no ejecta: windows of about 7 px a side
+    forms, options = _forms_and_options(small, n, px)
+    reach = waves.union_reach_m(small, forms, np.zeros(600, dtype=EJECTA_DTYPE), options, px)
+    assert np.mean((2 * reach / px + 3) ** 2) < parallel.MIN_MEAN_WINDOW_PX2
+    state = _state(n, 600, rng)
+    two = _run(2, n, px, small, forms, options, *state)
+    assert calls == []
+    _same(two, _run(1, n, px, small, forms, options, *state))
+    large = small.copy()
+    large[:, loop.IMPACT_DIAMETER_M] *= 4.0
+    forms, options = _forms_and_options(large, n, px)
+    _run(2, n, px, large, forms, options, *state)
+    assert calls == [600]
+
+
+def test_two_threads_give_the_one_thread_bits_on_one_layer(waves_always):
     rng = np.random.default_rng(7)
     n, px = 96, 1.0
     impacts = _batch(600, n, px, rng, big_every=97)
@@ -117,9 +160,10 @@ def test_two_threads_give_the_one_thread_bits_on_one_layer():
     two = _run(2, n, px, impacts, forms, options, *state)
     _same(one, two)
     assert one[5][loop.STAT_CUT] > 0 and one[5][loop.STAT_COLLAPSE_ITER] > 0  # the stages did work
+    assert waves_always == [impacts.shape[0]]  # the two-thread run went through the waves
 
 
-def test_two_threads_give_the_one_thread_bits_on_two_layers_with_barriers():
+def test_two_threads_give_the_one_thread_bits_on_two_layers_with_barriers(waves_always):
     """Layer choice from the cover, ids in drawn order, impacts formable in one layer only
     (barriers when tracked) and never formed ones: all as the one-core loop."""
     rng = np.random.default_rng(11)
@@ -144,6 +188,7 @@ def test_two_threads_give_the_one_thread_bits_on_two_layers_with_barriers():
     assert (layer_out >= loop.LAYER_NOT_FORMED).any()
     assert (tracked & ((formable & 3) != 3)).sum() > 10  # barriers were exercised
     assert one[7][8][0] == 1 + int((one[4][:, loop.IMPACT_ID] > 0).sum())  # next id after the formed ones
+    assert waves_always == [m]
 
 
 @pytest.mark.parametrize("preset", ["mare-nostrum", "terra-alta"])
