@@ -331,5 +331,50 @@ def cbrt(x):
     return -r if x < 0.0 else r
 
 
+# --- Array forms: the common case in SIMD, the rest element by element ----------------------
+
+@jit(inline="always")
+def _power_common(x, p):
+    """:func:`power` of a positive normal finite ``x`` (not 1) and a finite ``p`` (not 0 or 1)
+    with ``p ln x <= 709``, as branch-free arithmetic (selects), so that a loop of it
+    vectorises; nan elsewhere (the caller gives those elements to :func:`power`).
+
+    For those arguments :func:`power` is ``pow_acc(x, p)``, i.e. :func:`log_dd`,
+    :func:`two_product` and ``r + r zl`` with ``r = exp_std(zh)`` (:func:`_exp_dd` below
+    709): the same operations in the same order, so the same bits.
+    """
+    common = (x >= _SMALLEST_NORMAL) & (x < np.inf) & (x != 1.0) & (abs(p) < np.inf) & (p != 0.0) & (p != 1.0)
+    xs = x if common else 2.0  # harmless stand-ins where the result is not used
+    ps = p if common else 0.5
+    hi, lo = log_dd(xs)
+    zh, z_err = two_product(ps, hi)
+    r = exp_std(min(zh, 709.0))
+    result = r + r * (z_err + ps * lo)
+    return result if (common & (zh <= 709.0)) else np.nan
+
+
+@jit
+def power_into(x, p, out):
+    """``out[i] = power(x[i], p[i])`` for 1-d float64 arrays of one length, the same bits as
+    :func:`power` element by element: one vectorised pass of :func:`_power_common`, then
+    :func:`power` where it gave nan (special values, subnormals, overflow: rare)."""
+    for i in range(x.shape[0]):
+        out[i] = _power_common(x[i], p[i])
+    for i in range(x.shape[0]):
+        if out[i] != out[i]:
+            out[i] = power(x[i], p[i])
+
+
+@jit
+def power_scalar_into(x, p, out):
+    """:func:`power_into` with one exponent `p` (a float) for every element."""
+    for i in range(x.shape[0]):
+        out[i] = _power_common(x[i], p)
+    for i in range(x.shape[0]):
+        if out[i] != out[i]:
+            out[i] = power(x[i], p)
+
+
 __all__ = ["horner", "log_pos", "exp_std", "pow_pos", "two_product", "two_sum", "log_dd",
-           "pow_acc", "exp10", "cbrt_pos", "log", "log10", "exp", "power", "cbrt"]
+           "pow_acc", "exp10", "cbrt_pos", "log", "log10", "exp", "power", "cbrt", "power_into",
+           "power_scalar_into"]

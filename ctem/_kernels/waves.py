@@ -15,10 +15,13 @@ classical wavefront (level) schedule of a dependency graph:
   forming the waves in order, the impacts of a wave in any order or at once, gives what
   forming the impacts in their drawn order gives, bit for bit (every floating-point
   operation of an impact sees the same inputs; the counters are integer sums).
-* :func:`form_waves` forms the waves in order, splitting each wave's impacts into one
-  contiguous block per thread (``numba.prange``), each block with its own scratch and
-  counters. Impacts whose window is wider than the per-thread scratch are formed first in
-  their wave, one at a time, with the full-size scratch.
+* :func:`form_waves` forms the waves in order; within a wave each thread (``numba.prange``,
+  each with its own scratch and counters) takes the next impact not yet taken from a shared
+  atomic counter (:func:`ctem._kernels.bitcast.fetch_add`) until none is left, so that a
+  thread that drew a large crater does not hold the others at the wave's end (crater costs
+  span orders of magnitude; a split into equal blocks of impacts left one thread idle for
+  much of each wave). Impacts whose window is wider than the per-thread scratch are formed
+  first in their wave, one at a time, with the full-size scratch.
 
 Layered targets (:func:`ctem._kernels.loop.form_batch_layered`): the layer of an impact is
 chosen from the ejecta cover at its centre pixel, and is decided for the whole wave
@@ -40,6 +43,7 @@ still marks (concurrent marks of the same tile all write 1).
 import numba
 import numpy as np
 
+from ctem._kernels.bitcast import fetch_add
 from ctem._kernels.ejecta import EJECTA_DTYPE
 from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M, LAYER_BEDROCK,
                                 LAYER_NOT_FORMED, LAYER_REGOLITH, STAT_SIZE,
@@ -225,6 +229,7 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
     ids = np.zeros(2, dtype=np.int64)
     if use_layers:
         ids[0] = layered[8][0]
+    taken = np.zeros(wave_start.shape[0], dtype=np.int64)  # by wave: impacts taken by the threads so far
     for w in range(wave_start.shape[0] - 1):
         lo = wave_start[w]
         hi = wave_start[w + 1]
@@ -241,11 +246,12 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
         count = hi - k
         blocks = min(num_threads if count >= PARALLEL_MIN_IMPACTS else 1, count)
         for t in numba.prange(blocks):
-            a = k + (count * t) // blocks
-            b = k + (count * (t + 1)) // blocks
             local = (t_window[t], t_kappa[t], t_work[t])
-            for q in range(a, b):
-                i = order[q]
+            while True:  # each thread takes the wave's next impact until none is left
+                q = fetch_add(taken, w, 1)
+                if q >= count:
+                    break
+                i = order[k + q]
                 if use_layers and layered[7][i] >= LAYER_NOT_FORMED:
                     continue
                 form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,

@@ -29,17 +29,6 @@ THREAD_WINDOW_PX = 256
 #: Batches of fewer impacts go through the sequential kernel (scheduling costs more).
 MIN_PARALLEL_BATCH = 64
 
-#: A batch whose impacts' windows (:func:`ctem._kernels.waves.union_reach_m`, side
-#: ``2 reach / pixel + 3`` px) are smaller than this on average [px^2] goes through the
-#: sequential kernel: forming an impact that small costs about what scheduling it and
-#: reading its records out of order cost (measured, 2-core AMD EPYC, 2026-12-21: a Sinus
-#: Medii 1000^2 run, mean window 68 px^2, formed its first 4 M impacts in 3.4 s on one
-#: thread in order, 4.3 s in wave order on one thread and 3.2 s on two, plus 0.75 s to
-#: schedule; a Mare Nostrum 2000^2 run, mean window 156 px^2, forms in 0.55 of the
-#: sequential time on two). The sequential kernel also leaves the other cores to the
-#: thread that draws the next chunk (:mod:`ctem.run.loop`, "Drawing ahead").
-MIN_MEAN_WINDOW_PX2 = 100.0
-
 #: A batch whose waves hold fewer impacts than this on average goes through the
 #: sequential kernel: each wave is a parallel launch (some microseconds, more on a busy
 #: machine), so small waves cost more than they save. Small grids give small waves (a
@@ -80,20 +69,14 @@ def form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
     ej_params, _, _, rays = ejecta
     n = elevation_m.shape[0]
     side = min(scratch[0].shape[0], THREAD_WINDOW_PX)
-    alt = None if layered is None else (layered[0], layered[1], layered[2])
-    reach = waves.union_reach_m(impacts, forms, ej_params, options, pixel_size_m, alt)
-    if np.mean((2.0 * reach / pixel_size_m + 3.0) ** 2) < MIN_MEAN_WINDOW_PX2:
-        form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms, ejecta,
-                   options, scratch, stats, dirty_tiles, tile_px, layered, threads=1)
-        return
     if layered is None:
         order, wave_start, big, rank = waves.schedule(impacts, forms, ej_params, options, pixel_size_m, n,
-                                                      thread_window_px=side, reach=reach)
+                                                      thread_window_px=side)
         layered_arg, use_layers = waves.no_layers(rays), False
     else:
         order, wave_start, big, rank = waves.schedule(
-            impacts, forms, ej_params, options, pixel_size_m, n, alt=alt,
-            tracked=impacts[:, loop.IMPACT_ID] > 0.0, formable=layered[6], thread_window_px=side, reach=reach)
+            impacts, forms, ej_params, options, pixel_size_m, n, alt=(layered[0], layered[1], layered[2]),
+            tracked=impacts[:, loop.IMPACT_ID] > 0.0, formable=layered[6], thread_window_px=side)
         layered_arg, use_layers = layered, True
     if m < MIN_MEAN_WAVE * (wave_start.size - 1):
         form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms, ejecta,

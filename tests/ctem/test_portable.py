@@ -118,3 +118,26 @@ def test_ufunc_behaviour_and_geomspace():
     assert g[0] == 0.3 and g[-1] == 6.0 and g.size == 48
     assert np.allclose(g, np.geomspace(0.3, 6.0, 48), rtol=1e-14, atol=0.0)
     assert np.array_equal(portable.geomspace(2.0, 5.0, 1), [2.0])
+
+
+@pytest.mark.parametrize("shape", [(5000,), (40, 125)])
+def test_power_on_arrays_has_the_bits_of_the_ufunc_element_by_element(shape, rng):
+    """portable.power sends arrays through vectorised kernels (the common case in SIMD, the rest
+    element by element): the same bits as the ufunc, special values, subnormals and overflow
+    included, for one exponent and for an array of them."""
+    n = int(np.prod(shape))
+    x = np.exp(rng.uniform(-745.0, 709.0, n))  # subnormal to overflowing powers
+    specials = np.array([0.0, -0.0, 1.0, -1.0, -2.0, -3.5, np.inf, -np.inf, np.nan, 5e-310, 2.2250738585072014e-308])
+    x[::7] = rng.choice(specials, x[::7].size)
+    p = rng.uniform(-4.0, 4.0, n)
+    p[::11] = rng.choice(np.array([0.0, -0.0, 1.0, 2.0, -1.0, 3.0, np.inf, -np.inf, np.nan]), p[::11].size)
+    x, p = x.reshape(shape), p.reshape(shape)
+    for got, want in ((portable.power(x, p), portable.power_ufunc(x, p)),
+                      (portable.power(x, 0.41), portable.power_ufunc(x, 0.41)),
+                      (portable.power(x, -1.0 / 3.0), portable.power_ufunc(x, -1.0 / 3.0)),
+                      (portable.power(np.abs(x), 3.0), portable.power_ufunc(np.abs(x), 3.0))):
+        assert got.shape == want.shape
+        np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+    assert isinstance(portable.power(2.0, 0.5), float)
+    small = x.reshape(-1)[:5]  # below the kernels' size: the ufunc itself
+    np.testing.assert_array_equal(portable.power(small, 0.41), portable.power_ufunc(small, 0.41))

@@ -107,8 +107,8 @@ def _same(a, b):
 
 @pytest.fixture
 def waves_always(monkeypatch):
-    """Every batch through the wave schedule, however small its windows and waves (the rules
-    that send a batch to the one-core loop set apart); yields the calls of ``waves.form_waves``."""
+    """Every batch through the wave schedule, however small its waves (the rule that sends a
+    batch of small waves to the one-core loop set apart); yields the calls of ``waves.form_waves``."""
     calls = []
     real = waves.form_waves
 
@@ -116,36 +116,9 @@ def waves_always(monkeypatch):
         calls.append(args[5].shape[0])
         return real(*args)
 
-    monkeypatch.setattr(parallel, "MIN_MEAN_WINDOW_PX2", 0.0)
     monkeypatch.setattr(parallel, "MIN_MEAN_WAVE", 0)
     monkeypatch.setattr(waves, "form_waves", spying)
     yield calls
-
-
-def test_small_windows_go_through_the_sequential_kernel(monkeypatch):
-    """A batch of impacts whose windows are small on average (below MIN_MEAN_WINDOW_PX2) is
-    formed by the one-core loop on any thread count; a batch of larger ones by the waves. The
-    same bits either way."""
-    calls = []
-    real = waves.form_waves
-    monkeypatch.setattr(waves, "form_waves", lambda *args: calls.append(args[5].shape[0]) or real(*args))
-    monkeypatch.setattr(parallel, "MIN_MEAN_WAVE", 0)  # the rule on the waves' sizes apart
-    rng = np.random.default_rng(5)
-    n, px = 96, 1.0
-    small = _batch(600, n, px, rng)
-    small[:, loop.IMPACT_DIAMETER_M] = rng.uniform(1.2, 2.0, 600) * px  # no ejecta: windows of about 7 px a side
-    forms, options = _forms_and_options(small, n, px)
-    reach = waves.union_reach_m(small, forms, np.zeros(600, dtype=EJECTA_DTYPE), options, px)
-    assert np.mean((2 * reach / px + 3) ** 2) < parallel.MIN_MEAN_WINDOW_PX2
-    state = _state(n, 600, rng)
-    two = _run(2, n, px, small, forms, options, *state)
-    assert calls == []
-    _same(two, _run(1, n, px, small, forms, options, *state))
-    large = small.copy()
-    large[:, loop.IMPACT_DIAMETER_M] *= 4.0
-    forms, options = _forms_and_options(large, n, px)
-    _run(2, n, px, large, forms, options, *state)
-    assert calls == [600]
 
 
 def test_two_threads_give_the_one_thread_bits_on_one_layer(waves_always):
