@@ -190,3 +190,29 @@ def test_worker_threads_use_one_thread():
     assert seen == [1]
     import numba
     assert parallel.num_threads() == numba.get_num_threads()
+
+
+def test_the_atomic_counter_hands_out_every_item_once_across_threads():
+    """ctem._kernels.bitcast.fetch_add, as form_waves uses it: threads of one parallel loop take
+    items from a shared counter; each item is taken exactly once, and the counter ends at the
+    number of takes (items plus one failed take per thread)."""
+    import numba
+
+    from ctem._kernels.bitcast import fetch_add
+
+    @numba.njit(parallel=True)
+    def take_all(n, threads, counters, slot):
+        hits = np.zeros(n, dtype=np.int64)
+        for t in numba.prange(threads):
+            while True:
+                q = fetch_add(counters, slot, 1)
+                if q >= n:
+                    break
+                hits[q] += 1
+        return hits
+
+    threads = min(2, numba.config.NUMBA_NUM_THREADS)
+    counters = np.zeros(3, dtype=np.int64)
+    hits = take_all(200_000, threads, counters, 1)
+    assert hits.min() == 1 and hits.max() == 1
+    assert counters[1] == 200_000 + threads and counters[0] == 0 and counters[2] == 0
