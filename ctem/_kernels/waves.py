@@ -285,17 +285,16 @@ def union_reach_m(impacts, forms, ej_params, options, pixel_size_m, alt=None):
 
 
 def schedule(impacts, forms, ej_params, options, pixel_size_m, n, *, alt=None, tracked=None, formable=None,
-             thread_window_px=256, reach=None):
+             thread_window_px=256):
     """``(order, wave_start, big, rank)`` of a batch for :func:`form_waves`.
 
-    The reach of each impact is :func:`union_reach_m` (given as `reach` [m], or computed
-    from `alt` as there). `tracked` (m,) bool and `formable` (m,) uint8 (bits as
+    The reach of each impact is :func:`union_reach_m` (with the bedrock's `alt` on a
+    layered target). `tracked` (m,) bool and `formable` (m,) uint8 (bits as
     :func:`ctem._kernels.loop.form_batch_layered`) give the id ranks and barriers of a
     layered batch. Impacts whose window is wider than `thread_window_px` pixels are `big`.
     """
     m = impacts.shape[0]
-    if reach is None:
-        reach = union_reach_m(impacts, forms, ej_params, options, pixel_size_m, alt)
+    reach = union_reach_m(impacts, forms, ej_params, options, pixel_size_m, alt)
     rank = np.full(m, -1, dtype=np.int64)
     barrier = np.zeros(m, dtype=np.uint8)
     if tracked is not None:
