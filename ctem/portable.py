@@ -73,21 +73,17 @@ def power(x, p):
     """``x ** p`` (:func:`ctem._kernels.fastmath.power`), broadcast as numpy's; a float for scalars.
 
     An array with one exponent, or two arrays of one shape, of :data:`_POWER_ARRAY_MIN`
-    elements or more go through :func:`ctem._kernels.fastmath.power_into` and
-    :func:`~ctem._kernels.fastmath.power_scalar_into`, which compute the common case in SIMD
-    (a third of :func:`power_ufunc`'s time here) and the rest element by element: the same
-    bits as :func:`power_ufunc` (``tests/ctem/test_portable.py``). Anything else is
-    :func:`power_ufunc`.
+    elements or more go through :func:`ctem._kernels.fastmath.power_into`, which computes the
+    common case in SIMD (a third of :func:`power_ufunc`'s time here) and the rest element by
+    element: the same bits as :func:`power_ufunc` (``tests/ctem/test_portable.py``). Anything
+    else is :func:`power_ufunc`.
     """
     xa = np.asarray(x, dtype=np.float64)
     pa = np.asarray(p, dtype=np.float64)
     if xa.size >= _POWER_ARRAY_MIN and (pa.ndim == 0 or pa.shape == xa.shape):
         out = np.empty(xa.shape)
-        flat_x = np.ascontiguousarray(xa).reshape(-1)
-        if pa.ndim == 0:
-            fastmath.power_scalar_into(flat_x, float(pa), out.reshape(-1))
-        else:
-            fastmath.power_into(flat_x, np.ascontiguousarray(pa).reshape(-1), out.reshape(-1))
+        exponent = float(pa) if pa.ndim == 0 else np.ascontiguousarray(pa).reshape(-1)
+        fastmath.power_into(np.ascontiguousarray(xa).reshape(-1), exponent, out.reshape(-1))
         return out
     return power_ufunc(xa, pa)
 

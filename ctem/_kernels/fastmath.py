@@ -53,6 +53,8 @@ The whole-domain forms (:func:`log`, :func:`power`, ... with C99's special value
 import math
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from ctem._kernels.bitcast import bits_float, float_bits
 from ctem._numba import jit
@@ -353,28 +355,30 @@ def _power_common(x, p):
     return result if (common & (zh <= 709.0)) else np.nan
 
 
+def _item(p, i):
+    """``p[i]`` of an array, `p` itself of a number (compiled only: :func:`_item_impl`)."""
+    raise NotImplementedError
+
+
+@overload(_item, inline="always")
+def _item_impl(p, i):
+    if isinstance(p, types.Array):
+        return lambda p, i: p[i]
+    return lambda p, i: p
+
+
 @jit
 def power_into(x, p, out):
-    """``out[i] = power(x[i], p[i])`` for 1-d float64 arrays of one length, the same bits as
-    :func:`power` element by element: one vectorised pass of :func:`_power_common`, then
-    :func:`power` where it gave nan (special values, subnormals, overflow: rare)."""
+    """``out[i] = power(x[i], p[i])`` for 1-d float64 arrays `x`, `out` and an exponent `p` that
+    is an array of the same length or one float, the same bits as :func:`power` element by
+    element: one vectorised pass of :func:`_power_common`, then :func:`power` where it gave
+    nan (special values, subnormals, overflow: rare)."""
     for i in range(x.shape[0]):
-        out[i] = _power_common(x[i], p[i])
-    for i in range(x.shape[0]):
-        if out[i] != out[i]:
-            out[i] = power(x[i], p[i])
-
-
-@jit
-def power_scalar_into(x, p, out):
-    """:func:`power_into` with one exponent `p` (a float) for every element."""
-    for i in range(x.shape[0]):
-        out[i] = _power_common(x[i], p)
+        out[i] = _power_common(x[i], _item(p, i))
     for i in range(x.shape[0]):
         if out[i] != out[i]:
-            out[i] = power(x[i], p)
+            out[i] = power(x[i], _item(p, i))
 
 
 __all__ = ["horner", "log_pos", "exp_std", "pow_pos", "two_product", "two_sum", "log_dd",
-           "pow_acc", "exp10", "cbrt_pos", "log", "log10", "exp", "power", "cbrt", "power_into",
-           "power_scalar_into"]
+           "pow_acc", "exp10", "cbrt_pos", "log", "log10", "exp", "power", "cbrt", "power_into"]
