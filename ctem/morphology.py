@@ -79,7 +79,7 @@ def rim_height_m(diameter_m, transition_diameter_m, *, model="continuous"):
     dtr = float(transition_diameter_m)
     simple = RIM_TO_DIAMETER * d
     if model == "continuous":
-        cx = RIM_TO_DIAMETER * dtr * portable.power(np.maximum(d, dtr) / dtr, PIKE_RIM_EXPONENT)
+        cx = RIM_TO_DIAMETER * dtr * portable.power_at_least_one(np.maximum(d, dtr) / dtr, PIKE_RIM_EXPONENT)
     elif model == "pike1977":
         cx = 1e3 * PIKE_RIM_COEFF_KM * portable.power(d / 1e3, PIKE_RIM_EXPONENT)
     elif model == "as-coded":

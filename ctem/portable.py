@@ -65,7 +65,8 @@ def power_ufunc(x, p):
     return fastmath.power(x, p)
 
 
-#: Arrays of at least this many elements go through :func:`power`'s vectorised kernels.
+#: Arrays of at least this many elements go through :func:`power`'s and :func:`cbrt`'s
+#: vectorised kernels.
 _POWER_ARRAY_MIN = 64
 
 
@@ -88,10 +89,37 @@ def power(x, p):
     return power_ufunc(xa, pa)
 
 
+def power_at_least_one(x, p: float) -> np.ndarray:
+    """``power(max(x, 1), p)`` for a float exponent `p`, with :func:`power` evaluated only where
+    ``x > 1`` (or nan): ``1 ** p`` is 1 exactly (C99 F.9.4.4), so the bits are those of
+    :func:`power` everywhere. For the scalings that are 1 below a threshold (the complex-crater
+    factor, the rim's reach, the rim height above the transition), where most craters are
+    below it."""
+    xa = np.maximum(np.asarray(x, dtype=np.float64), 1.0)
+    out = np.ones(xa.shape)
+    above = ~(xa <= 1.0)
+    if above.any():
+        out[above] = power(xa[above], float(p))
+    return out
+
+
 @_UNARY
-def cbrt(x):
-    """Cube root (:func:`ctem._kernels.fastmath.cbrt`)."""
+def cbrt_ufunc(x):
+    """Cube root (:func:`ctem._kernels.fastmath.cbrt`) as a ufunc, one element at a time."""
     return fastmath.cbrt(x)
+
+
+def cbrt(x):
+    """Cube root (:func:`ctem._kernels.fastmath.cbrt`); a float for scalars. Arrays of
+    :data:`_POWER_ARRAY_MIN` elements or more go through :func:`ctem._kernels.fastmath.cbrt_into`
+    (the common case in SIMD, the rest element by element): the same bits as
+    :func:`cbrt_ufunc` (``tests/ctem/test_portable.py``)."""
+    xa = np.asarray(x, dtype=np.float64)
+    if xa.size >= _POWER_ARRAY_MIN:
+        out = np.empty(xa.shape)
+        fastmath.cbrt_into(np.ascontiguousarray(xa).reshape(-1), out.reshape(-1))
+        return out
+    return cbrt_ufunc(xa)
 
 
 @_UNARY
@@ -154,5 +182,5 @@ def decimal_round(values, digits: int = PORTABLE_DIGITS):
     return float(out) if arr.ndim == 0 else out
 
 
-__all__ = ["log", "log10", "exp", "exp10", "power", "power_ufunc", "cbrt", "sin", "cos", "arcsin", "arctan2", "geomspace",
+__all__ = ["log", "log10", "exp", "exp10", "power", "power_ufunc", "power_at_least_one", "cbrt", "cbrt_ufunc", "sin", "cos", "arcsin", "arctan2", "geomspace",
            "decimal_round", "PORTABLE_DIGITS"]

@@ -78,7 +78,8 @@ def _volume_m3(radius_m, vertical_m_s, rho_i, target, strength_pa):
     mass_kg = rho_i * (4.0 / 3.0) * np.pi * (radius_m * radius_m * radius_m)
     u2 = vertical_m_s * vertical_m_s
     gravity_term = (target.gravity_m_s2 * radius_m / u2) * portable.power(rho_t / rho_i, -1.0 / 3.0)
-    strength_term = portable.power(strength_pa / (rho_t * u2), (2.0 + mu) / 2.0)
+    # (0 without strength: 0 ** ((2 + mu) / 2) is 0 exactly)
+    strength_term = portable.power(strength_pa / (rho_t * u2), (2.0 + mu) / 2.0) if strength_pa > 0.0 else 0.0
     return target.k1 * (mass_kg / rho_t) * portable.power(gravity_term + strength_term, -3.0 * mu / (2.0 + mu))
 
 
@@ -180,8 +181,7 @@ def final_diameter_m(simple_diameter_m, gravity_m_s2, *, complex_exponent=COMPLE
     """
     ds = np.asarray(simple_diameter_m, dtype=float)
     dtr = transition_diameter_m(gravity_m_s2)
-    ratio = np.maximum(ds / dtr, 1.0)
-    return ds * portable.power(ratio, complex_exponent)
+    return ds * portable.power_at_least_one(ds / dtr, complex_exponent)
 
 
 def pike_floor_depth_m(final_diameter_m):
@@ -309,7 +309,8 @@ def scale_impactors(impactor_diameter_m, velocity_m_s, angle_deg, target, *,
     check_range("basin_impactor_diameter_m", float(basin_impactor_diameter_m), 0.0, math.inf,
                  low_open=True)
     rs = _radius_from_volume_m(_volume_m3(a, u, rho_i, target, target.strength_pa))
-    rg = _radius_from_volume_m(_volume_m3(a, u, rho_i, target, 0.0))
+    # R_g is R_s in a strengthless target (the same operations: the same bits)
+    rg = rs.copy() if target.strength_pa == 0.0 else _radius_from_volume_m(_volume_m3(a, u, rho_i, target, 0.0))
     dt = 2.0 * rs
     ds = simple_diameter_m(dt)
     dtr = float(transition_diameter_m(target.gravity_m_s2))

@@ -27,7 +27,7 @@ the scatter loop (:func:`_substeps_scatter`), cheaper there.
 
 import numpy as np
 
-from ctem._kernels.stamp import copy_window_in, window_fields
+from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_WIDTH, copy_window_in, window_fields
 from ctem._numba import jit
 
 
@@ -329,4 +329,61 @@ def diffuse_window(elevation_m, spec, kappa_window_px2, work):
             elevation_m[row, col0 + j] = z[i, j]
         for j in range(split, width):
             elevation_m[row, col0 + j - n] = z[i, j]
+    return num_substeps
+
+
+@jit
+def _axis_box(lo, hi, size, n):
+    """The window rows (or columns) ``[lo, hi]`` that hold a non-zero thickness, widened by the
+    one cell on each side that their faces reach, within ``[0, size)``; the whole axis
+    when the window is periodic along it (``size == n``: the faces wrap)."""
+    if size == n:
+        return 0, size - 1
+    return max(lo - 1, 0), min(hi + 1, size - 1)
+
+
+@jit
+def diffuse_blanket(elevation_m, spec, thickness_m, soften, pixel_size_m, kappa, work):
+    """Ejecta-blanketing diffusion under one crater's blanket (MRF15 Section 2.3.3): diffuse
+    the elevation for one time unit with ``K = soften * b_e * dx`` [m^2 per time unit],
+    ``b_e`` the blanket's thickness (`thickness_m` on the window `spec`, ``dx`` the pixel
+    side [m]), in place; returns the sub-steps taken (:func:`diffuse_window`).
+
+    Only the box of the cells with ``b_e != 0``, widened by one cell, is diffused: every
+    face outside it has ``K_face = 0``, so its cells keep their height and the cells
+    inside get the numbers of the whole window, bit for bit (a missing face and a face
+    of zero diffusivity both add ``+0.0``). The blanket of a crater of a pixel or less
+    fills half its window (rays, the cavity). `spec` is restored on return; `kappa`
+    (>= the box) is scratch.
+    """
+    n, row0, col0, height, width = window_fields(spec)
+    a_lo = height
+    a_hi = -1
+    b_lo = width
+    b_hi = -1
+    for a in range(height):
+        for b in range(width):
+            if thickness_m[a, b] != 0.0:
+                a_lo = min(a_lo, a)
+                a_hi = max(a_hi, a)
+                b_lo = min(b_lo, b)
+                b_hi = max(b_hi, b)
+    if a_hi < 0:
+        return 0
+    a_lo, a_hi = _axis_box(a_lo, a_hi, height, n)
+    b_lo, b_hi = _axis_box(b_lo, b_hi, width, n)
+    box_h = a_hi - a_lo + 1
+    box_w = b_hi - b_lo + 1
+    for a in range(box_h):
+        for b in range(box_w):
+            kappa[a, b] = soften * thickness_m[a_lo + a, b_lo + b] / pixel_size_m  # K t / dx^2, t = 1
+    spec[WIN_ROW0] = (row0 + a_lo) % n
+    spec[WIN_COL0] = (col0 + b_lo) % n
+    spec[WIN_HEIGHT] = box_h
+    spec[WIN_WIDTH] = box_w
+    num_substeps = diffuse_window(elevation_m, spec, kappa, work)
+    spec[WIN_ROW0] = row0
+    spec[WIN_COL0] = col0
+    spec[WIN_HEIGHT] = height
+    spec[WIN_WIDTH] = width
     return num_substeps

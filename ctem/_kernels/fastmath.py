@@ -380,5 +380,27 @@ def power_into(x, p, out):
             out[i] = power(x[i], _item(p, i))
 
 
+@jit(inline="always")
+def _cbrt_common(x):
+    """:func:`cbrt` of a positive normal ``x <= 1e300`` (where it is :func:`cbrt_pos`), as
+    branch-free arithmetic (selects) so that a loop of it vectorises; nan elsewhere (the
+    caller gives those elements to :func:`cbrt`)."""
+    common = (x >= _SMALLEST_NORMAL) & (x <= 1e300)
+    r = cbrt_pos(x if common else 1.0)
+    return r if common else np.nan
+
+
+@jit
+def cbrt_into(x, out):
+    """``out[i] = cbrt(x[i])`` for 1-d float64 arrays, the same bits as :func:`cbrt` element by
+    element: one vectorised pass of :func:`_cbrt_common`, then :func:`cbrt` where it gave nan
+    (zeros, negatives, subnormals, infinities, nan, above 1e300)."""
+    for i in range(x.shape[0]):
+        out[i] = _cbrt_common(x[i])
+    for i in range(x.shape[0]):
+        if out[i] != out[i]:
+            out[i] = cbrt(x[i])
+
+
 __all__ = ["horner", "log_pos", "exp_std", "pow_pos", "two_product", "two_sum", "log_dd",
-           "pow_acc", "exp10", "cbrt_pos", "log", "log10", "exp", "power", "cbrt", "power_into"]
+           "pow_acc", "exp10", "cbrt_pos", "log", "log10", "exp", "power", "cbrt", "power_into", "cbrt_into"]

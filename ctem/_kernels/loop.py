@@ -14,7 +14,7 @@ Order of the stages for each impact (docs/architecture.md "per-impact contract")
    tag baselines (``ctem._kernels.stamp``);
 3. ejecta: the blanket on its window (``ctem._kernels.ejecta.ejecta_window``), the
    terrain beneath diffused with ``K_d = soften_factor * b_e * l_px`` (MRF15 Sec. 2.3.3;
-   ``ctem._kernels.diffusion.diffuse_window``), then the blanket added
+   ``ctem._kernels.diffusion.diffuse_blanket``), then the blanket added
    (``ctem._kernels.ejecta.add_window``), exactly as :func:`ctem.ejecta.emplace_ejecta`;
 4. tagging and cookie cutting (``ctem._kernels.tags.tag_crater``);
 5. slope collapse on the window of half-width ``D`` around the centre (v1.1
@@ -55,7 +55,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ctem._kernels.collapse import collapse_window
-from ctem._kernels.diffusion import diffuse_window
+from ctem._kernels.diffusion import diffuse_blanket
 from ctem._kernels.ejecta import add_window, ejecta_window
 from ctem._kernels.stamp import (WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE,
                                  WIN_WIDTH, form_crater, mean_plane, window_spec)
@@ -280,12 +280,8 @@ def form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pix
                                                    ej_params[i], profiles[table_index[i]],
                                                    ray_reach_m[i])
         if soften > 0.0:
-            h = spec[WIN_HEIGHT]
-            w = spec[WIN_WIDTH]
-            for a in range(h):
-                for b in range(w):
-                    kappa[a, b] = soften * window[a, b] / pixel_size_m
-            stats[STAT_DIFFUSION_SUBSTEPS] += diffuse_window(elevation_m, spec, kappa, work)
+            stats[STAT_DIFFUSION_SUBSTEPS] += diffuse_blanket(elevation_m, spec, window, soften, pixel_size_m,
+                                                              kappa, work)
         add_window(elevation_m, ejecta_thickness_m, spec, window)
     if crater_id > 0:
         tagged, cut, dropped = tag_crater(tag_id, tag_is_rim, tag_baseline_m,

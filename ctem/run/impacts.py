@@ -297,9 +297,12 @@ def form_records(diameter_m, *, transition_diameter_m: float, pixel_size_m: floa
     out = np.zeros(d.size, dtype=stamp.FORM_DTYPE)
     rim = np.asarray(morphology.rim_height_m(d, transition_diameter_m), dtype=float)
     radius = 0.5 * d
-    floor = np.where(d > transition_diameter_m, rim - np.asarray(scaling.pike_floor_depth_m(d), float), -np.inf)
+    floor = np.full(d.shape, -np.inf)  # no floor below the transition
+    complex_ = d > transition_diameter_m
+    if complex_.any():
+        floor[complex_] = rim[complex_] - np.asarray(scaling.pike_floor_depth_m(d[complex_]), float)
     cutoff = morphology.RIM_CUTOFF_PX * pixel_size_m
-    reach = radius * portable.power(np.maximum(rim / cutoff, 1.0), 1.0 / morphology.RIM_DROP)
+    reach = radius * portable.power_at_least_one(rim / cutoff, 1.0 / morphology.RIM_DROP)
     blend = morphology.RIM_BLEND_FACTOR * radius
     reach = np.minimum(np.maximum(reach, blend), np.maximum(side_m, blend))
     out["radius_m"] = radius
@@ -448,7 +451,9 @@ class EjectaModel:
         params["inner_radius_m"] = radius
         params["continuous_radius_m"] = cont
         params["max_radius_m"] = np.where(ok, lmax, 0.0)
-        rays[:] = cont[:, None] + (lmax - cont)[:, None] * chunk["rays_u"][sel]
+        np.compress(sel, chunk["rays_u"], axis=0, out=rays)  # rays = cont + (lmax - cont) u, in place
+        rays *= (lmax - cont)[:, None]
+        rays += cont[:, None]
         return params, index, rays
 
 

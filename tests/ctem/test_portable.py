@@ -141,3 +141,22 @@ def test_power_on_arrays_has_the_bits_of_the_ufunc_element_by_element(shape, rng
     assert isinstance(portable.power(2.0, 0.5), float)
     small = x.reshape(-1)[:5]  # below the kernels' size: the ufunc itself
     np.testing.assert_array_equal(portable.power(small, 0.41), portable.power_ufunc(small, 0.41))
+
+
+@pytest.mark.parametrize("shape", [(5000,), (40, 125)])
+def test_cbrt_on_arrays_has_the_bits_of_the_ufunc_element_by_element(shape, rng):
+    """portable.cbrt sends arrays through a vectorised kernel (the positive normal values up to
+    1e300 in SIMD, the rest element by element): the same bits as the ufunc, for every sign and
+    magnitude and the special values."""
+    n = int(np.prod(shape))
+    x = np.exp(rng.uniform(-745.0, 709.0, n)) * rng.choice(np.array([1.0, -1.0]), n)
+    specials = np.array([0.0, -0.0, 1.0, -1.0, np.inf, -np.inf, np.nan, 5e-310, -5e-310, 2.2250738585072014e-308,
+                         1e300, np.nextafter(1e300, np.inf), 1.7e308, 27.0])
+    x[::7] = rng.choice(specials, x[::7].size)
+    x = x.reshape(shape)
+    got, want = portable.cbrt(x), portable.cbrt_ufunc(x)
+    assert got.shape == want.shape
+    np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+    assert portable.cbrt(27.0) == 3.0 and portable.cbrt(-8.0) == -2.0
+    small = x.reshape(-1)[:5]  # below the kernel's size: the ufunc itself
+    np.testing.assert_array_equal(portable.cbrt(small).view(np.int64), portable.cbrt_ufunc(small).view(np.int64))
