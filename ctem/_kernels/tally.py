@@ -332,7 +332,8 @@ def visit_tiles(tiles, tile_px, row0, num_rows, col0, num_cols, n, op, value):
             for a in range(r_lo // tile_px, (r_hi - 1) // tile_px + 1):
                 for b in range(c_lo // tile_px, (c_hi - 1) // tile_px + 1):
                     if op == TILES_SET:
-                        tiles[a, b] = value
+                        if tiles[a, b] != value:  # no store to a line other threads read (false sharing)
+                            tiles[a, b] = value
                     elif op == TILES_ANY:
                         if tiles[a, b] != 0:
                             return 1

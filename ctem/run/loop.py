@@ -59,12 +59,20 @@ its bounds (its seed is ``[run.seed, 1, index]``) and each record only on its im
 surface is the same bits whichever thread draws it; ``draw_scale`` then counts the time the
 loop waited for it. The ejecta tables the records point to are made by whichever thread
 needs one first (their order in the table list may differ, their values depend on their
-key alone).
+key alone). On Linux the drawing threads run at the lowest priority (:data:`DRAW_NICE`):
+the loop's threads wait for each other at the end of every wave, so a drawing thread that
+takes a core from one of them stalls both; at the lowest priority the drawing fills the
+cores' idle moments, and where it falls behind the loop waits for it with the cores free
+(Sinus Medii 1000^2, 6 M impacts from the state at 60 M, 2-core AMD EPYC: 18.6-20.1 s
+instead of 19.3-21.1 s, 2026-12-21).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import sys
+import threading
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
@@ -103,6 +111,20 @@ class LoopResult:
 #: twice as long as forming it (1000^2, 2-core AMD EPYC, 2026-12-21), so two drawing
 #: threads and the loop share the two cores.
 DRAW_AHEAD_CHUNKS = 2
+
+#: Nice value of the drawing threads on Linux (module docstring, "Drawing ahead"): the lowest priority.
+DRAW_NICE = 19
+
+
+def _lower_drawing_priority() -> None:
+    """Give the calling (drawing) thread the nice value :data:`DRAW_NICE`; Linux only, where a
+    thread's id names it to ``setpriority`` (elsewhere that id could name another process).
+    A refusal leaves the priority as it is: the surface is the same either way."""
+    if sys.platform.startswith("linux"):
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), DRAW_NICE)
+        except OSError:
+            pass
 
 
 def loop_options(cfg: SimulationConfig, pixel_size_m: float) -> loop.LoopOptions:
@@ -262,7 +284,8 @@ class _Run:
             return
         workers = min(threads, DRAW_AHEAD_CHUNKS)
         if self._drawer is None:
-            self._drawer = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="ctem-draw")
+            self._drawer = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="ctem-draw",
+                                              initializer=_lower_drawing_priority)
         for _ in range(workers):
             if position >= min(end, self.total):
                 return

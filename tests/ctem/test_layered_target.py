@@ -200,7 +200,10 @@ def test_each_layers_records_are_made_only_where_the_impact_can_form_in_it(monke
 def test_chunks_drawn_ahead_in_a_thread_give_the_same_run(monkeypatch, tmp_path):
     """With several cores the next chunk is drawn in a background thread while the loop forms
     the current one (ctem.run.loop, "Drawing ahead"): the same surface and truth as drawing
-    every chunk in turn, also when the run stops part-way and resumes."""
+    every chunk in turn, also when the run stops part-way and resumes. On Linux the drawing
+    threads run at the lowest priority (nice 19), the main thread's unchanged."""
+    import os
+    import sys
     import threading
 
     from ctem.run import loop as run_loop
@@ -210,8 +213,13 @@ def test_chunks_drawn_ahead_in_a_thread_give_the_same_run(monkeypatch, tmp_path)
     drawn_by = []
     draw = run_loop._Run._draw
 
+    nice = {}  # in the main thread and in the drawing threads
+
     def spying(self, chunk_id, c0, c1, **kwargs):
-        drawn_by.append((chunk_id, threading.current_thread() is threading.main_thread()))
+        main = threading.current_thread() is threading.main_thread()
+        drawn_by.append((chunk_id, main))
+        if sys.platform.startswith("linux"):
+            nice.setdefault(main, set()).add(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))
         return draw(self, chunk_id, c0, c1, **kwargs)
 
     monkeypatch.setattr(run_loop._Run, "_draw", spying)
@@ -225,6 +233,8 @@ def test_chunks_drawn_ahead_in_a_thread_give_the_same_run(monkeypatch, tmp_path)
     assert in_turn.truth.equals(ahead.truth)
     # the first chunk in the main thread (once, also to size the crater arrays), the others ahead
     assert sorted(j for j, main in drawn_by if not main) == [1, 2, 3]
+    if sys.platform.startswith("linux"):
+        assert nice[False] == {run_loop.DRAW_NICE} and nice[True] == {os.getpriority(os.PRIO_PROCESS, 0)}
     simulate(cfg, out_dir=tmp_path, stop_after=2500)  # stops inside chunk 1, which is not drawn ahead
     again = simulate(cfg, out_dir=tmp_path, resume=True)
     np.testing.assert_array_equal(in_turn.state.surface.elevation_m, again.state.surface.elevation_m)
