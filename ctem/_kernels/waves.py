@@ -312,6 +312,25 @@ def schedule(impacts, forms, ej_params, options, pixel_size_m, n, *, alt=None, t
     window_px = np.zeros(m, dtype=np.int64)
     num_waves = assign_waves(impacts, reach, barrier, pixel_size_m, n, WAVE_TILE_PX, wave, window_px)
     big = (window_px > thread_window_px).astype(np.uint8)
-    order = np.lexsort((1 - big, wave)).astype(np.int64)  # by wave, the big ones first in each
-    wave_start = np.searchsorted(wave[order], np.arange(1, num_waves + 2)).astype(np.int64)
+    order = np.empty(m, dtype=np.int64)
+    wave_start = np.empty(num_waves + 1, dtype=np.int64)
+    wave_order(wave, big, num_waves, order, wave_start)
     return order, wave_start, big, rank
+
+
+@jit
+def wave_order(wave, big, num_waves, order, wave_start):
+    """The impacts sorted by wave (from 1), the `big` ones first in each, in batch order
+    otherwise, into `order` (m,); ``wave_start[w]`` (num_waves + 1,) the impacts in waves
+    ``<= w``. A counting sort (stable): the order of ``np.lexsort((1 - big, wave))`` in O(m)."""
+    counts = np.zeros(2 * num_waves + 1, dtype=np.int64)  # key 2 (wave - 1) + (1 - big), shifted by one
+    for i in range(wave.shape[0]):
+        counts[2 * (wave[i] - 1) + (1 - big[i]) + 1] += 1
+    for k in range(1, counts.shape[0]):
+        counts[k] += counts[k - 1]
+    for w in range(num_waves + 1):
+        wave_start[w] = counts[2 * w]
+    for i in range(wave.shape[0]):
+        key = 2 * (wave[i] - 1) + (1 - big[i])
+        order[counts[key]] = i
+        counts[key] += 1

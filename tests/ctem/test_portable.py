@@ -160,3 +160,17 @@ def test_cbrt_on_arrays_has_the_bits_of_the_ufunc_element_by_element(shape, rng)
     assert portable.cbrt(27.0) == 3.0 and portable.cbrt(-8.0) == -2.0
     small = x.reshape(-1)[:5]  # below the kernel's size: the ufunc itself
     np.testing.assert_array_equal(portable.cbrt(small).view(np.int64), portable.cbrt_ufunc(small).view(np.int64))
+
+
+def test_power_at_least_one_has_the_bits_of_power_of_the_clipped_value(rng):
+    """portable.power_at_least_one(x, p) evaluates power only where x > 1 (or nan): the bits
+    of power(max(x, 1), p) everywhere, on both sides of 1, at 1, at 0, inf and nan."""
+    x = np.exp(rng.uniform(-5.0, 5.0, 3000))
+    x[::9] = rng.choice(np.array([1.0, np.nextafter(1.0, 2.0), np.nextafter(1.0, 0.0), 0.0, np.inf, np.nan]),
+                        x[::9].size)
+    for p in (0.179, 1.0 / 3.0, -0.5, 2.0):
+        want = portable.power(np.maximum(x, 1.0), p)
+        np.testing.assert_array_equal(portable.power_at_least_one(x, p).view(np.int64), want.view(np.int64))
+    below = rng.uniform(0.0, 1.0, 100)
+    assert np.array_equal(portable.power_at_least_one(below, 0.3), np.ones(100))
+    assert float(portable.power_at_least_one(8.0, 1.0 / 3.0)) == float(portable.power(8.0, 1.0 / 3.0))

@@ -216,3 +216,19 @@ def test_the_atomic_counter_hands_out_every_item_once_across_threads():
     hits = take_all(200_000, threads, counters, 1)
     assert hits.min() == 1 and hits.max() == 1
     assert counters[1] == 200_000 + threads and counters[0] == 0 and counters[2] == 0
+
+
+def test_wave_order_is_the_stable_sort_by_wave_with_the_big_impacts_first(rng):
+    """waves.wave_order (a counting sort) gives the order of np.lexsort((1 - big, wave)) and the
+    wave starts of a search in the sorted waves, empty waves included."""
+    m, num_waves = 5000, 40
+    wave = rng.integers(1, num_waves + 1, m)
+    wave[wave == 17] = 18  # an empty wave
+    big = (rng.random(m) < 0.05).astype(np.uint8)
+    order = np.empty(m, dtype=np.int64)
+    start = np.empty(num_waves + 1, dtype=np.int64)
+    waves.wave_order(wave, big, num_waves, order, start)
+    want = np.lexsort((1 - big, wave))
+    np.testing.assert_array_equal(order, want)
+    np.testing.assert_array_equal(start, np.searchsorted(wave[want], np.arange(1, num_waves + 2)))
+    assert start[17] == start[16] and start[-1] == m
