@@ -352,9 +352,10 @@ def diffuse_blanket(elevation_m, spec, thickness_m, soften, pixel_size_m, kappa,
     Only the box of the cells with ``b_e != 0``, widened by one cell, is diffused: every
     face outside it has ``K_face = 0``, so its cells keep their height and the cells
     inside get the numbers of the whole window, bit for bit (a missing face and a face
-    of zero diffusivity both add ``+0.0``). The blanket of a crater of a pixel or less
-    fills half its window (rays, the cavity). `spec` is restored on return; `kappa`
-    (>= the box) is scratch.
+    of zero diffusivity both add ``+0.0``; the one difference: a cell outside the box that
+    holds ``-0.0`` keeps its sign, where the whole window's ``z + 0.0`` gives ``+0.0``, the
+    same number). The blanket of a crater of a pixel or less fills half its window (rays,
+    the cavity). `spec` is restored on return; `kappa` (>= the box) is scratch.
     """
     n, row0, col0, height, width = window_fields(spec)
     a_lo = height

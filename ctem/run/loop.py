@@ -50,8 +50,9 @@ tile. ``simulate(..., full_tally=True)`` measures every crater at every tally in
 
 Drawing ahead. Drawing and scaling a chunk and making its records for the compiled loop
 (:meth:`_Run.chunk_records`: crater forms, ejecta parameters, ray reaches) is Python and
-numpy, and on a Sinus Medii run it takes about twice the time the loop takes to form the
-chunk. So when the run is in the main thread and numba may use several cores
+numpy, about 0.7 us an impact on one core in a Sinus Medii run (1000^2, 2-core AMD EPYC,
+2026-12-21), more than the loop takes early in the run (on the bare bedrock most impacts are
+not formed), a fifth of it later. So when the run is in the main thread and numba may use several cores
 (:func:`ctem.run.parallel.num_threads`), the next :data:`DRAW_AHEAD_CHUNKS` random chunks
 are drawn, each with its records, in background threads while the loop (which releases the
 GIL) forms the current one (:meth:`_Run.draw_ahead`). A chunk depends only on its index and
@@ -107,9 +108,9 @@ class LoopResult:
 
 
 #: Chunks drawn ahead at once, each in a thread of its own (at most the loop's threads):
-#: drawing, scaling and making the records of a Sinus Medii chunk on one core takes about
-#: twice as long as forming it (1000^2, 2-core AMD EPYC, 2026-12-21), so two drawing
-#: threads and the loop share the two cores.
+#: early in a Sinus Medii run drawing, scaling and making the records of a chunk on one core
+#: takes longer than forming it (module docstring), so two drawing threads and the loop share
+#: the two cores.
 DRAW_AHEAD_CHUNKS = 2
 
 #: Nice value of the drawing threads on Linux (module docstring, "Drawing ahead"): the lowest priority.

@@ -60,3 +60,27 @@ def test_diffusion_on_a_rayed_blanket_visits_only_active_cells_bit_for_bit(row_c
     out = diffusion_kernel._substeps_gather(a, np.empty((h, w)), kappa, h, w, False, False, steps)
     diffusion_kernel._substeps_scatter(b, np.empty((h, w)), kappa, h, w, False, False, steps)
     assert np.array_equal(out, b)
+
+
+@pytest.mark.parametrize("row_c, col_c", CENTRES)
+@pytest.mark.parametrize("reach_px, spread", [(3.0, 1.5), (9.0, 4.0), (9.0, 0.0), (80.0, 12.0)])
+def test_diffusion_under_a_blanket_on_its_box_has_the_bits_of_the_whole_window(row_c, col_c, reach_px, spread, rng):
+    """diffusion.diffuse_blanket diffuses only the box of the cells with ejecta, widened by one
+    cell (the whole axis where the window is periodic): the bits of K over the whole window
+    through diffuse_window, every cell of the grid, a blanket of no cells included."""
+    n = 64
+    spec = window(n, row_c, col_c, reach_px)
+    h, w = spec[stamp.WIN_HEIGHT], spec[stamp.WIN_WIDTH]
+    rows, cols = np.indices((h, w))
+    r = np.hypot(rows - h / 2 + 0.3, cols - w / 2 - 0.2)
+    thickness = np.where((r < spread) & (rng.random((h, w)) < 0.7), rng.uniform(1e-4, 0.3, (h, w)), 0.0)
+    soften, px = 2.0, 3.6
+    z_box = rng.normal(size=(n, n))
+    z_all = z_box.copy()
+    kappa_all = soften * thickness / px
+    want = diffusion_kernel.diffuse_window(z_all, spec, kappa_all, np.empty((2, h, w)))
+    before = spec.copy()
+    got = diffusion_kernel.diffuse_blanket(z_box, spec, thickness, soften, px, np.empty((h, w)), np.empty((2, h, w)))
+    assert got == want and np.array_equal(spec, before)
+    np.testing.assert_array_equal(z_box.view(np.int64), z_all.view(np.int64))
+    assert (got == 0) == (spread == 0.0)
