@@ -76,7 +76,8 @@ class ImpactorsConfig(Section):
                              "per m^2 [per unit time])", path=True)
     exposure: float = param(1.0, doc="tabulated: multiplier of the table's N(>D) (e.g. years)",
                             gt=0.0)
-    num_impacts: int | None = param(None, doc="number of random impacts", ge=0, le=10**9)
+    num_impacts: int | None = param(None, doc="number of random impacts (the paper's 2000^2 Sinus Medii "
+                                    "test has 1.24e9)", ge=0, le=10**12)
     density_per_m2: float | None = param(None, doc="random impacts per m^2 at or above the "
                                          "smallest size", unit="1/m^2", ge=0.0)
     npf_per_m2: float | None = param(None, doc="N_pf: impactors larger than 10 km per m^2 (MRF15 Sec. 3; "

@@ -71,3 +71,13 @@ def test_the_command_refuses_a_bad_grid_with_one_line(tmp_path, capsys):
     assert main(["validate", "sinus-medii", "--grid", "3", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--grid" in err[0]
+
+
+def test_the_papers_2000_grid_makes_a_valid_config_of_over_a_billion_impacts():
+    """The paper's 2000^2 Sinus Medii test (an option of ctem validate) has four times the
+    impacts of the 1000^2 default, 1.24e9: more than the 1e9 that num_impacts once allowed
+    (the command then stopped at once with a range error)."""
+    default, paper = sinus_medii_config(grid=1000), sinus_medii_config(grid=2000)
+    assert paper.impactors.num_impacts > 10**9
+    # the same exposure over four times the area (the largest size, side / 200, moves the count by 1e-4)
+    assert paper.impactors.num_impacts / default.impactors.num_impacts == pytest.approx(4.0, rel=1e-3)
