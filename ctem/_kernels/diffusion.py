@@ -22,7 +22,8 @@ the inner cells of a row has no dependence between cells and no branch and vecto
 :func:`_cell_change`). On a closed window only the *active* cells are visited, those
 whose own or a neighbour's diffusivity is not 0 (:func:`_active_runs`): the blanket
 fills a disk and its rays leave gaps, so about half of the window never changes. Windows narrower than :data:`GATHER_MIN_WIDTH` keep
-the scatter loop (:func:`_substeps_scatter`), cheaper there.
+the scatter loop (:func:`_substeps_scatter`), cheaper there. The impact loop calls
+:func:`diffuse_blanket`, which diffuses only the box of the window that the blanket reaches.
 """
 
 import numpy as np
