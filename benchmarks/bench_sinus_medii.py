@@ -40,7 +40,8 @@ def one_run(grid: int, seed: int, out: Path) -> dict:
             "num_untracked": info.get("num_untracked", 0), "num_tallies": info["num_tallies"],
             "loop_s": t.get("form_tag", 0.0), "draw_wait_s": t.get("draw_scale", 0.0), "tally_s": t.get("tally", 0.0),
             "total_s": t.get("total", 0.0), "timings_s": t,
-            "r_10_60": report.get("R_10_60"), "verdict": report.get("verdict"), "settled": report.get("settled")}
+            "r_10_60": report.get("R_10_60"), "verdict": report.get("verdict"), "settled": report.get("settled"),
+            "quarters": report.get("quarters")}
 
 
 def main(argv=None) -> int:
@@ -60,7 +61,8 @@ def main(argv=None) -> int:
     print(f"  impact loop {row['loop_s']:.0f} s ({100 * row['loop_s'] / total:.0f} %), waiting for the drawing threads "
           f"{row['draw_wait_s']:.0f} s ({100 * row['draw_wait_s'] / total:.0f} %), tallies {row['tally_s']:.0f} s "
           f"({100 * row['tally_s'] / total:.0f} %, {row['tally_s'] / max(row['num_tallies'], 1):.2f} s a tally)")
-    print(f"  R_10_60 {row['r_10_60']}, verdict {row['verdict']}, settled {row['settled']}")
+    quarters = " / ".join(f"{q['mean']:.4f}" for q in row["quarters"] or [])
+    print(f"  R_10_60 {row['r_10_60']}, verdict {row['verdict']}, settled {row['settled']} (quarters {quarters})")
     if args.json:
         Path(args.json).write_text(json.dumps({"machine": machine(), **row}, indent=1))
     return 0
