@@ -70,6 +70,13 @@ def power_ufunc(x, p):
 _POWER_ARRAY_MIN = 64
 
 
+def _into(kernel, xa, *args):
+    """``kernel(x, *args, out)`` of a vectorised ``*_into`` kernel on `xa` flattened; `out` in `xa`'s shape."""
+    out = np.empty(xa.shape)
+    kernel(np.ascontiguousarray(xa).reshape(-1), *args, out.reshape(-1))
+    return out
+
+
 def power(x, p):
     """``x ** p`` (:func:`ctem._kernels.fastmath.power`), broadcast as numpy's; a float for scalars.
 
@@ -82,10 +89,8 @@ def power(x, p):
     xa = np.asarray(x, dtype=np.float64)
     pa = np.asarray(p, dtype=np.float64)
     if xa.size >= _POWER_ARRAY_MIN and (pa.ndim == 0 or pa.shape == xa.shape):
-        out = np.empty(xa.shape)
         exponent = float(pa) if pa.ndim == 0 else np.ascontiguousarray(pa).reshape(-1)
-        fastmath.power_into(np.ascontiguousarray(xa).reshape(-1), exponent, out.reshape(-1))
-        return out
+        return _into(fastmath.power_into, xa, exponent)
     return power_ufunc(xa, pa)
 
 
@@ -116,9 +121,7 @@ def cbrt(x):
     :func:`cbrt_ufunc` (``tests/ctem/test_portable.py``)."""
     xa = np.asarray(x, dtype=np.float64)
     if xa.size >= _POWER_ARRAY_MIN:
-        out = np.empty(xa.shape)
-        fastmath.cbrt_into(np.ascontiguousarray(xa).reshape(-1), out.reshape(-1))
-        return out
+        return _into(fastmath.cbrt_into, xa)
     return cbrt_ufunc(xa)
 
 

@@ -357,7 +357,7 @@ def _power_common(x, p):
 
 def _item(p, i):
     """``p[i]`` of an array, `p` itself of a number (compiled only: :func:`_item_impl`)."""
-    raise NotImplementedError
+    raise NotImplementedError("_item exists only in compiled code (numba overload _item_impl)")
 
 
 @overload(_item, inline="always")
