@@ -123,30 +123,40 @@ class SimulationConfig:
         """
         side = self.surface.side_m
         v_stated = self.impactors.velocity_m_s if self.impactors else LUNAR_RMS_VELOCITY_M_S
-        target = None
         for i, c in enumerate(self.craters):
             for key in ("x_m", "y_m"):
                 value = getattr(c, key)
                 if not 0.0 <= value < side:
                     raise UserError(f"craters[{i}].{key}: must be in [0, {side:g}) m, the grid's side "
                                     f"(surface.grid_size * pixel_size_m) (got {value:g})")
-            if c.diameter_m is None:
-                continue
-            # function-local: ctem.scaling sits right of ctem.config in the import layering
-            # (ctem/__init__.py) and loads numba (3.5 s); `import ctem.config` must stay light
-            from ctem import scaling  # noqa: PLC0415
+        by_d = [(i, c) for i, c in enumerate(self.craters) if c.diameter_m is not None]
+        if not by_d:
+            return
+        # function-local: ctem.scaling sits right of ctem.config in the import layering
+        # (ctem/__init__.py) and loads numba (3.5 s); `import ctem.config` must stay light
+        from ctem import scaling  # noqa: PLC0415
 
-            target = target or self.target.resolve()
-            try:
-                scaling.impactor_diameter_for_crater_m(
-                    c.diameter_m, c.impact_velocity_m_s or v_stated, c.impact_angle_deg, target,
-                    impactor_density_kg_m3=self.target.impactor_density_kg_m3)
-            except UserError as exc:
-                why = str(exc).removeprefix("crater_diameter_m: ")
-                if why.startswith("thermal_profile"):
-                    why = ("is basin-sized: a run inverts craters given by diameter without a basin "
-                           "thermal profile; give impactor_diameter_m and impact_velocity_m_s instead")
-                raise UserError(f"craters[{i}].diameter_m: {c.diameter_m:g} m {why}") from None
+        target = self.target.resolve()
+
+        def invert(entries):
+            scaling.impactor_diameter_for_crater_m(
+                [c.diameter_m for _, c in entries], [c.impact_velocity_m_s or v_stated for _, c in entries],
+                [c.impact_angle_deg for _, c in entries], target,
+                impactor_density_kg_m3=self.target.impactor_density_kg_m3)
+
+        try:  # all entries in one vectorised inversion (one per entry took 30 ms each)
+            invert(by_d)
+        except UserError:
+            for i, c in by_d:  # only to name the first entry that fails
+                try:
+                    invert([(i, c)])
+                except UserError as exc:
+                    why = str(exc).removeprefix("crater_diameter_m: ")
+                    if why.startswith("thermal_profile"):
+                        why = ("is basin-sized: a run inverts craters given by diameter without a basin "
+                               "thermal profile; give impactor_diameter_m and impact_velocity_m_s instead")
+                    raise UserError(f"craters[{i}].diameter_m: {c.diameter_m:g} m {why}") from None
+            raise
 
     def to_dict(self) -> dict:
         """The complete resolved configuration as a TOML-ready dict (empty sections left out)."""

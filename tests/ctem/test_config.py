@@ -122,3 +122,26 @@ def test_the_split_config_modules_are_one_public_module_and_stay_light():
     code = "import sys, ctem.config; print([m for m in ('numba', 'pandas') if m in sys.modules])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_craters_by_diameter_are_checked_in_one_vectorised_inversion(monkeypatch):
+    # issue 18, found on the peer list: the check inverted each [[craters]] entry on its own
+    # (30 ms each, 60 s for the list's 2000 craters, again at every cfg.replace); now one call
+    from ctem import scaling
+    from ctem.config import CraterSpec, SimulationConfig, TargetConfig
+
+    calls = []
+    inverse = scaling.impactor_diameter_for_crater_m
+    monkeypatch.setattr(scaling, "impactor_diameter_for_crater_m",
+                        lambda d, *a, **k: calls.append(len(d)) or inverse(d, *a, **k))
+    craters = tuple(CraterSpec(x_m=float(i % 100), y_m=5.0, diameter_m=2.0 + i) for i in range(500))
+    cfg = SimulationConfig(surface=SurfaceConfig(grid_size=100, pixel_size_m=1.0),
+                           target=TargetConfig(preset="ctem-lunar"), craters=craters)
+    assert calls == [500]
+    # a basin-sized entry among them is still named by its index, with the same message as alone
+    calls.clear()
+    bad = craters[:3] + (CraterSpec(x_m=1.0, y_m=1.0, diameter_m=1e7),) + craters[3:6]
+    with pytest.raises(UserError, match=r"^craters\[3\]\.diameter_m: 1e\+07 m is basin-sized"):
+        cfg.replace(craters=bad)
+    assert calls[0] == 7 and calls[-1] == 1  # the whole list, then entry by entry up to the bad one
+    assert len(calls) == 1 + 4
