@@ -9,7 +9,7 @@ at most 8 GB.
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_sinus_medii.py [--grid 1000] [--seed 1] [--json OUT]
+    .venv/bin/python benchmarks/bench_sinus_medii.py [--grid 1000] [--seed 1] [--json OUT] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -49,9 +49,14 @@ def main(argv=None) -> int:
     p.add_argument("--grid", type=int, default=1000)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--json", metavar="OUT")
+    p.add_argument("--keep", metavar="DIR", help="make the run directory DIR (replaced if it exists) and keep it, "
+                   "e.g. build/validation/sinus-medii-two-layer-1000-s1 for scripts/validation/sinus_medii.py")
     args = p.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        row = one_run(args.grid, args.seed, Path(tmp) / "sm")
+    if args.keep:
+        row = one_run(args.grid, args.seed, Path(args.keep))
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            row = one_run(args.grid, args.seed, Path(tmp) / "sm")
     print(f"bench_sinus_medii: {machine()}; load average {os.getloadavg()[0]:.2f} at the end")
     print(f"  ctem validate sinus-medii --grid {row['grid']} --seed {row['seed']}: {row['wall_s'] / 60:.1f} min wall, "
           f"peak {row['peak_mb']:.0f} MB")

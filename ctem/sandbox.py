@@ -180,12 +180,22 @@ SINUS_MEDII_GRID = 1000
 SINUS_MEDII_PAPER_GRID = 2000
 SINUS_MEDII_PIXEL_SIZE_M = 3.6
 SINUS_MEDII_SLOPE = 3.25
-#: Exposure of the test (our choice): impactors larger than 1 m per km^2. In the regolith this
-#: makes about 50 craters larger than 60 m per km^2, 6 times Gault's equilibrium density there
-#: (R 0.057: N(>60 m) = R / (2 D^2) = 8 per km^2); from the two-layer cutoff (0.030 m) it is
-#: 2.4e7 impacts per km^2, 1.2e9 on the paper's 2000^2. A quarter of it leaves the mean R over
-#: 11-62.5 m still rising at the end (docs/validation.md).
-SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2 = 280.0
+#: Exposure of the test (our choice): impactors larger than 1 m per km^2. The paper gives none,
+#: and the stored input's production file is not stored with it. The real mare has had far more:
+#: Neukum et al. (2001)'s chronology gives N(>1 km craters) = 0.008-0.017 per km^2 at the mare's
+#: 3.63-3.79 Gyr, and the test's own law (N ~ D_i^-3.25, 60 m impactors for a 1 km crater in the
+#: bedrock) carries that to some 5000-11000 impactors above 1 m per km^2. What the test needs is
+#: the equilibrium plateau, so the exposure is one at which its own criterion holds on the
+#: default 1000^2 grid (``ctem.validate``: the last two quarters of the run agree within their
+#: scatter; docs/validation.md): 420, 1.5 times the first choice (seed 1: quarters 0.041 /
+#: 0.057 / 0.0611 / 0.0611, R flat while the tracked craters double; exposures between the two
+#: were not tried). The first choice, 280, left the 1000^2 and 2000^2
+#: runs 3 % short of the plateau in their last quarter (0.0584 -> 0.0602 on 2000^2), a creep that
+#: the larger scatter of 512^2 hides. In the regolith 420 makes about 75 craters larger than 60 m
+#: per km^2, 9 times Gault's equilibrium density there (R 0.057: N(>60 m) = R / (2 D^2) = 8 per
+#: km^2); from the two-layer cutoff (0.030 m) it is 3.6e7 impacts per km^2, 1.9e9 on the paper's
+#: 2000^2.
+SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2 = 420.0
 #: Craters below this final diameter [m] (2 px, in the layer that makes them largest) are formed
 #: but not tracked: the test counts from 11 m, and a 2000^2 run forms some 8e8 craters.
 SINUS_MEDII_TRACK_MIN_DIAMETER_M = 7.2

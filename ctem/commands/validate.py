@@ -42,7 +42,14 @@ def run(args) -> int:
     cfg = with_overrides(sinus_medii_config(grid=grid, seed=args.seed, **kw), countability=args.countability)
     rep = validate_sinus_medii(cfg, args.out, overwrite=args.overwrite,
                                progress=False if args.no_progress else None)
+    quarters = rep["quarters"]
+    if rep["settled"] is None:
+        settled = "too few tallies to judge the level"
+    elif rep["settled"]:
+        settled = "level settled"
+    else:  # the two numbers the criterion compares (ctem.validate), so a user sees how far off
+        settled = f"level not settled (quarters 3-4: {quarters[2]['mean']:.4f} -> {quarters[3]['mean']:.4f})"
     print(f"{args.out}: Sinus Medii R_10_60 = {rep['R_10_60']:.3f} (Gault {rep['R_10_60_gault']:.3f}; "
-          f"{rep['verdict']} {rep['band'][0]:.3f}-{rep['band'][1]:.3f}), {rep['num_impacts']} impacts, "
+          f"{rep['verdict']} {rep['band'][0]:.3f}-{rep['band'][1]:.3f}; {settled}), {rep['num_impacts']} impacts, "
           f"{rep['num_tallies']} tallies")
     return 0

@@ -75,9 +75,21 @@ def test_the_command_refuses_a_bad_grid_with_one_line(tmp_path, capsys):
 
 def test_the_papers_2000_grid_makes_a_valid_config_of_over_a_billion_impacts():
     """The paper's 2000^2 Sinus Medii test (an option of ctem validate) has four times the
-    impacts of the 1000^2 default, 1.24e9: more than the 1e9 that num_impacts once allowed
-    (the command then stopped at once with a range error)."""
+    impacts of the 1000^2 default, 1.86e9 (1.24e9 at the first exposure): more than the 1e9
+    that num_impacts once allowed (the command then stopped at once with a range error)."""
     default, paper = sinus_medii_config(grid=1000), sinus_medii_config(grid=2000)
     assert paper.impactors.num_impacts > 10**9
     # the same exposure over four times the area (the largest size, side / 200, moves the count by 1e-4)
     assert paper.impactors.num_impacts / default.impactors.num_impacts == pytest.approx(4.0, rel=1e-3)
+
+
+def test_the_commands_summary_says_whether_the_level_has_settled(tmp_path, capsys):
+    """The one line a user reads after the run names the verdict and whether the level settled,
+    with the last two quarters when it did not (the run's quarters are in validation.json)."""
+    args = ["validate", "sinus-medii", "--grid", "48", "--num-impacts", "3000", "--seed", "2", "--no-progress"]
+    assert main(args + ["--out", str(tmp_path / "v")]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    rep = json.loads((tmp_path / "v" / "validation.json").read_text())
+    q3, q4 = (f"{q['mean']:.4f}" for q in rep["quarters"][2:])
+    assert f"R_10_60 = {rep['R_10_60']:.3f}" in line and rep["verdict"] in line
+    assert ("level settled" in line) if rep["settled"] else (f"level not settled (quarters 3-4: {q3} -> {q4})" in line)
