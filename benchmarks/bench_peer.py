@@ -81,10 +81,12 @@ def main(argv=None):
                    help="with --peer-python: where to keep the measurements (default: in the temp folder)")
     p.add_argument("--from-json", metavar="IN.json",
                    help="print (and --append) the same-run table of earlier --json measurements, running nothing")
+    p.add_argument("--inner", type=int, default=3,
+                   help="with --peer-python: our timed runs per round after an untimed one (median reported)")
     p.add_argument("--child", choices=("ours",), help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.child:
-        return ours_child(a.csv, a.num)
+        return ours_child(a.csv, a.num, a.inner)
     if a.from_json:
         return render_same_run(json.loads(Path(a.from_json).read_text()), a.append)
     if a.peer_python:
@@ -173,8 +175,20 @@ def write_peer_section(path, ours=None, same_run=None):
     replace_sections(path, ours + "\n\n" + same_run.rstrip("\n") + "\n" if same_run else ours + "\n")
 
 
-def ours_child(csv, num):
-    """Our side of a same-run round (in its own process): ejecta at 4 R, prints ``RESULT {json}``."""
+def ours_child(csv, num, inner=3):
+    """Our side of a same-run round (in its own process): ejecta at 4 R, prints ``RESULT {json}``.
+
+    After numba's cached kernels are loaded (5 craters), one untimed run of the whole list
+    (``first_run``) is made, then `inner` timed runs give the medians reported, each run's
+    result dropped before the next. Measured on the 2-core virtual machine (first 200
+    craters): the loop of a run whose grids (1000^2 and their 10 tag layers, about 150 MB)
+    could reuse the memory the run before had just freed took 0.10-0.14 s; keeping every
+    result alive, so that every run's grids were fresh memory, made every run 0.31-0.34 s, and
+    so did pauses of 2 s between runs (0.26-0.35 s; the machine's kernel reclaims idle memory,
+    `kdamond`). The grids are touched for the first time inside the loop. So ``first_run`` is
+    near what one run in a fresh process costs; the medians are the cost per crater once the
+    grids are in place, as the peer's figure is after its grid set-up.
+    """
     import pandas as pd
 
     from ctem import tally
@@ -182,17 +196,31 @@ def ours_child(csv, num):
 
     t = pd.read_csv(csv)
     rows = list(zip(t["x_px"], t["y_px"], t["d_px"]))[:num]
+    n = len(rows)
     simulate(config(rows[:5], 4.0))  # compile / load the numba cache
-    w, c = time.perf_counter(), time.process_time()
-    res = simulate(config(rows, 4.0))
-    wall_s, cpu_s = time.perf_counter() - w, time.process_time() - c
+
+    def one_run():
+        w, c = time.perf_counter(), time.process_time()
+        res = simulate(config(rows, 4.0))
+        return res, {"loop": 1e3 * res.timings_s["form_tag"] / n, "wall": 1e3 * (time.perf_counter() - w) / n,
+                     "cpu": 1e3 * (time.process_time() - c) / n}
+
+    res, first = one_run()
+    runs = []
+    for _ in range(max(1, int(inner))):
+        del res  # its grids' memory is reused by the next run
+        res, timing = one_run()
+        runs.append(timing)
     w, c = time.perf_counter(), time.process_time()
     again = tally.tally(res.state.layers, res.state.surface.elevation_m, mode="measure")
     tally_wall_s, tally_cpu_s = time.perf_counter() - w, time.process_time() - c
-    n = len(rows)
-    out = {"engine": "ctem", "num_craters": n, "ms_per_crater_loop": 1e3 * res.timings_s["form_tag"] / n,
-           "timings_s": res.timings_s,
-           "ms_per_crater_run": {"wall": 1e3 * wall_s / n, "cpu": 1e3 * cpu_s / n},
+
+    def median(key):
+        return statistics.median(r[key] for r in runs)
+
+    out = {"engine": "ctem", "num_craters": n, "ms_per_crater_loop": median("loop"),
+           "timings_s": res.timings_s, "inner_runs": runs, "first_run": first,
+           "ms_per_crater_run": {"wall": median("wall"), "cpu": median("cpu")},
            "one_tally_s": {"wall": tally_wall_s, "cpu": tally_cpu_s}, "num_countable": int(again.countable.sum()),
            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
     print("RESULT " + json.dumps(out), flush=True)
@@ -228,7 +256,7 @@ def same_run(a):
     if a.repeat < 1 or (a.num is not None and a.num < 2):
         raise SystemExit("bench_peer: --repeat must be >= 1 and --num >= 2")
     log = Path(tempfile.gettempdir()) / "ctem-bench-peer.log"
-    ours_cmd = [sys.executable, __file__, "--child", "ours", "--csv", a.csv] + (["--num", str(a.num)] if a.num else [])
+    ours_cmd = [sys.executable, __file__, "--child", "ours", "--csv", a.csv, "--inner", str(a.inner)] + (["--num", str(a.num)] if a.num else [])
     peer_cmd = [a.peer_python, str(PEER_SCRIPT), "--csv", a.csv, "--truncation", "4", "--simdir", a.peer_simdir] + (
         ["--num", str(a.num)] if a.num else [])
     measured = {"machine": machine(), "rounds": []}
@@ -259,7 +287,9 @@ def render_same_run(measured, append=None):
         ratio_run = q["ms_per_crater"]["wall"] / o["ms_per_crater_run"]["wall"]
         ratio_cpu = q["ms_per_crater"]["cpu"] / o["ms_per_crater_run"]["cpu"]
         ratios.append((ratio, ratio_run, ratio_cpu))
+        cold = o.get("first_run", {}).get("loop")
         rows.append(f"| {k} ({r['first']} first) | {o['ms_per_crater_loop']:.2f} | "
+                    f"{'-' if cold is None else f'{cold:.2f}'} | "
                     f"{o['ms_per_crater_run']['wall']:.1f} / {o['ms_per_crater_run']['cpu']:.1f} | "
                     f"{q['ms_per_crater']['wall']:.0f} / {q['ms_per_crater']['cpu']:.0f} | "
                     f"{q['ms_per_crater_incl_tallies']['wall']:.0f} / {q['ms_per_crater_incl_tallies']['cpu']:.0f} | "
@@ -280,22 +310,28 @@ def render_same_run(measured, append=None):
                      "up to several times the CPU times; both sides ran under the same load.")
     q0 = rounds[0]["peer"]
     n = q0["num_craters"]
+    k_inner = len(rounds[0]["ours"].get("inner_runs", [None]))
+    inner_text = (f"each figure is the median of {k_inner} runs in a row after one untimed run of the list, "
+                  "whose loop figure is the column 'first run': the first run of a process also touches its "
+                  "grids' fresh memory for the first time (about 150 MB on 1000^2, inside the loop), later "
+                  "runs reuse it (`ours_child`)." if "first_run" in rounds[0]["ours"] else
+                  "one run after 5 craters of warm-up.")
     lines = [SAME_RUN_TITLE + f" (first {n} craters, ejecta cut at 4 R, {len(rounds)} rounds)", "",
              f"Machine: {measured['machine']}. Generated by `benchmarks/bench_peer.py --peer-python PATH --num {n} "
              f"--repeat {len(rounds)}`: each round runs our engine and Cratermaker {q0['version']} (Python "
              f"{q0['python']}, `benchmarks/peer_cratermaker.py`; hireslocal surface of {q0['n_face']} faces, "
              f"{q0['n_face_local']} of them 1 m inside the patch; basicmoon morphology, ejecta_truncation 4, "
              "counting on) one after the other, each in its own process, the first to go alternating. Ours: the "
-             f"compiled loop ('loop', wall) and the whole simulate() call ('run': scaling, ejecta tables, final "
-             f"tally; wall / CPU) over all {n} craters, numba compilation excluded. Peer: one Simulation.emplace() "
+             f"compiled loop ('loop', wall) and the whole run ('run': config check, scaling, ejecta tables, final "
+             f"tally; wall / CPU) over all {n} craters, numba compilation excluded; " + inner_text + " Peer: one Simulation.emplace() "
              f"of craters 2-{n}, the tallies it runs inside timed apart ('excl. tallies') or not (wall / CPU); "
              "crater 1 is emplaced on its own before, as the warm-up ('first crater'). Ratios: peer excl. "
              "tallies over ours. Peak memory: each process's maximum resident set (os.wait4). " + load_text, "",
-             "| round | ours ms/crater, loop | ours ms/crater, run (wall / CPU) | peer ms/crater excl. tallies "
+             "| round | ours ms/crater, loop | ours, loop, first run | ours ms/crater, run (wall / CPU) | peer ms/crater excl. tallies "
              "(wall / CPU) | peer ms/crater incl. tallies (wall / CPU) | ratio vs our loop (wall) | ratio vs our "
              "run (wall / CPU) | one tally, ours / peer [s] | peer grid set-up [s] | peer first crater (wall / "
              "CPU) [s] | peak, ours / peer [MB] |",
-             "|" + "---|" * 11] + rows + [
+             "|" + "---|" * 12] + rows + [
              "", f"Median ratio over {len(rounds)} rounds: **{med[0]:.0f}x** per crater against our compiled loop; "
              f"{med[1]:.0f}x against our whole run ({med[2]:.0f}x in CPU time), of which our loop is only "
              f"{loop_share:.0f}% at {n} craters: the rest is the run's fixed cost. Tallies: the peer observes {q0['num_observed']} craters "

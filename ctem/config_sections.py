@@ -17,6 +17,7 @@ or pandas.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,6 +67,13 @@ def _existing_file(name: str, value: str, base_dir: Path | None) -> str:
     return str(p.resolve())
 
 
+@functools.cache
+def _type_hints(cls) -> dict:
+    """``typing.get_type_hints(cls)``, once per class: evaluating the string annotations took
+    0.6 ms a section, 0.13 s for a config of 200 ``[[craters]]`` (and again at every replace)."""
+    return typing.get_type_hints(cls)
+
+
 class Section:
     """Mixin for config dataclasses: validation, ``from_dict`` and ``to_dict``.
 
@@ -77,7 +85,7 @@ class Section:
     _section: typing.ClassVar[str] = ""
 
     def __post_init__(self):
-        hints = typing.get_type_hints(type(self))
+        hints = _type_hints(type(self))
         for f in dataclasses.fields(self):
             if not f.metadata:
                 continue
@@ -96,7 +104,7 @@ class Section:
     def from_dict(cls, data, *, base_dir: Path | None = None, where: str | None = None):
         """Build the section from a parsed TOML table, rejecting unknown keys."""
         where = where or cls._section
-        hints = typing.get_type_hints(cls)
+        hints = _type_hints(cls)
         fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
         check_keys(where, data, fields)
         for name, f in fields.items():

@@ -352,8 +352,8 @@ def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, ta
     """Impactor diameter [m] that makes a crater of a given final diameter (inverse).
 
     Solves ``final_diameter(D_i) = D_c`` by bisection on ``log D_i``, vectorised
-    over the array (100 halvings of the bracket ``[1e-9 m, 1e8 m]``: relative error
-    below 1e-13), separately on the non-basin branch (``D_i <= basin_impactor_diameter_m``)
+    over the array (at most 100 halvings of the bracket ``[1e-9 m, 1e8 m]``, stopping
+    once a halving changes no bracket: relative error below 1e-13), separately on the non-basin branch (``D_i <= basin_impactor_diameter_m``)
     and on the basin branch. Each branch is strictly increasing. The switch to basin
     scaling is a downward jump (the basin laws give smaller craters than the complex
     law at 35 km), so craters between the two have two impactors; the non-basin one
@@ -396,7 +396,10 @@ def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, ta
         for _ in range(100):
             mid = 0.5 * (lo + hi)
             above = crater(portable.exp(mid), profile) > dc
-            hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
+            new_hi, new_lo = np.where(above, mid, hi), np.where(above, lo, mid)
+            if np.array_equal(new_hi, hi) and np.array_equal(new_lo, lo):
+                break  # every bracket is down to adjacent floats: the halvings left change nothing
+            hi, lo = new_hi, new_lo
         return portable.exp(0.5 * (lo + hi))
 
     too_small = crater(np.full(dc.shape, lo_m), None) > dc

@@ -29,9 +29,9 @@ SEEDS = (1, 2)
 TARGETS = (("two-layer", "regolith over bedrock (the stored input; default)", True),
            ("one-layer", "one dry-soil layer, Ybar 0.18 MPa (the paper's wording)", False))
 #: Other grids or exposures, to show whether the level has settled: (target key, layered, grid,
-#: seed, impactors > 1 m per km^2). None at present: the runs above are at the default exposure
-#: on the grid the level is judged on.
-OTHERS: tuple = ()
+#: seed, impactors > 1 m per km^2 or None for the default). The default grid at the default
+#: exposure and at the first one (280), where the 1000^2 level was still creeping.
+OTHERS: tuple = (("two-layer", True, 1000, 1, None), ("two-layer", True, 1000, 1, 280.0))
 
 
 def runs_dir() -> Path:
@@ -110,7 +110,8 @@ def section() -> str:
             results.append((key, label, seed, rep, info, cfg))
     for key, layered, grid, seed, exposure in OTHERS:
         rep, info, cfg = _run(layered, seed, grid, exposure)
-        longer.append((f"{key}, {grid}^2, {exposure:g} per km^2", key, seed, rep, info, cfg))
+        per_km2 = SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2 if exposure is None else exposure
+        longer.append((f"{key}, {grid}^2, {per_km2:g} per km^2", key, seed, rep, info, cfg))
     gault = results[0][3]["R_10_60_gault"]
     band = results[0][3]["band"]
     lines = [
@@ -134,7 +135,13 @@ def section() -> str:
         "weaker layer (init_domain.f90). The exposure is our choice: "
         f"{SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2:g} impactors larger than 1 m per km^2 (the same on both targets); "
         f"the table gives {GRID}^2 runs at it, each on the machine's cores (the same bits on any number of "
-        "threads). Craters below 7.2 m (2 px) in the weaker layer are formed but not tracked; tallies run at a "
+        "threads), and runs of the default 1000^2 grid. The paper gives no exposure. The real mare has had "
+        "far more: Neukum et al. (2001)'s chronology gives 0.008-0.017 craters larger than 1 km per km^2 at "
+        "its 3.63-3.79 Gyr, which the test's own law (N ~ D_i^-3.25, a 60 m impactor for a 1 km crater in "
+        "the bedrock) carries to some 5000-11000 impactors larger than 1 m per km^2. The test needs only the "
+        "equilibrium plateau, so the exposure is one at which its own criterion (below) holds on the default "
+        "grid: 1.5 times the first choice, 280, at which the 1000^2 level was still creeping (the rows of "
+        "1000^2; exposures between the two were not tried). Craters below 7.2 m (2 px) in the weaker layer are formed but not tracked; tallies run at a "
         "fixed cadence, 200 per run.",
         "",
     ]

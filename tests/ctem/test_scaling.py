@@ -171,6 +171,26 @@ def test_inverse_round_trip(target_name):
     np.testing.assert_allclose(back, d_imp, rtol=1e-9)
 
 
+def test_inverse_stops_halving_only_when_no_bracket_changes():
+    """The inverse stops once a halving changes no bracket: the same bits as all 100 halvings
+    (a plain bisection on log D_i, written out here), for craters from 1 m to 30 km."""
+    from ctem import portable
+
+    target = scaling.TARGETS["lunar-hard-rock"]
+    rng = np.random.default_rng(11)
+    dc = 10 ** rng.uniform(0.0, 4.5, 400)
+    v, ang = rng.uniform(5e3, 40e3, 400), rng.uniform(10.0, 90.0, 400)
+    lo, hi = np.full(400, portable.log(1e-9)), np.full(400, portable.log(scaling.BASIN_IMPACTOR_DIAMETER_M))
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        above = scaling.scale_impactors(portable.exp(mid), v, ang, target,
+                                        basin_impactor_diameter_m=1e9)["final_diameter_m"] > dc
+        hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
+    full = portable.exp(0.5 * (lo + hi))
+    fast = scaling.impactor_diameter_for_crater_m(dc, v, ang, target)
+    assert np.array_equal(fast.view(np.int64), full.view(np.int64))
+
+
 def test_inverse_round_trip_basins():
     d_imp = np.array([100e3, 170e3])
     for tp in ("TP1", "TP2"):
