@@ -4,8 +4,9 @@ numba lowers ``np.log`` and ``np.exp`` to calls into the C library, one value at
 a loop that calls them is never vectorised (the llvmlite wheels from PyPI have no SVML).
 These functions compute the same values from the bits of the float and a polynomial,
 with only additions, multiplications, one division and integer shifts, which LLVM turns
-into SIMD code inside a simple loop (4 or 8 pixels at a time). Measured here: a loop of
-``exp(p * log(q))`` takes 4.7 ns per value instead of 11.6 ns with the library calls
+into SIMD code inside a simple loop (4 or 8 pixels at a time). Measured when written: a loop
+of ``exp(p * log(q))`` took 4.7 ns per value instead of 11.6 ns with the library calls; on the
+2-core AMD EPYC without AVX-512 (2.0 GHz), :func:`pow_pos` takes 21 ns and ``x ** p`` 37 ns
 (``benchmarks/bench_kernels.py`` reports what the kernels gain).
 
 Accuracy (``tests/ctem/test_fastmath.py``, against ``np.log``/``np.exp`` on 2e6 points):
