@@ -30,8 +30,8 @@ TARGETS = (("two-layer", "regolith over bedrock (the stored input; default)", Tr
            ("one-layer", "one dry-soil layer, Ybar 0.18 MPa (the paper's wording)", False))
 #: Other grids or exposures, to show whether the level has settled: (target key, layered, grid,
 #: seed, impactors > 1 m per km^2 or None for the default). The default grid at the default
-#: exposure and at the first one (280), where the 1000^2 level was still creeping.
-OTHERS: tuple = (("two-layer", True, 1000, 1, None), ("two-layer", True, 1000, 1, 280.0))
+#: exposure; its runs at the first exposure (280) are in docs/performance.md.
+OTHERS: tuple = (("two-layer", True, 1000, 1, None),)
 
 
 def runs_dir() -> Path:
@@ -140,8 +140,9 @@ def section() -> str:
         "its 3.63-3.79 Gyr, which the test's own law (N ~ D_i^-3.25, a 60 m impactor for a 1 km crater in "
         "the bedrock) carries to some 5000-11000 impactors larger than 1 m per km^2. The test needs only the "
         "equilibrium plateau, so the exposure is one at which its own criterion (below) holds on the default "
-        "grid: 1.5 times the first choice, 280, at which the 1000^2 level was still creeping (the rows of "
-        "1000^2; exposures between the two were not tried). Craters below 7.2 m (2 px) in the weaker layer are formed but not tracked; tallies run at a "
+        "grid: 1.5 times the first choice, 280, at which the 1000^2 and 2000^2 levels of seed 1 were still "
+        "creeping (docs/performance.md, the Sinus Medii test: the last quarters 3 % apart, twice their "
+        "scatter, on 2000^2); exposures between the two were not tried. Craters below 7.2 m (2 px) in the weaker layer are formed but not tracked; tallies run at a "
         "fixed cadence, 200 per run.",
         "",
     ]
