@@ -256,7 +256,8 @@ def same_run(a):
     if a.repeat < 1 or (a.num is not None and a.num < 2):
         raise SystemExit("bench_peer: --repeat must be >= 1 and --num >= 2")
     log = Path(tempfile.gettempdir()) / "ctem-bench-peer.log"
-    ours_cmd = [sys.executable, __file__, "--child", "ours", "--csv", a.csv, "--inner", str(a.inner)] + (["--num", str(a.num)] if a.num else [])
+    ours_cmd = [sys.executable, __file__, "--child", "ours", "--csv", a.csv, "--inner", str(a.inner)] + (
+        ["--num", str(a.num)] if a.num else [])
     peer_cmd = [a.peer_python, str(PEER_SCRIPT), "--csv", a.csv, "--truncation", "4", "--simdir", a.peer_simdir] + (
         ["--num", str(a.num)] if a.num else [])
     measured = {"machine": machine(), "rounds": []}
@@ -323,11 +324,13 @@ def render_same_run(measured, append=None):
              f"{q0['n_face_local']} of them 1 m inside the patch; basicmoon morphology, ejecta_truncation 4, "
              "counting on) one after the other, each in its own process, the first to go alternating. Ours: the "
              f"compiled loop ('loop', wall) and the whole run ('run': config check, scaling, ejecta tables, final "
-             f"tally; wall / CPU) over all {n} craters, numba compilation excluded; " + inner_text + " Peer: one Simulation.emplace() "
+             f"tally; wall / CPU) over all {n} craters, numba compilation excluded; " + inner_text
+             + " Peer: one Simulation.emplace() "
              f"of craters 2-{n}, the tallies it runs inside timed apart ('excl. tallies') or not (wall / CPU); "
              "crater 1 is emplaced on its own before, as the warm-up ('first crater'). Ratios: peer excl. "
              "tallies over ours. Peak memory: each process's maximum resident set (os.wait4). " + load_text, "",
-             "| round | ours ms/crater, loop | ours, loop, first run | ours ms/crater, run (wall / CPU) | peer ms/crater excl. tallies "
+             "| round | ours ms/crater, loop | ours, loop, first run "
+             "| ours ms/crater, run (wall / CPU) | peer ms/crater excl. tallies "
              "(wall / CPU) | peer ms/crater incl. tallies (wall / CPU) | ratio vs our loop (wall) | ratio vs our "
              "run (wall / CPU) | one tally, ours / peer [s] | peer grid set-up [s] | peer first crater (wall / "
              "CPU) [s] | peak, ours / peer [MB] |",

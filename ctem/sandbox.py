@@ -189,9 +189,9 @@ SINUS_MEDII_SLOPE = 3.25
 #: default 1000^2 grid (``ctem.validate``: the last two quarters of the run agree within their
 #: scatter; docs/validation.md): 420, 1.5 times the first choice (seed 1: quarters 0.041 /
 #: 0.057 / 0.0611 / 0.0611, R flat while the tracked craters double; exposures between the two
-#: were not tried). The first choice, 280, left the 1000^2 and 2000^2
-#: runs 3 % short of the plateau in their last quarter (0.0584 -> 0.0602 on 2000^2), a creep that
-#: the larger scatter of 512^2 hides. In the regolith 420 makes about 75 craters larger than 60 m
+#: were not tried). The first choice, 280, left the 1000^2 and 2000^2 runs 3 % short of the
+#: plateau in their last quarter (0.0584 -> 0.0602 on 2000^2), a creep that the larger scatter
+#: of 512^2 hides. In the regolith 420 makes about 75 craters larger than 60 m
 #: per km^2, 9 times Gault's equilibrium density there (R 0.057: N(>60 m) = R / (2 D^2) = 8 per
 #: km^2); from the two-layer cutoff (0.030 m) it is 3.6e7 impacts per km^2, 1.9e9 on the paper's
 #: 2000^2.

@@ -224,8 +224,9 @@ def _report(out, surfaces, cal, fitted, paper, loop, timings, total_s):
         "Check it against real counts with the Sinus Medii equilibrium test (MRF15 Fig. 8; Gault 1970): "
         f"`ctem validate sinus-medii --countability {Path(cal['countability']).relative_to(out)} --out validate` "
         "writes `validate/validation.json` with our R of 11-62.5 m craters beside Gault's and a verdict "
-        "(about 25 minutes on 2 cores at the default 1000^2, with the level's quarters to show whether it "
-        "has settled; `--grid 256` for a quick look).",
+        "(on 2 cores at the default 1000^2, 20-50 minutes depending on the machine, 48 measured on the "
+        "slowest so far, with the level's quarters to show whether it has settled; `--grid 256` for a "
+        "quick look).",
         "",
         "## How a person counts instead",
         "",

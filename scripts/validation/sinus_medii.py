@@ -142,7 +142,8 @@ def section() -> str:
         "equilibrium plateau, so the exposure is one at which its own criterion (below) holds on the default "
         "grid: 1.5 times the first choice, 280, at which the 1000^2 and 2000^2 levels of seed 1 were still "
         "creeping (docs/performance.md, the Sinus Medii test: the last quarters 3 % apart, twice their "
-        "scatter, on 2000^2); exposures between the two were not tried. Craters below 7.2 m (2 px) in the weaker layer are formed but not tracked; tallies run at a "
+        "scatter, on 2000^2); exposures between the two were not tried."
+        " Craters below 7.2 m (2 px) in the weaker layer are formed but not tracked; tallies run at a "
         "fixed cadence, 200 per run.",
         "",
     ]
