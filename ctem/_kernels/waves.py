@@ -67,8 +67,17 @@ WAVE_MARGIN_PX = 2
 PAD_WORDS = 64
 
 #: A wave with fewer impacts than this is formed on one thread (a parallel launch costs
-#: more than it saves).
+#: more than it saves), unless its windows are large (:data:`PARALLEL_MIN_WINDOW_PX`).
 PARALLEL_MIN_IMPACTS = 32
+
+#: A wave of at least two impacts (besides its ``big`` ones) whose windows hold this many
+#: pixels in all (each window counted as the square of its larger side) is formed on
+#: several threads however few its impacts: a parallel launch costs some microseconds, the
+#: stages some tens of nanoseconds a window pixel, so a launch is then under 1 % of the
+#: wave. Impact counts alone sent every wave of the peer list (ctem's 200 craters of 5-55
+#: px with ejecta to 4 R, ``benchmarks/bench_peer.py``) but two to one thread; small
+#: craters (a Sinus Medii wave: hundreds of windows of 5-7 px) still go by their count.
+PARALLEL_MIN_WINDOW_PX = 16384
 
 
 @jit
@@ -189,7 +198,7 @@ def choose_layers(order, lo, hi, ejecta_thickness_m, crater_diameter_m, pixel_si
 @jit(parallel=True)
 def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms, ejecta,
                options, scratch, thread_scratch, stats, thread_stats, dirty_tiles, tile_px, order, wave_start,
-               big, layered, rank, use_layers):
+               big, wave_parallel, layered, rank, use_layers):
     """Form the impacts of a batch wave by wave (module docstring); in place, with the
     effects of :func:`ctem._kernels.loop.form_batch_layered`, bit for bit (or, with
     `use_layers` False and the ids given in the impacts' id column,
@@ -213,6 +222,9 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
         Wave ``w`` is ``order[wave_start[w]:wave_start[w + 1]]``.
     big : (m,) uint8 ndarray
         1 where an impact's window is larger than the per-thread scratch.
+    wave_parallel : (num_waves,) uint8 ndarray
+        1 where a wave's impacts other than its `big` ones are formed on all threads, 0 on
+        one (:func:`parallel_waves`).
     layered, rank, use_layers
         The bedrock's values as :func:`ctem._kernels.loop.form_batch_layered`, and the
         id rank of the tracked impacts formable in both layers (:func:`choose_layers`),
@@ -244,7 +256,7 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
                             forms, ejecta, options, scratch, thread_stats[0], dirty_tiles, tile_px, spec)
             k += 1
         count = hi - k
-        blocks = min(num_threads if count >= PARALLEL_MIN_IMPACTS else 1, count)
+        blocks = min(num_threads if wave_parallel[w] != 0 else 1, count)
         for t in numba.prange(blocks):
             local = (t_window[t], t_kappa[t], t_work[t])
             while True:  # each thread takes the wave's next impact until none is left
@@ -286,7 +298,9 @@ def union_reach_m(impacts, forms, ej_params, options, pixel_size_m, alt=None):
 
 def schedule(impacts, forms, ej_params, options, pixel_size_m, n, *, alt=None, tracked=None, formable=None,
              thread_window_px=256):
-    """``(order, wave_start, big, rank)`` of a batch for :func:`form_waves`.
+    """``(order, wave_start, big, rank, wave_parallel, window_area_px)`` of a batch for
+    :func:`form_waves`; the last is the summed area of its windows other than the `big` ones
+    [px^2] (:func:`parallel_waves`).
 
     The reach of each impact is :func:`union_reach_m` (with the bedrock's `alt` on a
     layered target). `tracked` (m,) bool and `formable` (m,) uint8 (bits as
@@ -315,7 +329,31 @@ def schedule(impacts, forms, ej_params, options, pixel_size_m, n, *, alt=None, t
     order = np.empty(m, dtype=np.int64)
     wave_start = np.empty(num_waves + 1, dtype=np.int64)
     wave_order(wave, big, num_waves, order, wave_start)
-    return order, wave_start, big, rank
+    wave_parallel = np.zeros(num_waves, dtype=np.uint8)
+    window_area_px = parallel_waves(wave, big, window_px, wave_parallel)
+    return order, wave_start, big, rank, wave_parallel, window_area_px
+
+
+@jit
+def parallel_waves(wave, big, window_px, wave_parallel):
+    """Which waves :func:`form_waves` forms on all threads, into `wave_parallel`
+    (num_waves,) uint8: those with at least two impacts other than their `big` ones and
+    either :data:`PARALLEL_MIN_IMPACTS` of them or :data:`PARALLEL_MIN_WINDOW_PX` pixels in
+    their windows (each the square of `window_px`, its larger side). Returns the pixels of
+    all those windows, the batch's (int)."""
+    num_waves = wave_parallel.shape[0]
+    count = np.zeros(num_waves, dtype=np.int64)
+    area = np.zeros(num_waves, dtype=np.int64)
+    for i in range(wave.shape[0]):
+        if big[i] == 0:
+            count[wave[i] - 1] += 1
+            area[wave[i] - 1] += window_px[i] * window_px[i]
+    total = 0
+    for w in range(num_waves):
+        total += area[w]
+        if count[w] >= 2 and (count[w] >= PARALLEL_MIN_IMPACTS or area[w] >= PARALLEL_MIN_WINDOW_PX):
+            wave_parallel[w] = 1
+    return total
 
 
 @jit

@@ -32,7 +32,9 @@ MIN_PARALLEL_BATCH = 64
 #: A batch whose waves hold fewer impacts than this on average goes through the
 #: sequential kernel: each wave is a parallel launch (some microseconds, more on a busy
 #: machine), so small waves cost more than they save. Small grids give small waves (a
-#: 128^2 grid has 256 wave tiles); the paper's 2000^2 grids give waves of thousands.
+#: 128^2 grid has 256 wave tiles); the paper's 2000^2 grids give waves of thousands. A
+#: batch of large windows goes through the waves all the same when they hold
+#: :data:`ctem._kernels.waves.PARALLEL_MIN_WINDOW_PX` pixels a wave on average.
 MIN_MEAN_WAVE = 64
 
 
@@ -70,15 +72,16 @@ def form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
     n = elevation_m.shape[0]
     side = min(scratch[0].shape[0], THREAD_WINDOW_PX)
     if layered is None:
-        order, wave_start, big, rank = waves.schedule(impacts, forms, ej_params, options, pixel_size_m, n,
-                                                      thread_window_px=side)
+        order, wave_start, big, rank, wave_parallel, area_px = waves.schedule(
+            impacts, forms, ej_params, options, pixel_size_m, n, thread_window_px=side)
         layered_arg, use_layers = waves.no_layers(rays), False
     else:
-        order, wave_start, big, rank = waves.schedule(
+        order, wave_start, big, rank, wave_parallel, area_px = waves.schedule(
             impacts, forms, ej_params, options, pixel_size_m, n, alt=(layered[0], layered[1], layered[2]),
             tracked=impacts[:, loop.IMPACT_ID] > 0.0, formable=layered[6], thread_window_px=side)
         layered_arg, use_layers = layered, True
-    if m < MIN_MEAN_WAVE * (wave_start.size - 1):
+    num_waves = wave_start.size - 1
+    if m < MIN_MEAN_WAVE * num_waves and area_px < waves.PARALLEL_MIN_WINDOW_PX * num_waves:
         form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms, ejecta,
                    options, scratch, stats, dirty_tiles, tile_px, layered, threads=1)
         return
@@ -86,4 +89,4 @@ def form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
     thread_stats = np.zeros((threads, waves.PAD_WORDS), dtype=np.int64)
     waves.form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms, ejecta,
                      options, scratch, thread_scratch, stats, thread_stats, dirty_tiles, tile_px, order, wave_start,
-                     big, layered_arg, rank, use_layers)
+                     big, wave_parallel, layered_arg, rank, use_layers)

@@ -78,14 +78,15 @@ def _state(n, m, rng):
     return elevation, cover, lay
 
 
-def _run(threads, n, px, impacts, forms, options, elevation, cover, lay, layered=None):
+def _run(threads, n, px, impacts, forms, options, elevation, cover, lay, layered=None, side=None):
     m = impacts.shape[0]
     z, c = elevation.copy(), cover.copy()
     tags = tuple(a.copy() for a in (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m))
     dmap = np.zeros(m + 2)
     if layered is None:
         dmap[1:m + 1] = impacts[:, loop.IMPACT_DIAMETER_M]
-    side = int(min(n, 2 * np.ceil(impacts[:, loop.IMPACT_DIAMETER_M].max() / px) + 6))
+    if side is None:
+        side = int(min(n, 2 * np.ceil(impacts[:, loop.IMPACT_DIAMETER_M].max() / px) + 6))
     scratch = (np.zeros((side, side)), np.zeros((side, side)), np.zeros((3, side, side)))
     stats = np.zeros(loop.STAT_SIZE, dtype=np.int64)
     dirty = np.zeros((-(-n // 8), -(-n // 8)), dtype=np.uint8)
@@ -134,6 +135,44 @@ def test_two_threads_give_the_one_thread_bits_on_one_layer(waves_always):
     _same(one, two)
     assert one[5][loop.STAT_CUT] > 0 and one[5][loop.STAT_COLLAPSE_ITER] > 0  # the stages did work
     assert waves_always == [impacts.shape[0]]  # the two-thread run went through the waves
+
+
+def test_a_few_large_craters_go_through_the_waves_on_two_threads(monkeypatch):
+    """A batch like the peer list (150 craters of 6-24 px whose windows overlap): its
+    waves hold fewer than PARALLEL_MIN_IMPACTS impacts and the batch fewer than MIN_MEAN_WAVE
+    a wave, yet their windows are large, so the batch goes through the waves (no patched
+    rule) and its large waves run on all threads; the bits are the one-core loop's."""
+    calls = []
+    real = waves.form_waves
+
+    def spying(*args):
+        calls.append(args)
+        return real(*args)
+
+    monkeypatch.setattr(waves, "form_waves", spying)
+    rng = np.random.default_rng(5)
+    n, px, m = 768, 1.0, 150
+    impacts = np.zeros((m, loop.IMPACT_SIZE))
+    impacts[:, loop.IMPACT_X_M] = rng.uniform(0, n * px, m)
+    impacts[:, loop.IMPACT_Y_M] = rng.uniform(0, n * px, m)
+    impacts[:, loop.IMPACT_DIAMETER_M] = rng.uniform(6.0, 24.0, m)
+    impacts[:, loop.IMPACT_ID] = np.arange(1, m + 1)
+    forms, options = _forms_and_options(impacts, n, px)
+    side = parallel.THREAD_WINDOW_PX
+    _, wave_start, big, _, wave_parallel, area_px = waves.schedule(
+        impacts, forms, np.zeros(m, dtype=EJECTA_DTYPE), options, px, n, thread_window_px=side)
+    counts = np.diff(wave_start)
+    assert m >= parallel.MIN_PARALLEL_BATCH and counts.max() < waves.PARALLEL_MIN_IMPACTS
+    assert m < parallel.MIN_MEAN_WAVE * counts.size  # the count rule alone: one core
+    assert area_px >= waves.PARALLEL_MIN_WINDOW_PX * counts.size
+    assert wave_parallel.sum() >= 2 and (counts[wave_parallel == 1] >= 2).all()
+    state = _state(n, m, rng)
+    one = _run(1, n, px, impacts, forms, options, *state, side=side)
+    assert calls == []
+    two = _run(2, n, px, impacts, forms, options, *state, side=side)
+    assert len(calls) == 1
+    np.testing.assert_array_equal(calls[0][-4], wave_parallel)  # the flags it formed the waves by
+    _same(one, two)
 
 
 def test_two_threads_give_the_one_thread_bits_on_two_layers_with_barriers(waves_always):
