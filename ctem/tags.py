@@ -94,11 +94,17 @@ class TagLayers:
         if max_num_craters < 0:
             raise UserError(f"max_num_craters: must be >= 0 (got {max_num_craters!r})")
         shape = (int(grid_size), int(grid_size), int(num_layers))
+        # np.full, not np.zeros: the layers' memory is written here, in the run's set-up, as
+        # Surface.flat writes its grids, not page by page at first touch inside the compiled
+        # impact loop (np.zeros maps untouched pages). On the 2-core virtual machine of
+        # docs/performance.md a first touch cost 1.5-10 us a 4 KiB page; the peer list's 200
+        # craters (1000^2, 10 layers, 130 MB of tags) took 0.54 ms a crater in the loop with
+        # the layers untouched and 0.40 ms with them written first, 7 % more for the whole run.
         return cls(
-            tag_id=np.zeros(shape, dtype=np.int32),
-            tag_is_rim=np.zeros(shape, dtype=np.uint8),
-            tag_baseline_m=np.zeros(shape, dtype=np.float32),
-            tag_original_depth_m=np.zeros(shape, dtype=np.float32),
+            tag_id=np.full(shape, 0, dtype=np.int32),
+            tag_is_rim=np.full(shape, 0, dtype=np.uint8),
+            tag_baseline_m=np.full(shape, 0, dtype=np.float32),
+            tag_original_depth_m=np.full(shape, 0, dtype=np.float32),
             crater_diameter_m=np.zeros(int(max_num_craters) + 1, dtype=np.float64),
             erased=np.zeros(int(max_num_craters) + 1, dtype=bool),
         )
