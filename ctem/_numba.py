@@ -11,9 +11,24 @@ division by zero).
 """
 
 import functools
+import os
 
-import numba
-import numpy as np
+#: Busy-wait iterations of an idle OpenMP worker before it sleeps (libgomp's
+#: ``GOMP_SPINCOUNT``), set for numba's OpenMP threading layer unless the user set it; it is
+#: read once, when libgomp loads at the first parallel kernel, so it is set here, before.
+#: libgomp's default (300000 when the threads fit the cores) keeps the idle kernel thread
+#: spinning, at normal priority, through the Python work between two batches, which is
+#: when the drawing threads (nice 19, ``ctem.run.loop``) are meant to use that core: on a
+#: 256^2 Sinus Medii run (10 M impacts, 2-core AMD EPYC) libgomp's spinning was 10 % of the
+#: CPU samples (``perf``). With 10000 the run took 58.0, 51.5 and 49.4 s against 63.4, 55.7
+#: and 51.8 s with the default, each pair run back to back (the loop's wait for the drawing
+#: threads about halved); 1000 was no better; a 1000^2 Mare Nostrum run showed no difference
+#: within its spread. The schedule and the surface are the same either way.
+GOMP_SPINCOUNT = "10000"
+os.environ.setdefault("GOMP_SPINCOUNT", GOMP_SPINCOUNT)
+
+import numba  # noqa: E402  (after the environment above)
+import numpy as np  # noqa: E402
 
 #: Decorator for every kernel: ``numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")``.
 jit = functools.partial(numba.njit, cache=True, nogil=True, fastmath=False, error_model="numpy")

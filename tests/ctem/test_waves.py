@@ -271,3 +271,24 @@ def test_wave_order_is_the_stable_sort_by_wave_with_the_big_impacts_first(rng):
     np.testing.assert_array_equal(order, want)
     np.testing.assert_array_equal(start, np.searchsorted(wave[want], np.arange(1, num_waves + 2)))
     assert start[17] == start[16] and start[-1] == m
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="reads /proc/self/maps")
+@pytest.mark.parametrize("preset", [None, "77"])
+def test_the_openmp_spin_count_is_set_before_libgomp_loads_unless_the_user_set_it(preset):
+    """ctem._numba sets GOMP_SPINCOUNT (read once, when libgomp loads at the first parallel
+    kernel) to its value, and leaves a value the user gave alone; importing the kernels does
+    not load libgomp, so the setting is in place when it does."""
+    import os
+    import subprocess
+    import sys
+
+    from ctem._numba import GOMP_SPINCOUNT
+
+    env = {k: v for k, v in os.environ.items() if k != "GOMP_SPINCOUNT"}
+    if preset is not None:
+        env["GOMP_SPINCOUNT"] = preset
+    code = ("import os, ctem._kernels.waves, ctem.run; "
+            "print(os.environ['GOMP_SPINCOUNT'], 'libgomp' in open('/proc/self/maps').read())")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == [preset or GOMP_SPINCOUNT, "False"]
