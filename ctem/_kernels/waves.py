@@ -74,8 +74,9 @@ PARALLEL_MIN_IMPACTS = 32
 #: pixels in all (each window counted as the square of its larger side) is formed on
 #: several threads however few its impacts: a parallel launch costs some microseconds, the
 #: stages some tens of nanoseconds a window pixel, so a launch is then under 1 % of the
-#: wave. Impact counts alone sent every wave of the peer list (ctem's 200 craters of 5-55
-#: px with ejecta to 4 R, ``benchmarks/bench_peer.py``) but two to one thread; small
+#: wave. By impact counts alone the peer list (200 craters of 5-55 px with ejecta to 4 R,
+#: ``benchmarks/bench_peer.py``; 8 waves of 1-98 impacts) went wholly to the one-core loop
+#: (``ctem.run.parallel.MIN_MEAN_WAVE``), and of its waves only two held 32 impacts; small
 #: craters (a Sinus Medii wave: hundreds of windows of 5-7 px) still go by their count.
 PARALLEL_MIN_WINDOW_PX = 16384
 
@@ -339,8 +340,8 @@ def parallel_waves(wave, big, window_px, wave_parallel):
     """Which waves :func:`form_waves` forms on all threads, into `wave_parallel`
     (num_waves,) uint8: those with at least two impacts other than their `big` ones and
     either :data:`PARALLEL_MIN_IMPACTS` of them or :data:`PARALLEL_MIN_WINDOW_PX` pixels in
-    their windows (each the square of `window_px`, its larger side). Returns the pixels of
-    all those windows, the batch's (int)."""
+    their windows (each the square of `window_px`, its larger side). Returns the summed
+    area of the batch's windows other than its `big` ones [px^2]."""
     num_waves = wave_parallel.shape[0]
     count = np.zeros(num_waves, dtype=np.int64)
     area = np.zeros(num_waves, dtype=np.int64)
