@@ -22,8 +22,10 @@ import os
 #: 256^2 Sinus Medii run (10 M impacts, 2-core AMD EPYC) libgomp's spinning was 10 % of the
 #: CPU samples (``perf``). With 10000 the run took 58.0, 51.5 and 49.4 s against 63.4, 55.7
 #: and 51.8 s with the default, each pair run back to back (the loop's wait for the drawing
-#: threads about halved); 1000 was no better; a 1000^2 Mare Nostrum run showed no difference
-#: within its spread. The schedule and the surface are the same either way.
+#: threads about halved); the 512^2 test of seed 2 (122 M impacts) 624 s against 660 s
+#: (``benchmarks/bench_sinus_medii.py``, the same code, the default forced by the variable);
+#: 1000 was no better; a 1000^2 Mare Nostrum run showed no difference within its spread
+#: (10-30 % on that machine). The schedule and the surface are the same either way.
 GOMP_SPINCOUNT = "10000"
 os.environ.setdefault("GOMP_SPINCOUNT", GOMP_SPINCOUNT)
 
