@@ -354,10 +354,10 @@ def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, ta
     Solves ``final_diameter(D_i) = D_c`` by bisection on ``log D_i``, vectorised
     over the array (at most 100 halvings of the bracket ``[1e-9 m, 1e8 m]``, stopping
     once a halving changes no bracket: relative error below 1e-13), separately on the
-    non-basin branch (``D_i <= basin_impactor_diameter_m``) and on the basin branch. Each branch is strictly increasing. The switch to basin
-    scaling is a downward jump (the basin laws give smaller craters than the complex
-    law at 35 km), so craters between the two have two impactors; the non-basin one
-    is returned. Where neither branch holds a solution :class:`UserError` is raised.
+    non-basin branch (``D_i <= basin_impactor_diameter_m``) and on the basin branch. Each
+    branch is strictly increasing. The switch to basin scaling is a downward jump (the
+    basin laws give smaller craters than the complex law at 35 km), so craters between
+    the two have two impactors; the non-basin one is returned. Where neither branch holds a solution :class:`UserError` is raised.
 
     Parameters
     ----------

@@ -2,6 +2,10 @@
 schedule is a valid level schedule, and every thread count gives the bits of the
 one-core loop, on one- and two-layer targets (barriers included)."""
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -273,16 +277,12 @@ def test_wave_order_is_the_stable_sort_by_wave_with_the_big_impacts_first(rng):
     assert start[17] == start[16] and start[-1] == m
 
 
-@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="reads /proc/self/maps")
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/maps, which only Linux has")
 @pytest.mark.parametrize("preset", [None, "77"])
 def test_the_openmp_spin_count_is_set_before_libgomp_loads_unless_the_user_set_it(preset):
     """ctem._numba sets GOMP_SPINCOUNT (read once, when libgomp loads at the first parallel
     kernel) to its value, and leaves a value the user gave alone; importing the kernels does
     not load libgomp, so the setting is in place when it does."""
-    import os
-    import subprocess
-    import sys
-
     from ctem._numba import GOMP_SPINCOUNT
 
     env = {k: v for k, v in os.environ.items() if k != "GOMP_SPINCOUNT"}
