@@ -357,7 +357,8 @@ def impactor_diameter_for_crater_m(final_diameter_m, velocity_m_s, angle_deg, ta
     non-basin branch (``D_i <= basin_impactor_diameter_m``) and on the basin branch. Each
     branch is strictly increasing. The switch to basin scaling is a downward jump (the
     basin laws give smaller craters than the complex law at 35 km), so craters between
-    the two have two impactors; the non-basin one is returned. Where neither branch holds a solution :class:`UserError` is raised.
+    the two have two impactors; the non-basin one is returned. Where neither branch holds
+    a solution :class:`UserError` is raised.
 
     Parameters
     ----------
