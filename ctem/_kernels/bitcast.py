@@ -56,3 +56,38 @@ def fetch_add(typingctx, counter, index, value):
         return builder.atomic_rmw("add", ptr, val, "seq_cst")
 
     return sig, codegen
+
+
+def _without_meminfo(context, builder, ty, value):
+    """`value` of numba type `ty` with every array in it (at any tuple depth) stripped of its
+    reference-counted owner (its ``meminfo`` and ``parent`` set to null)."""
+    if isinstance(ty, types.Array):
+        src = context.make_array(ty)(context, builder, value)
+        dst = context.make_array(ty)(context, builder)
+        for field in ("nitems", "itemsize", "data", "shape", "strides"):
+            setattr(dst, field, getattr(src, field))
+        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+        dst.parent = cgutils.get_null_value(dst.parent.type)
+        return dst._getvalue()
+    if isinstance(ty, types.BaseTuple):
+        out = value
+        for k, item_ty in enumerate(ty.types):
+            item = _without_meminfo(context, builder, item_ty, builder.extract_value(value, k))
+            out = builder.insert_value(out, item, k)
+        return out
+    return value
+
+
+@intrinsic
+def borrowed(typingctx, value):
+    """`value` (an array, or a tuple of arrays and scalars, nested) with its arrays borrowed: the
+    same data, shape and strides, with no reference-counted owner, so that numba's reference
+    counting skips them (each count is an atomic add on the owner, which both threads of a
+    parallel loop share). Valid only while the arrays given live: the kernels take it of their
+    arguments, which their caller holds for the whole call."""
+    sig = value(value)
+
+    def codegen(context, builder, signature, args):
+        return _without_meminfo(context, builder, signature.args[0], args[0])
+
+    return sig, codegen

@@ -54,6 +54,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ctem._kernels.bitcast import borrowed
 from ctem._kernels.collapse import collapse_window
 from ctem._kernels.diffusion import diffuse_blanket
 from ctem._kernels.ejecta import add_window, ejecta_window
@@ -160,6 +161,9 @@ def form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     ``form_crater``'s ``2 * blend * R <= n * pixel_size_m``; ids index
     `crater_diameter_m`; scratch is large enough.
     """
+    (elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms, ejecta, scratch, stats,
+     dirty_tiles) = borrowed((elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms, ejecta,
+                              scratch, stats, dirty_tiles))
     spec = np.zeros(WIN_SIZE, dtype=np.int64)
     for i in range(impacts.shape[0]):
         form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
@@ -204,6 +208,9 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     the id column of an impact not formed is set to 0. The caller makes room for
     ``crater_diameter_m`` and the tag layers' ids.
     """
+    (elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms, ejecta, scratch, stats,
+     dirty_tiles, layered) = borrowed((elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms,
+                                       ejecta, scratch, stats, dirty_tiles, layered))
     formable, layer_out, next_id = layered[6], layered[7], layered[8]
     spec = np.zeros(WIN_SIZE, dtype=np.int64)
     for i in range(impacts.shape[0]):

@@ -43,7 +43,7 @@ still marks (concurrent marks of the same tile all write 1).
 import numba
 import numpy as np
 
-from ctem._kernels.bitcast import fetch_add
+from ctem._kernels.bitcast import borrowed, fetch_add
 from ctem._kernels.ejecta import EJECTA_DTYPE
 from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M, LAYER_BEDROCK,
                                 LAYER_NOT_FORMED, LAYER_REGOLITH, STAT_SIZE,
@@ -232,6 +232,10 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
         used where `use_layers` (then `impacts`' id column is 1 for an impact to be
         tracked); else `layered` is any tuple of those types (:func:`no_layers`).
     """
+    (elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms, ejecta, scratch, thread_scratch,
+     stats, thread_stats, dirty_tiles, order, wave_start, big, wave_parallel, layered, rank) = borrowed(
+        (elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms, ejecta, scratch, thread_scratch,
+         stats, thread_stats, dirty_tiles, order, wave_start, big, wave_parallel, layered, rank))
     num_threads = thread_stats.shape[0]
     thread_stats[:, :] = 0
     t_window, t_kappa, t_work = thread_scratch
@@ -260,6 +264,8 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
         blocks = min(num_threads if wave_parallel[w] != 0 else 1, count)
         for t in numba.prange(blocks):
             local = (t_window[t], t_kappa[t], t_work[t])
+            local_stats = thread_stats[t]
+            local_spec = specs[t]
             while True:  # each thread takes the wave's next impact until none is left
                 q = fetch_add(taken, w, 1)
                 if q >= count:
@@ -268,7 +274,7 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
                 if use_layers and layered[7][i] >= LAYER_NOT_FORMED:
                     continue
                 form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
-                            forms, ejecta, options, local, thread_stats[t], dirty_tiles, tile_px, specs[t])
+                            forms, ejecta, options, local, local_stats, dirty_tiles, tile_px, local_spec)
     if use_layers:
         layered[8][0] = ids[0] + ids[1]
     for t in range(num_threads):

@@ -261,6 +261,34 @@ def test_the_atomic_counter_hands_out_every_item_once_across_threads():
     assert counters[1] == 200_000 + threads and counters[0] == 0 and counters[2] == 0
 
 
+def test_borrowed_arrays_are_the_same_memory_in_nested_tuples():
+    """ctem._kernels.bitcast.borrowed, as the batch kernels take it of their arguments: every
+    array of a nested tuple keeps its data, shape and strides (a write through the borrowed
+    view, a strided one included, lands in the caller's array); scalars pass unchanged."""
+    import numba
+
+    from ctem._kernels.bitcast import borrowed
+
+    @numba.njit
+    def write_through(a, pair):
+        a, pair = borrowed((a, pair))
+        b, (c, k) = pair
+        a[1, 2] = 7.0
+        b[3] = -1
+        c[0] = k
+        return a.shape[0] * 100 + a.shape[1], a.strides[0], b.shape[0], k
+
+    a = np.zeros((4, 6))
+    base = np.zeros(10, dtype=np.int64)
+    b = base[::2]  # strided
+    c = np.zeros(2, dtype=np.uint8)
+    out = write_through(a, (b, (c, 5)))
+    assert out == (406, 48, 5, 5)
+    assert a[1, 2] == 7.0 and a.sum() == 7.0
+    assert base[6] == -1 and base.sum() == -1
+    assert c[0] == 5
+
+
 def test_wave_order_is_the_stable_sort_by_wave_with_the_big_impacts_first(rng):
     """waves.wave_order (a counting sort) gives the order of np.lexsort((1 - big, wave)) and the
     wave starts of a search in the sorted waves, empty waves included."""
