@@ -24,12 +24,15 @@ classical wavefront (level) schedule of a dependency graph:
   first in their wave, one at a time, with the full-size scratch.
 
 Layered targets (:func:`ctem._kernels.loop.form_batch_layered`): the layer of an impact is
-chosen from the ejecta cover at its centre pixel, and is decided for the whole wave
-before the wave is formed (:func:`choose_layers`). The cover at a centre pixel can only be
-changed by an impact whose window holds that pixel; no other impact of the wave has such
-a window, and every earlier impact that has one is in an earlier wave, so the choice is
-the sequential one. Tracked craters get their ids in the drawn order of the impacts that
-are formed. An impact that leaves a resolvable mark in both layers is formed whatever the
+chosen from the ejecta cover at its centre pixel (:func:`choose_formed`). The cover at a
+centre pixel can only be changed by an impact whose window holds that pixel; no other
+impact of the wave has such a window, and every earlier impact that has one is in an
+earlier wave, so the choice is the sequential one whether it is made before the wave is
+formed or by the thread that forms the impact. The threads make it for a wave of several
+impacts none of which is big; the main thread for the others (:func:`choose_layers`),
+before the wave (on a 1000^2 Sinus Medii state, two threads, the choice was 6 % of the CPU
+samples, made by the main thread alone while the other waited). Tracked craters get their
+ids in the drawn order of the impacts that are formed. An impact that leaves a resolvable mark in both layers is formed whatever the
 layer, so its id is known before the run (its rank among such impacts); an impact to be
 tracked that is formable in one layer only is a *barrier*: it gets a wave of its own,
 after every earlier impact and before every later one, and the ids after it start from
@@ -172,28 +175,37 @@ def choose_layers(order, lo, hi, ejecta_thickness_m, crater_diameter_m, pixel_si
     ``base + count`` if it is formed, and then starts a new count: ``base`` moves past it.
     The impacts not formed get id 0 and ``layer_out >= LAYER_NOT_FORMED``.
     """
-    formable, layer_out = layered[6], layered[7]
     for k in range(lo, hi):
         i = order[k]
-        layer = choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, layered)
         tracked = impacts[i, IMPACT_ID] > 0.0
         if rank[i] < 0 and tracked:  # a barrier: close the count before it
             ids[0] += ids[1]
             ids[1] = 0
-        if (formable[i] >> layer) & 1 == 0:
-            layer_out[i] = layer + LAYER_NOT_FORMED
-            impacts[i, IMPACT_ID] = 0.0
-            continue
-        layer_out[i] = layer
-        if tracked:
-            if rank[i] >= 0:
-                crater_id = ids[0] + rank[i]
-                ids[1] += 1
-            else:
-                crater_id = ids[0]
+            if choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms, ejecta, layered,
+                             ids[0]):
                 ids[0] += 1
-            impacts[i, IMPACT_ID] = crater_id
-            crater_diameter_m[crater_id] = impacts[i, IMPACT_DIAMETER_M]
+        elif choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms, ejecta, layered,
+                           ids[0] + rank[i]) and tracked:
+            ids[1] += 1
+
+
+@jit
+def choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms, ejecta, layered, crater_id):
+    """Choose the layer of impact `i` (:func:`ctem._kernels.loop.choose_layer`) and write it to
+    ``layer_out``; returns whether the impact is formed in it. One not formed gets id 0 and
+    ``layer_out >= LAYER_NOT_FORMED``; one formed and to be tracked (id column > 0) gets the
+    id `crater_id`, and its diameter is set in `crater_diameter_m`."""
+    formable, layer_out = layered[6], layered[7]
+    layer = choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, layered)
+    if (formable[i] >> layer) & 1 == 0:
+        layer_out[i] = layer + LAYER_NOT_FORMED
+        impacts[i, IMPACT_ID] = 0.0
+        return False
+    layer_out[i] = layer
+    if impacts[i, IMPACT_ID] > 0.0:
+        impacts[i, IMPACT_ID] = crater_id
+        crater_diameter_m[crater_id] = impacts[i, IMPACT_DIAMETER_M]
+    return True
 
 
 @jit(parallel=True)
@@ -247,10 +259,15 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
     if use_layers:
         ids[0] = layered[8][0]
     taken = np.zeros(wave_start.shape[0], dtype=np.int64)  # by wave: impacts taken by the threads so far
+    # by thread: tracked craters formed in the wave, when the threads choose the layers (padded rows)
+    counts = np.zeros((num_threads, PAD_WORDS), dtype=np.int64)
     for w in range(wave_start.shape[0] - 1):
         lo = wave_start[w]
         hi = wave_start[w + 1]
-        if use_layers:
+        # The threads choose the layers of a wave of several impacts none of which is big (no
+        # barrier either: a barrier has a wave of its own); the choice of each is its own.
+        in_thread = use_layers and hi - lo > 1 and big[order[lo]] == 0
+        if use_layers and not in_thread:
             choose_layers(order, lo, hi, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms,
                           ejecta, layered, rank, ids)
         k = lo
@@ -271,10 +288,21 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
                 if q >= count:
                     break
                 i = order[k + q]
-                if use_layers and layered[7][i] >= LAYER_NOT_FORMED:
+                if in_thread:
+                    tracked = impacts[i, IMPACT_ID] > 0.0
+                    if not choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms,
+                                         ejecta, layered, ids[0] + rank[i]):
+                        continue
+                    if tracked:
+                        counts[t, 0] += 1
+                elif use_layers and layered[7][i] >= LAYER_NOT_FORMED:
                     continue
                 form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
                             forms, ejecta, options, local, local_stats, dirty_tiles, tile_px, local_spec)
+        if in_thread:
+            for t in range(num_threads):
+                ids[1] += counts[t, 0]
+                counts[t, 0] = 0
     if use_layers:
         layered[8][0] = ids[0] + ids[1]
     for t in range(num_threads):

@@ -179,9 +179,23 @@ def test_a_few_large_craters_go_through_the_waves_on_two_threads(monkeypatch):
     _same(one, two)
 
 
-def test_two_threads_give_the_one_thread_bits_on_two_layers_with_barriers(waves_always):
+def test_two_threads_give_the_one_thread_bits_on_two_layers_with_barriers(waves_always, monkeypatch):
     """Layer choice from the cover, ids in drawn order, impacts formable in one layer only
-    (barriers when tracked) and never formed ones: all as the one-core loop."""
+    (barriers when tracked) and never formed ones: all as the one-core loop. Both ways of
+    choosing the layers are exercised: by the threads (waves of several impacts, none big)
+    and by the main thread before the wave (barriers, waves with a big impact)."""
+    by_threads, before = [], []
+    spy = waves.form_waves
+
+    def count_waves(*args):
+        order, start, big = args[15], args[16], args[17]
+        size = np.diff(start)
+        first_big = big[order[np.minimum(start[:-1], order.size - 1)]] != 0
+        by_threads.append(int(((size > 1) & ~first_big).sum()))
+        before.append(int(((size == 1) | first_big).sum()))
+        return spy(*args)
+
+    monkeypatch.setattr(waves, "form_waves", count_waves)
     rng = np.random.default_rng(11)
     n, px = 96, 1.0
     impacts = _batch(600, n, px, rng, big_every=131)
@@ -205,6 +219,7 @@ def test_two_threads_give_the_one_thread_bits_on_two_layers_with_barriers(waves_
     assert (tracked & ((formable & 3) != 3)).sum() > 10  # barriers were exercised
     assert one[7][8][0] == 1 + int((one[4][:, loop.IMPACT_ID] > 0).sum())  # next id after the formed ones
     assert waves_always == [m]
+    assert by_threads[0] > 10 and before[0] > 10
 
 
 @pytest.mark.parametrize("preset", ["mare-nostrum", "terra-alta"])
