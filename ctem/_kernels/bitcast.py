@@ -1,7 +1,8 @@
 """Bit casts between float64 and int64 for the arithmetic functions (:mod:`ctem._kernels.fastmath`,
 :mod:`ctem._kernels.fastmath_trig`): the IEEE-754 bits, read and written without conversion;
-and an atomic fetch-and-add for the parallel loops (:func:`fetch_add`): LLVM instructions that
-numba does not expose.
+an atomic fetch-and-add for the parallel loops (:func:`fetch_add`): LLVM instructions that
+numba does not expose; and arrays without a reference-counted owner (:func:`borrowed`), which
+the batch kernels take of their arguments so that numba counts no references to them.
 """
 
 from llvmlite import ir

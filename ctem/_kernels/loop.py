@@ -5,7 +5,10 @@ place, no grid allocated (scratch windows are passed in), no random numbers (eve
 ray reaches included, is made in Python, in bulk, by :mod:`ctem.run`), only the wrapped
 window of each crater is touched (each stage kernel guarantees that). The loop returns to
 Python only at batch ends, which :mod:`ctem.run` places at tally, snapshot and
-checkpoint boundaries.
+checkpoint boundaries. The batch kernels take their array arguments borrowed
+(:func:`ctem._kernels.bitcast.borrowed`): numba then counts no references to them at the
+calls of the stages (an atomic add on an owner both threads of the wave kernel share, some
+50 an impact before; 8 % of a one-thread kernel's time on a Sinus Medii state).
 
 Order of the stages for each impact (docs/architecture.md "per-impact contract"):
 

@@ -32,11 +32,11 @@ formed or by the thread that forms the impact. The threads make it for a wave of
 impacts none of which is big; the main thread for the others (:func:`choose_layers`),
 before the wave (on a 1000^2 Sinus Medii state, two threads, the choice was 6 % of the CPU
 samples, made by the main thread alone while the other waited). Tracked craters get their
-ids in the drawn order of the impacts that are formed. An impact that leaves a resolvable mark in both layers is formed whatever the
-layer, so its id is known before the run (its rank among such impacts); an impact to be
-tracked that is formable in one layer only is a *barrier*: it gets a wave of its own,
-after every earlier impact and before every later one, and the ids after it start from
-the count it leaves.
+ids in the drawn order of the impacts that are formed. An impact that leaves a resolvable
+mark in both layers is formed whatever the layer, so its id is known before the run (its
+rank among such impacts); an impact to be tracked that is formable in one layer only is a
+*barrier*: it gets a wave of its own, after every earlier impact and before every later
+one, and the ids after it start from the count it leaves.
 
 The tile grid of the waves is independent of the tally's dirty tiles
 (:func:`ctem._kernels.tally.mark_window`), which :func:`ctem._kernels.loop.form_impact`
