@@ -214,20 +214,15 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     (elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms, ejecta, scratch, stats,
      dirty_tiles, layered) = borrowed((elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms,
                                        ejecta, scratch, stats, dirty_tiles, layered))
-    formable, layer_out, next_id = layered[6], layered[7], layered[8]
+    next_id = layered[8]
     spec = np.zeros(WIN_SIZE, dtype=np.int64)
     for i in range(impacts.shape[0]):
-        layer = choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, layered)
-        if (formable[i] >> layer) & 1 == 0:
-            layer_out[i] = layer + LAYER_NOT_FORMED
-            impacts[i, IMPACT_ID] = 0.0
+        tracked = impacts[i, IMPACT_ID] > 0.0
+        if not choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms, ejecta, layered,
+                             next_id[0]):
             continue
-        layer_out[i] = layer
-        if impacts[i, IMPACT_ID] > 0.0:
-            crater_id = next_id[0]
+        if tracked:
             next_id[0] += 1
-            impacts[i, IMPACT_ID] = crater_id
-            crater_diameter_m[crater_id] = impacts[i, IMPACT_DIAMETER_M]
         form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
                     ejecta, options, scratch, stats, dirty_tiles, tile_px, spec)
 
@@ -250,6 +245,25 @@ def choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, la
         table_index[i] = alt_index[i]
         ray_reach_m[i, :] = alt_rays[i, :]
     return layer
+
+
+@jit
+def choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms, ejecta, layered, crater_id):
+    """Choose the layer of impact `i` (:func:`choose_layer`) and write it to
+    ``layer_out``; returns whether the impact is formed in it. One not formed gets id 0 and
+    ``layer_out >= LAYER_NOT_FORMED``; one formed and to be tracked (id column > 0) gets the
+    id `crater_id`, and its diameter is set in `crater_diameter_m`."""
+    formable, layer_out = layered[6], layered[7]
+    layer = choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, layered)
+    if (formable[i] >> layer) & 1 == 0:
+        layer_out[i] = layer + LAYER_NOT_FORMED
+        impacts[i, IMPACT_ID] = 0.0
+        return False
+    layer_out[i] = layer
+    if impacts[i, IMPACT_ID] > 0.0:
+        impacts[i, IMPACT_ID] = crater_id
+        crater_diameter_m[crater_id] = impacts[i, IMPACT_DIAMETER_M]
+    return True
 
 
 @jit

@@ -24,10 +24,10 @@ classical wavefront (level) schedule of a dependency graph:
   first in their wave, one at a time, with the full-size scratch.
 
 Layered targets (:func:`ctem._kernels.loop.form_batch_layered`): the layer of an impact is
-chosen from the ejecta cover at its centre pixel (:func:`choose_formed`). The cover at a
-centre pixel can only be changed by an impact whose window holds that pixel; no other
-impact of the wave has such a window, and every earlier impact that has one is in an
-earlier wave, so the choice is the sequential one whether it is made before the wave is
+chosen from the ejecta cover at its centre pixel (:func:`ctem._kernels.loop.choose_formed`).
+The cover at a centre pixel can only be changed by an impact whose window holds that
+pixel; no other impact of the wave has such a window, and every earlier impact that has
+one is in an earlier wave, so the choice is the sequential one whether it is made before the wave is
 formed or by the thread that forms the impact. The threads make it for a wave of several
 impacts none of which is big; the main thread for the others (:func:`choose_layers`),
 before the wave (on a 1000^2 Sinus Medii state, two threads, the choice was 6 % of the CPU
@@ -50,7 +50,7 @@ from ctem._kernels.bitcast import borrowed, fetch_add
 from ctem._kernels.ejecta import EJECTA_DTYPE
 from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M, LAYER_BEDROCK,
                                 LAYER_NOT_FORMED, LAYER_REGOLITH, STAT_SIZE,
-                                choose_layer, form_impact)
+                                choose_formed, form_impact)
 from ctem._kernels.stamp import FORM_DTYPE, WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE, WIN_WIDTH, window_spec
 from ctem._kernels.tags import footprint_radius_m
 from ctem._kernels.tally import TILES_MAX, TILES_SET, visit_tiles
@@ -187,25 +187,6 @@ def choose_layers(order, lo, hi, ejecta_thickness_m, crater_diameter_m, pixel_si
         elif choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms, ejecta, layered,
                            ids[0] + rank[i]) and tracked:
             ids[1] += 1
-
-
-@jit
-def choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms, ejecta, layered, crater_id):
-    """Choose the layer of impact `i` (:func:`ctem._kernels.loop.choose_layer`) and write it to
-    ``layer_out``; returns whether the impact is formed in it. One not formed gets id 0 and
-    ``layer_out >= LAYER_NOT_FORMED``; one formed and to be tracked (id column > 0) gets the
-    id `crater_id`, and its diameter is set in `crater_diameter_m`."""
-    formable, layer_out = layered[6], layered[7]
-    layer = choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, layered)
-    if (formable[i] >> layer) & 1 == 0:
-        layer_out[i] = layer + LAYER_NOT_FORMED
-        impacts[i, IMPACT_ID] = 0.0
-        return False
-    layer_out[i] = layer
-    if impacts[i, IMPACT_ID] > 0.0:
-        impacts[i, IMPACT_ID] = crater_id
-        crater_diameter_m[crater_id] = impacts[i, IMPACT_DIAMETER_M]
-    return True
 
 
 @jit(parallel=True)
