@@ -34,7 +34,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from bench_kernels import machine  # noqa: E402
+from bench_runs import machine  # noqa: E402  (the benchmarks' one machine line)
 
 
 def make_package(directory, grid, num_marks, pixel_size_m=1.0):

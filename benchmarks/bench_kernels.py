@@ -29,7 +29,6 @@ its runs (:func:`best_of`).
 import argparse
 import json
 import os
-import platform
 import resource
 import sys
 import time
@@ -38,6 +37,9 @@ import numba
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from bench_runs import machine  # noqa: E402  (the benchmarks' one machine line)
 
 from ctem import ejecta, morphology, scaling  # noqa: E402
 from ctem._kernels import collapse, diffusion, stamp  # noqa: E402
@@ -53,17 +55,6 @@ SIZE_DIAMETERS_PX = (4, 8, 16, 32, 64, 128, 200)
 SIZE_PIXELS = 400_000
 #: Bound on collapse passes (as ctem.degradation).
 MAX_COLLAPSE_ITER = 100000
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return (f"{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}")
 
 
 def draw_diameters_px(num, d_min, d_max, rng):

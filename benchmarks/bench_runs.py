@@ -81,23 +81,50 @@ def timed_command(cmd, env: dict | None = None) -> tuple[float, float]:
     return wall, usage.ru_maxrss / 1024.0
 
 
-def machine() -> str:
-    """One line describing the machine."""
-    cpu = platform.processor() or platform.machine()
+def _cpu_fields() -> dict:
+    """The first processor's entries of ``/proc/cpuinfo`` (Linux; empty elsewhere)."""
+    fields: dict = {}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
+            if not line.strip():
                 break
+            key, _, value = line.partition(":")
+            fields[key.strip()] = value.strip()
     except OSError:
         pass
+    return fields
+
+
+def machine() -> str:
+    """One line describing the machine: the CPU with its family and model (machines of one model
+    name, "AMD EPYC", have differed threefold in speed here), clock, widest vector extension,
+    logical CPUs, memory, system, Python, numpy and numba."""
+    fields = _cpu_fields()
+    cpu = fields.get("model name") or platform.processor() or platform.machine()
+    detail = []
+    if "cpu family" in fields:
+        detail.append(f"family {fields['cpu family']} model {fields.get('model', '?')}")
+    if "cpu MHz" in fields:
+        detail.append(f"{float(fields['cpu MHz']):.0f} MHz")
+    flags = set(fields.get("flags", "").split())
+    if flags:
+        detail.append("AVX-512" if "avx512f" in flags else "AVX2, no AVX-512" if "avx2" in flags else "no AVX2")
+    if detail:
+        cpu = f"{cpu} ({', '.join(detail)})"
     mem = ""
     try:
         kb = int(Path("/proc/meminfo").read_text().split()[1])
         mem = f", {kb / 1024**2:.0f} GiB RAM"
     except (OSError, ValueError, IndexError):
         pass
-    return f"{cpu}, {os.cpu_count()} logical CPUs{mem}, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+    try:
+        import numba
+        import numpy
+        versions = f", numpy {numpy.__version__}, numba {numba.__version__}"
+    except ImportError:
+        versions = ""
+    return (f"{cpu}, {os.cpu_count()} logical CPUs{mem}, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}{versions}")
 
 
 def run_case(spec: dict) -> dict:

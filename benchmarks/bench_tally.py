@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_kernels import machine  # noqa: E402
+from bench_runs import machine  # noqa: E402  (the benchmarks' one machine line)
 
 
 def bench_layers(args) -> None:
