@@ -48,8 +48,7 @@ import numpy as np
 
 from ctem._kernels.bitcast import borrowed, fetch_add
 from ctem._kernels.ejecta import EJECTA_DTYPE
-from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M, LAYER_BEDROCK,
-                                LAYER_NOT_FORMED, LAYER_REGOLITH, STAT_SIZE,
+from ctem._kernels.loop import (IMPACT_DIAMETER_M, IMPACT_ID, IMPACT_X_M, IMPACT_Y_M, LAYER_NOT_FORMED, STAT_SIZE,
                                 choose_formed, form_impact)
 from ctem._kernels.stamp import FORM_DTYPE, WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE, WIN_WIDTH, window_spec
 from ctem._kernels.tags import footprint_radius_m
