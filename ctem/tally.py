@@ -34,7 +34,9 @@ marked tile, keeps the stored measures of the others, erases by visiting only th
 craters' windows, and clears the tiles. The measures are the same bits as a full tally's:
 the same per-crater code runs on the same tags in the same order
 (``ctem._kernels.tally.measure_listed``); tests/ctem/test_tally_incremental.py compares
-the two on runs with many tallies.
+the two on runs with many tallies. A run on several cores measures those craters on all of
+them (``threads``; ``ctem._kernels.tally.measure_listed_threads``): each crater's measure
+writes only its own rows, so the order does not matter, and the bits are the same.
 
 Tally cadence (used by the run loop)
 ------------------------------------
@@ -276,9 +278,14 @@ def _by_id(values, num_ids: int) -> np.ndarray:
     return np.ascontiguousarray(v)
 
 
+#: Fewest craters to measure that :func:`measure_changed` shares among threads (fewer cost
+#: less than a parallel launch).
+MIN_THREADED_CRATERS = 256
+
+
 def measure_changed(layers: TagLayers, elevation_m: np.ndarray, cache: TallyCache, *, crater_x_m,
                     crater_y_m, bowl_fraction: float = BOWL_FRACTION, min_pixels: int = MIN_PIXELS,
-                    sigma_ddof: int = 0):
+                    sigma_ddof: int = 0, threads: int = 1):
     """:func:`measure` with `cache`: measure only the tracked craters whose footprint
     window meets a marked tile, keep the stored measures of the others; then clear the
     tiles. Modifies `cache` in place. The result equals :func:`measure`'s for every formed
@@ -288,6 +295,11 @@ def measure_changed(layers: TagLayers, elevation_m: np.ndarray, cache: TallyCach
     ----------
     crater_x_m, crater_y_m : (>= num_ids,) float64 arrays
         Crater centres by id [m] (as given to :func:`ctem.tags.tag_crater`).
+    threads : int
+        Threads that measure the craters (``ctem._kernels.tally.measure_listed_threads``
+        where more than 1 and there are at least :data:`MIN_THREADED_CRATERS` to measure);
+        the same bits for every count. Call it with more than 1 only from the main thread
+        (``ctem.run.parallel.num_threads`` says why).
     (others as :func:`measure`)
 
     Returns
@@ -313,10 +325,13 @@ def measure_changed(layers: TagLayers, elevation_m: np.ndarray, cache: TallyCach
         _kernel.stale_craters(x_m, y_m, layers.crater_diameter_m, layers.erased, cache.pixel_size_m,
                               layers.grid_size, cache.dirty_tiles, cache.tile_px, stale)
         ids = np.flatnonzero(stale).astype(np.int64)
-        _kernel.measure_listed(ids, x_m, y_m, layers.crater_diameter_m, cache.pixel_size_m,
-                               layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m,
-                               layers.tag_original_depth_m, elevation_m, float(bowl_fraction),
-                               int(min_pixels), int(sigma_ddof), measures, counts)
+        args = (ids, x_m, y_m, layers.crater_diameter_m, cache.pixel_size_m, layers.tag_id, layers.tag_is_rim,
+                layers.tag_baseline_m, layers.tag_original_depth_m, elevation_m, float(bowl_fraction),
+                int(min_pixels), int(sigma_ddof), measures, counts)
+        if threads > 1 and ids.size >= MIN_THREADED_CRATERS:
+            _kernel.measure_listed_threads(*args, int(threads))
+        else:
+            _kernel.measure_listed(*args)
         num_measured = int(ids.size)
     cache.dirty_tiles[:] = 0
     cache.settings = settings
@@ -327,7 +342,7 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
           mode: str = "remove", min_pixels: int = MIN_PIXELS, bowl_fraction: float = BOWL_FRACTION,
           sigma_ddof: int = 0, transition_diameter_m: float | None = None,
           cache: TallyCache | None = None, crater_x_m=None, crater_y_m=None,
-          share_cache: bool = False) -> TallyResult:
+          share_cache: bool = False, threads: int = 1) -> TallyResult:
     """Measure and score every tracked crater; in ``mode="remove"`` erase the uncountable ones.
 
     Modifies `layers` in place in ``"remove"`` mode (tags and ``layers.erased``), and
@@ -366,6 +381,9 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
         next changes (a ``"remove"`` tally changes it itself, so it always copies). The
         same values; a run's final tally uses it, so that its 6 million craters are not
         held twice (at 64 bytes a crater).
+    threads : int
+        With `cache`: threads that measure the changed craters (:func:`measure_changed`);
+        the same result for every count.
 
     Returns
     -------
@@ -387,7 +405,7 @@ def tally(layers: TagLayers, elevation_m: np.ndarray, *, params: CountabilityPar
             raise ValueError("tally with a cache needs crater_x_m and crater_y_m")
         measures, counts, num_measured = measure_changed(
             layers, elevation_m, cache, crater_x_m=crater_x_m, crater_y_m=crater_y_m,
-            bowl_fraction=bowl_fraction, min_pixels=min_pixels, sigma_ddof=sigma_ddof)
+            bowl_fraction=bowl_fraction, min_pixels=min_pixels, sigma_ddof=sigma_ddof, threads=threads)
         # Craters erased before have no tag and never get one again: their outcome is an
         # empty crater's (the fills of _spread), so only the others are scored.
         live = ~layers.erased[ids]

@@ -43,8 +43,10 @@ depths at ``i == ntot`` but starts at ``i = 2``, leaving ``R_d = 0/0``). Here th
 craters use their single deepest bowl pixel, which is the definition applied to one.
 """
 
+import numba
 import numpy as np
 
+from ctem._kernels.bitcast import borrowed, fetch_add
 from ctem._kernels.fastmath import log10
 from ctem._kernels.tags import footprint_radius_m, wrapped_window
 from ctem._numba import jit
@@ -457,12 +459,57 @@ def measure_listed(ids, crater_x_m, crater_y_m, crater_diameter_m, pixel_size_m,
     Cost: for each listed crater, ``L`` times its footprint window's pixels. Work arrays
     hold one entry per tag of the crater being measured (no grid is allocated).
     """
+    _measure_ids(ids, 0, ids.shape[0], crater_x_m, crater_y_m, crater_diameter_m, pixel_size_m, tag_id, tag_is_rim,
+                 tag_baseline_m, tag_original_depth_m, elevation_m, bowl_fraction, min_pixels, sigma_ddof, measures,
+                 counts, np.empty(1024, dtype=np.int64), np.empty(1024), np.empty(1024))
+
+
+#: Craters a thread of :func:`measure_listed_threads` takes at a time from the shared counter.
+MEASURE_BLOCK = 32
+
+
+@jit(parallel=True)
+def measure_listed_threads(ids, crater_x_m, crater_y_m, crater_diameter_m, pixel_size_m, tag_id, tag_is_rim,
+                           tag_baseline_m, tag_original_depth_m, elevation_m, bowl_fraction, min_pixels,
+                           sigma_ddof, measures, counts, num_threads):
+    """:func:`measure_listed` on `num_threads` threads, with its bits.
+
+    Each crater's measure reads the grids and writes its own rows of `measures` and
+    `counts` only, so the craters are measured in any order, or at once, with the same
+    result. Each thread (``numba.prange``, with its own work arrays) takes the next
+    :data:`MEASURE_BLOCK` craters from a shared atomic counter until none is left (crater
+    footprints span orders of magnitude, so equal shares would leave a thread idle). The
+    arrays are borrowed (:func:`ctem._kernels.bitcast.borrowed`): no reference counts on
+    owners that both threads share.
+    """
+    (ids, crater_x_m, crater_y_m, crater_diameter_m, tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m,
+     elevation_m, measures, counts) = borrowed((ids, crater_x_m, crater_y_m, crater_diameter_m, tag_id, tag_is_rim,
+                                                tag_baseline_m, tag_original_depth_m, elevation_m, measures, counts))
+    m = ids.shape[0]
+    taken = np.zeros(1, dtype=np.int64)
+    for _ in numba.prange(num_threads):
+        slot = np.empty(1024, dtype=np.int64)
+        cur = np.empty(1024)
+        orig = np.empty(1024)
+        while True:
+            lo = fetch_add(taken, 0, MEASURE_BLOCK)
+            if lo >= m:
+                break
+            slot, cur, orig = _measure_ids(ids, lo, min(lo + MEASURE_BLOCK, m), crater_x_m, crater_y_m,
+                                           crater_diameter_m, pixel_size_m, tag_id, tag_is_rim, tag_baseline_m,
+                                           tag_original_depth_m, elevation_m, bowl_fraction, min_pixels, sigma_ddof,
+                                           measures, counts, slot, cur, orig)
+
+
+@jit
+def _measure_ids(ids, lo, hi, crater_x_m, crater_y_m, crater_diameter_m, pixel_size_m, tag_id, tag_is_rim,
+                 tag_baseline_m, tag_original_depth_m, elevation_m, bowl_fraction, min_pixels, sigma_ddof, measures,
+                 counts, slot, cur, orig):
+    """Measure the craters ``ids[lo:hi]`` (:func:`measure_listed`) with the work arrays `slot`,
+    `cur`, `orig`; returns them, grown where a crater needed more room."""
     n = tag_id.shape[0]
     num_layers = tag_id.shape[2]
-    slot = np.empty(1024, dtype=np.int64)
-    cur = np.empty(1024, dtype=np.float64)
-    orig = np.empty(1024, dtype=np.float64)
-    for i in range(ids.shape[0]):
+    for i in range(lo, hi):
         cid = ids[i]
         row0, num_rows, col0, num_cols = crater_window(crater_x_m[cid], crater_y_m[cid],
                                                        crater_diameter_m[cid], pixel_size_m, n)
@@ -472,6 +519,7 @@ def measure_listed(ids, crater_x_m, crater_y_m, crater_diameter_m, pixel_size_m,
             orig = np.empty(slot.shape[0], dtype=np.float64)
         _measure_one(cid, slot, 0, count, n, num_layers, tag_is_rim, tag_baseline_m, tag_original_depth_m,
                      elevation_m, bowl_fraction, min_pixels, sigma_ddof, cur, orig, measures, counts)
+    return slot, cur, orig
 
 
 @jit

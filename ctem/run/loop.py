@@ -508,7 +508,8 @@ class _Run:
             res = tally_mod.tally(state.layers, state.surface.elevation_m, params=self.params, mode=mode,
                                   min_pixels=cfg.tally.smallest_countable_px, cache=cache,
                                   crater_x_m=state.craters["x_m"], crater_y_m=state.craters["y_m"],
-                                  share_cache=final)  # nothing changes the cache after the final tally
+                                  share_cache=final,  # nothing changes the cache after the final tally
+                                  threads=parallel.num_threads())
             if cache is None:
                 state.tally_cache.forget()  # its stored measures are out of date now
             state.num_tallies += 1

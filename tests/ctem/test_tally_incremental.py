@@ -85,6 +85,34 @@ def test_incremental_tallies_equal_full_tallies_bit_for_bit(case):
         np.testing.assert_array_equal(measured, tracked)
 
 
+def test_craters_measured_on_two_threads_give_the_one_thread_tallies_bit_for_bit(monkeypatch):
+    """The run's incremental tallies on two threads (ctem._kernels.tally.measure_listed_threads,
+    each thread taking blocks of craters from a shared counter) equal the full tallies of the
+    same run, every column of every tally; the threaded kernel measured the craters."""
+    from ctem.run import parallel
+
+    cfg = small_run()
+    full, full_tallies = tallies_of(cfg, full_tally=True)
+    calls = []
+    threaded = kernel.measure_listed_threads
+
+    def spying(ids, *args):
+        calls.append((ids.size, args[-1]))
+        return threaded(ids, *args)
+
+    monkeypatch.setattr(kernel, "measure_listed_threads", spying)
+    monkeypatch.setattr(tally_mod, "MIN_THREADED_CRATERS", 2 * kernel.MEASURE_BLOCK)
+    monkeypatch.setattr(parallel, "num_threads", lambda: 2)
+    inc, inc_tallies = tallies_of(cfg)
+    assert len(full_tallies) == len(inc_tallies) >= 30
+    for (pos_a, a), (pos_b, b) in zip(full_tallies, inc_tallies):
+        assert pos_a == pos_b
+        assert_same_tally(a, b, pos_a)
+    assert full.truth.equals(inc.truth)
+    # most tallies measured enough craters for the threads, each with 2 of them
+    assert len(calls) > 20 and all(threads == 2 and size >= 2 * kernel.MEASURE_BLOCK for size, threads in calls)
+
+
 def test_resume_from_checkpoints_equals_the_uninterrupted_run(tmp_path):
     cfg = small_run(impactors={"num_impacts": 1000}, output={"checkpoint_every": 300})
     whole, whole_tallies = tallies_of(cfg)
