@@ -278,8 +278,8 @@ def _by_id(values, num_ids: int) -> np.ndarray:
     return np.ascontiguousarray(v)
 
 
-#: Fewest craters to measure that :func:`measure_changed` shares among threads (fewer cost
-#: less than a parallel launch).
+#: Fewest craters to measure that :func:`measure_changed` shares among threads (measuring
+#: fewer costs less than starting the threads).
 MIN_THREADED_CRATERS = 256
 
 
