@@ -117,14 +117,10 @@ def machine() -> str:
         mem = f", {kb / 1024**2:.0f} GiB RAM"
     except (OSError, ValueError, IndexError):
         pass
-    try:
-        import numba
-        import numpy
-        versions = f", numpy {numpy.__version__}, numba {numba.__version__}"
-    except ImportError:
-        versions = ""
+    import numba  # here, not at the top: the module's cases run in subprocesses that import ctem themselves
+    import numpy
     return (f"{cpu}, {os.cpu_count()} logical CPUs{mem}, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}{versions}")
+            f"Python {platform.python_version()}, numpy {numpy.__version__}, numba {numba.__version__}")
 
 
 def run_case(spec: dict) -> dict:
