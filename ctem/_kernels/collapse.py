@@ -63,7 +63,7 @@ pixel-scale walls are below the critical slope).
 
 import numpy as np
 
-from ctem._kernels.stamp import copy_window_in, window_fields
+from ctem._kernels.stamp import copy_window_in, window_fields, wrap
 from ctem._numba import jit
 
 #: Fraction of a too-steep link's excess height moved from its higher to its lower end (full relaxation).
@@ -259,8 +259,8 @@ def _any_steep(elevation_m, row0, col0, height, width, n, limit_face, limit_diag
     """Whether any link of a closed window (E, S, SE, SW of each cell, both ends inside) is too
     steep, read straight from the grid; when none is, a pass moves nothing."""
     for i in range(height):
-        row = (row0 + i) % n
-        row_below = (row0 + i + 1) % n
+        row = wrap(row0 + i, n)
+        row_below = wrap(row0 + i + 1, n)
         below = i + 1 < height
         for j in range(width):
             col = col0 + j
@@ -286,7 +286,7 @@ def _any_steep(elevation_m, row0, col0, height, width, n, limit_face, limit_diag
 def _write_back(elevation_m, ejecta_thickness_m, z, row0, col0, height, width, n):
     """Give each changed window cell its new height; its ejecta cover changes as much, floored at 0."""
     for i in range(height):
-        row = (row0 + i) % n
+        row = wrap(row0 + i, n)
         for j in range(width):
             col = col0 + j
             if col >= n:

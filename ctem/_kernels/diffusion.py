@@ -28,7 +28,7 @@ the scatter loop (:func:`_substeps_scatter`), cheaper there. The impact loop cal
 
 import numpy as np
 
-from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_WIDTH, copy_window_in, window_fields
+from ctem._kernels.stamp import WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_WIDTH, copy_window_in, window_fields, wrap
 from ctem._numba import jit
 
 
@@ -325,7 +325,7 @@ def diffuse_window(elevation_m, spec, kappa_window_px2, work):
     else:
         z = _substeps_gather(z, z_next, kappa, height, width, periodic_rows, periodic_cols, num_substeps)
     for i in range(height):
-        row = (row0 + i) % n
+        row = wrap(row0 + i, n)
         for j in range(split):
             elevation_m[row, col0 + j] = z[i, j]
         for j in range(split, width):
@@ -379,8 +379,8 @@ def diffuse_blanket(elevation_m, spec, thickness_m, soften, pixel_size_m, kappa,
     for a in range(box_h):
         for b in range(box_w):
             kappa[a, b] = soften * thickness_m[a_lo + a, b_lo + b] / pixel_size_m  # K t / dx^2, t = 1
-    spec[WIN_ROW0] = (row0 + a_lo) % n
-    spec[WIN_COL0] = (col0 + b_lo) % n
+    spec[WIN_ROW0] = wrap(row0 + a_lo, n)
+    spec[WIN_COL0] = wrap(col0 + b_lo, n)
     spec[WIN_HEIGHT] = box_h
     spec[WIN_WIDTH] = box_w
     num_substeps = diffuse_window(elevation_m, spec, kappa, work)

@@ -34,7 +34,7 @@ from ctem._kernels.ejecta_rays import (classify_run, collect_run, decide_run, in
                                        ray_coverage, ray_span_table, sector_edges)
 from ctem._kernels.fastmath import log_pos
 from ctem._kernels.fastmath_trig import cos, sin
-from ctem._kernels.stamp import disk_columns, offset_range, window_fields
+from ctem._kernels.stamp import disk_columns, offset_range, window_fields, wrap
 from ctem._numba import jit
 
 #: The record of one crater's ejecta blanket, the ``params`` argument of
@@ -129,9 +129,9 @@ def _ejecta_window_scalar(window, n, row0, col0, pixel_size_m, row_c, col_c, par
         dy2 = dy * dy
         if dy2 > r2_max:
             continue
-        i = (row_f + k - row0) % n
+        i = wrap(row_f + k - row0, n)
         l_lo, l_hi = disk_columns(np.sqrt(r2_max - dy2), col_fr, b_lo, b_hi)
-        jc = (col_f + l_lo - col0) % n
+        jc = wrap(col_f + l_lo - col0, n)
         for l in range(l_lo, l_hi + 1):
             dx = l - col_fr
             r2 = dx * dx + dy2
@@ -238,7 +238,7 @@ def _radial_runs(c, window_row, jc_row, l_lo, l_hi, dy2, profile, ray_table, s, 
                              c.ray_limit_m)
         if t_c > t_in:
             first = l_near + t_in if step > 0 else l_near - t_c + 1
-            add_interval(window_row, (jc_row + first - l_lo) % c.n, c.n, first, t_c - t_in, c.col_fr, dy2,
+            add_interval(window_row, wrap(jc_row + first - l_lo, c.n), c.n, first, t_c - t_in, c.col_fr, dy2,
                          c.pixel_size_m, c.scale_m, c.log_rt, profile, s.lm_c, s.cover, c.cont_m, ray_table,
                          c.num_spans, c.num_rays, False)
             num_updates += t_c - t_in
@@ -318,7 +318,7 @@ def _ray_segment(c, window_row, jc_row, l_lo, a, b, j, key, dy, dy2, profile, ra
         last = landing_end(b + 1, m, hl, dy, c.col_fr, dy2, c.pixel_size_m, c.cont_m, ray_reach_m, c.sector)
         s.hint_first[key] = first
         s.hint_last[key] = last
-        add_interval(window_row, (jc_row + first - l_lo) % c.n, c.n, first, last - first + 1, c.col_fr, dy2,
+        add_interval(window_row, wrap(jc_row + first - l_lo, c.n), c.n, first, last - first + 1, c.col_fr, dy2,
                      c.pixel_size_m, c.scale_m, c.log_rt, profile, s.lm_run, s.cover, c.cont_m, ray_table,
                      c.num_spans, c.num_rays, True)
         return num_r, last - first + 1
@@ -327,7 +327,7 @@ def _ray_segment(c, window_row, jc_row, l_lo, a, b, j, key, dy, dy2, profile, ra
     if classify_run(s.lm_run, s.code_run, count, a, c.col_fr, dy, c.pixel_size_m, c.r2_in, c.r2_max, c.cont_m,
                     c.ray_limit_m, j, s.sector_span_m[j], c.sector):
         decide_run(s.lm_run, s.code_run, count, a, c.col_fr, dy, c.cont_m, ray_reach_m, c.sector)
-    _, num_r = collect_run(s.lm_run, s.code_run, count, (jc_row + a - l_lo) % c.n, c.n, s.cols_c, s.lm_c, 0,
+    _, num_r = collect_run(s.lm_run, s.code_run, count, wrap(jc_row + a - l_lo, c.n), c.n, s.cols_c, s.lm_c, 0,
                            s.cols_r, s.lm_r, num_r)
     return num_r, 0
 
@@ -454,8 +454,8 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
         l_lo, l_hi = disk_columns(np.sqrt(c.r2_max - dy2), c.col_fr, b_lo, b_hi)
         if l_hi < l_lo:
             continue
-        jc_row = (col_f + l_lo - col0) % n
-        window_row = window[(row_f + k - row0) % n]
+        jc_row = wrap(col_f + l_lo - col0, n)
+        window_row = window[wrap(row_f + k - row0, n)]
         num_c = 0
         if dy == 0.0:
             num_c, num_r = _centre_row(c, l_lo, l_hi, jc_row, dy, ray_reach_m, s)
@@ -477,7 +477,7 @@ def add_window(elevation_m, ejecta_thickness_m, spec, window):
     n, row0, col0, height, width = window_fields(spec)
     split = min(width, n - col0)  # window columns [0, split) then [split, width) wrap to column 0
     for i in range(height):
-        row = (row0 + i) % n
+        row = wrap(row0 + i, n)
         for j in range(width):
             v = window[i, j]
             if v != 0.0:

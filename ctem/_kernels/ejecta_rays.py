@@ -22,7 +22,6 @@ bits on every CPU.
 
 import numpy as np
 
-from ctem._kernels.fastmath import horner
 from ctem._kernels.fastmath_trig import arctan2, cos, sin
 from ctem._numba import jit
 
@@ -46,73 +45,103 @@ ATAN_COEFFS = (0.9999961121546526, -0.3331736893331785, 0.1980781938407707, -0.1
                0.07962370126088845, -0.03360419850805701, 0.006811775824313563)
 
 
-#: :data:`ATAN_COEFFS` highest power first, for :func:`ctem._kernels.fastmath.horner`.
-_ATAN_HIGH_FIRST = ATAN_COEFFS[::-1]
-
-
 #: Bound on ``|azimuth_estimate - (arctan2 + pi)|`` that the ray test relies on [rad] (4x the error).
 AZIMUTH_TOLERANCE = 1e-6
 
 
-@jit
+@jit(inline="always")
+def atan_poly(t2):
+    """``P(t^2)`` of :data:`ATAN_COEFFS` (``atan(t) ~ t P(t^2)``), by Estrin's scheme.
+
+    Three levels of products instead of Horner's six in a chain: the ray test waits on this
+    polynomial at every pixel. The rounding differs from Horner's by a few 1e-16, far
+    inside the estimate's tolerance (:data:`AZIMUTH_TOLERANCE`), which is all it is used for.
+    """
+    c0, c1, c2, c3, c4, c5, c6 = ATAN_COEFFS
+    t4 = t2 * t2
+    t8 = t4 * t4
+    return ((c0 + c1 * t2) + (c2 + c3 * t2) * t4) + ((c4 + c5 * t2) + c6 * t4) * t8
+
+
+@jit(inline="always")
 def azimuth_estimate(dy, dx):
     """``arctan2(dy, dx) + pi`` to within :data:`AZIMUTH_TOLERANCE` [rad]; -1 at the origin.
 
-    Octant reduction and :data:`ATAN_COEFFS`: one division and a few multiplications
-    instead of the library ``atan2``.
+    Octant reduction and :func:`atan_poly`: one division and a few multiplications
+    instead of the library ``atan2``; no branch (selects).
     """
     ax = abs(dx)
     ay = abs(dy)
     big = max(ax, ay)
-    if big == 0.0:
-        return -1.0
-    t = min(ax, ay) / big
-    t2 = t * t
-    p = horner(t2, _ATAN_HIGH_FIRST)
-    angle = t * p
-    if ay > ax:
-        angle = 0.5 * np.pi - angle
-    if dx < 0.0:
-        angle = np.pi - angle
-    if dy < 0.0:
-        angle = -angle
-    return angle + np.pi
+    t = min(ax, ay) / (big if big > 0.0 else 1.0)
+    angle = t * atan_poly(t * t)
+    angle = 0.5 * np.pi - angle if ay > ax else angle
+    angle = np.pi - angle if dx < 0.0 else angle
+    angle = -angle if dy < 0.0 else angle
+    return angle + np.pi if big > 0.0 else -1.0
 
 
-@jit
+#: Codes of :func:`ray_estimate`: the pixel is outside the ray, inside it, or the estimate cannot tell.
+_EST_OUT, _EST_IN, _EST_UNDECIDED = 0, 1, 2
+
+
+@jit(inline="always")
+def ray_estimate(dy, dx, l_m, cont_m, ray_reach_m, sector):
+    """:func:`in_ray` from the azimuth estimate alone: :data:`_EST_OUT`, :data:`_EST_IN` or
+    :data:`_EST_UNDECIDED` (within ``2 AZIMUTH_TOLERANCE`` of a sector edge, at the origin, or
+    so close to the ray's edge that the estimate's error could change the answer).
+
+    A decided answer is the exact formula's: the estimate is within ``AZIMUTH_TOLERANCE / 4``
+    of ``arctan2 + pi`` and the margins allow ``2 AZIMUTH_TOLERANCE``, so the few 1e-16 by
+    which multiplying by ``1 / sector`` differs from dividing cannot change it. No branch:
+    every step is a select, so that the pixels of a row overlap in the processor; inlined,
+    the reciprocals leave the caller's loop.
+    """
+    num_rays = ray_reach_m.shape[0]
+    inv_sector = 1.0 / sector
+    inv_half_sector = 2.0 * inv_sector
+    phi = azimuth_estimate(dy, dx)
+    q = phi * inv_sector
+    j = np.int64(q) if q > 0.0 else np.int64(0)
+    frac = q - np.float64(j)
+    jc = min(j, num_rays - 1)
+    decided = (phi >= 0.0) & (min(frac, 1.0 - frac) * sector > 2.0 * AZIMUTH_TOLERANCE) & (j < num_rays)
+    span_m = ray_reach_m[jc] - cont_m
+    rounding_m = 1e-12 * (abs(cont_m) + abs(span_m))
+    beyond = l_m > cont_m + span_m + rounding_m  # beyond the ray's reach, whatever u
+    u = abs(phi - (np.float64(jc) + 0.5) * sector) * inv_half_sector
+    limit_m = cont_m + span_m * (1.0 - u)
+    margin_m = abs(span_m) * (2.0 * AZIMUTH_TOLERANCE * inv_half_sector) + rounding_m
+    outside = beyond | (l_m > limit_m + margin_m)
+    inside = (~beyond) & (l_m < limit_m - margin_m)
+    return _EST_OUT if (decided & outside) else (_EST_IN if (decided & inside) else _EST_UNDECIDED)
+
+
+@jit(inline="always")
 def in_ray(dy, dx, l_m, cont_m, ray_reach_m, sector):
     """Whether a pixel at ``l_m > l_c`` lies inside its sector's ray (v1.1 ``ejecta_emplace``).
 
     The sector is ``j = int(phi / sector)`` of the azimuth ``phi = arctan2(dy, dx) + pi``;
     the pixel is outside when ``l_m > l_c + (L_j - l_c)(1 - u)``, ``u`` its angular
     distance from the sector's centre line in half-sectors. The answer is exactly that of
-    this formula with ``arctan2``: the azimuth is first estimated
-    (:func:`azimuth_estimate`), and the formula with ``arctan2`` is evaluated only for
-    the few pixels within ``2 AZIMUTH_TOLERANCE`` of a sector edge or so close to the
-    ray's edge that the estimate's error could change the answer.
+    this formula with ``arctan2``: the azimuth is first estimated (:func:`ray_estimate`),
+    and the formula with ``arctan2`` (:func:`in_ray_exact`) is evaluated only for the few
+    pixels within ``2 AZIMUTH_TOLERANCE`` of a sector edge or so close to the ray's edge
+    that the estimate's error could change the answer.
     """
+    code = ray_estimate(dy, dx, l_m, cont_m, ray_reach_m, sector)
+    if code != _EST_UNDECIDED:
+        return code == _EST_IN
+    return in_ray_exact(dy, dx, l_m, cont_m, ray_reach_m, sector)
+
+
+@jit
+def in_ray_exact(dy, dx, l_m, cont_m, ray_reach_m, sector):
+    """:func:`in_ray`'s formula with ``arctan2`` (the v1.1 rule itself)."""
     num_rays = ray_reach_m.shape[0]
-    half_sector = 0.5 * sector
-    phi = azimuth_estimate(dy, dx)
-    if phi >= 0.0:
-        q = phi / sector
-        j = int(q)
-        frac = q - j
-        if min(frac, 1.0 - frac) * sector > 2.0 * AZIMUTH_TOLERANCE and j < num_rays:
-            span_m = ray_reach_m[j] - cont_m
-            rounding_m = 1e-12 * (abs(cont_m) + abs(span_m))
-            if l_m > cont_m + span_m + rounding_m:  # beyond the ray's reach, whatever u
-                return False
-            u = abs(phi - (j + 0.5) * sector) / half_sector
-            limit_m = cont_m + span_m * (1.0 - u)
-            margin_m = abs(span_m) * (2.0 * AZIMUTH_TOLERANCE / half_sector) + rounding_m
-            if l_m > limit_m + margin_m:
-                return False
-            if l_m < limit_m - margin_m:
-                return True
     phi = arctan2(dy, dx) + np.pi
     j = min(int(phi / sector), num_rays - 1)
-    u = abs(phi - (j + 0.5) * sector) / half_sector
+    u = abs(phi - (j + 0.5) * sector) / (0.5 * sector)
     return not l_m > cont_m + (ray_reach_m[j] - cont_m) * (1.0 - u)
 
 
@@ -200,7 +229,6 @@ def classify_run(lm_run, code_run, count, col_first, col_fr, dy, pixel_size_m, r
     """
     half_sector = 0.5 * sector
     dy2 = dy * dy
-    ay = abs(dy)
     rounding_m = 1e-12 * (abs(cont_m) + abs(span_m))
     reach_m = cont_m + span_m + rounding_m
     margin_m = abs(span_m) * (2.0 * AZIMUTH_TOLERANCE / half_sector) + rounding_m
@@ -210,16 +238,7 @@ def classify_run(lm_run, code_run, count, col_first, col_fr, dy, pixel_size_m, r
         dx = np.float64(col_first + t) - col_fr
         r2 = dx * dx + dy2
         lm = np.sqrt(r2) * pixel_size_m
-        ax = abs(dx)
-        big = max(ax, ay)
-        tt = min(ax, ay) / (big if big > 0.0 else 1.0)
-        t2 = tt * tt
-        p = horner(t2, _ATAN_HIGH_FIRST)
-        angle = tt * p
-        angle = 0.5 * np.pi - angle if ay > ax else angle
-        angle = np.pi - angle if dx < 0.0 else angle
-        angle = -angle if dy < 0.0 else angle
-        phi = angle + np.pi
+        phi = azimuth_estimate(dy, dx)
         q = phi / sector
         jq = np.int64(q)
         frac = q - np.float64(jq)

@@ -62,7 +62,7 @@ from ctem._kernels.collapse import collapse_window
 from ctem._kernels.diffusion import diffuse_blanket
 from ctem._kernels.ejecta import add_window, ejecta_window
 from ctem._kernels.stamp import (WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE,
-                                 WIN_WIDTH, form_crater, mean_plane, window_spec)
+                                 WIN_WIDTH, form_crater, mean_plane, window_spec, wrap)
 from ctem._kernels.tags import footprint_radius_m, tag_crater
 from ctem._kernels.tally import mark_window
 from ctem._numba import jit
@@ -235,8 +235,8 @@ def choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, la
     alt_diameter_m, alt_forms, alt_params, alt_index, alt_rays, burial_depth_m = layered[:6]
     ej_params, table_index, _, ray_reach_m = ejecta
     n = ejecta_thickness_m.shape[0]
-    row = int(np.floor(impacts[i, IMPACT_Y_M] / pixel_size_m + 0.5)) % n
-    col = int(np.floor(impacts[i, IMPACT_X_M] / pixel_size_m + 0.5)) % n
+    row = wrap(int(np.floor(impacts[i, IMPACT_Y_M] / pixel_size_m + 0.5)), n)
+    col = wrap(int(np.floor(impacts[i, IMPACT_X_M] / pixel_size_m + 0.5)), n)
     layer = LAYER_BEDROCK if burial_depth_m[i] > ejecta_thickness_m[row, col] else LAYER_REGOLITH
     if layer == LAYER_BEDROCK:
         impacts[i, IMPACT_DIAMETER_M] = alt_diameter_m[i]

@@ -46,6 +46,27 @@ FORM_DTYPE = np.dtype([("radius_m", np.float64), ("depth_m", np.float64), ("rim_
                        ("plane_dzdy", np.float64), ("blend_exponent", np.float64)])
 
 
+@jit(inline="always")
+def wrap(i, n):
+    """``i mod n`` for an integer index `i` and a grid size ``n > 0``: in ``[0, n)``, as Python's ``%``.
+
+    Every periodic index of the kernels goes through here. Almost all of them lie in
+    ``[-n, 2n)`` (a window row or column next to the grid), where one comparison and one
+    addition give the answer; ``%`` on a 64-bit integer is a division, 12-20 cycles on the
+    machines measured (AMD Zen 1 and Zen 3), and a small crater needs some 60 of them.
+    Further out, ``%`` itself. The same integers, so the same bits.
+    """
+    if i >= n:
+        i -= n
+        if i >= n:
+            i %= n
+    elif i < 0:
+        i += n
+        if i < 0:
+            i %= n
+    return i
+
+
 @jit
 def offset_range(center_px, reach_px, n):
     """Integer offsets ``k`` from ``floor(center_px)`` that a footprint of radius ``reach_px`` covers.
@@ -119,13 +140,13 @@ def mean_plane(elevation_m, pixel_size_m, x_m, y_m, radius_m):
     szy = 0.0
     for k in range(r_lo, r_hi + 1):
         dy = k - (row_c - row_f)
-        row = int(row_f + k) % n
+        row = wrap(int(row_f + k), n)
         py = float(k - drow0)
         for l in range(c_lo, c_hi + 1):
             dx = l - (col_c - col_f)
             if dx * dx + dy * dy > r2_max:
                 continue
-            z = elevation_m[row, int(col_f + l) % n]
+            z = elevation_m[row, wrap(int(col_f + l), n)]
             px = float(l - dcol0)
             s1 += 1.0
             sx += px
@@ -137,7 +158,7 @@ def mean_plane(elevation_m, pixel_size_m, x_m, y_m, radius_m):
             szx += z * px
             szy += z * py
     if s1 == 0.0:
-        return elevation_m[int(row_f + drow0) % n, int(col_f + dcol0) % n], 0.0, 0.0
+        return elevation_m[wrap(int(row_f + drow0), n), wrap(int(col_f + dcol0), n)], 0.0, 0.0
     det = s1 * (sxx * syy - sxy * sxy) - sx * (sx * syy - sxy * sy) + sy * (sx * sxy - sxx * sy)
     if s1 < 3.0 or abs(det) <= 1e-9 * s1 * s1 * s1:
         return sz / s1, 0.0, 0.0
@@ -195,7 +216,7 @@ def _short_row(c, erow, jrow, tid_row, tb_row, half_px, dy2, plane_row_m, c_lo, 
     """A row narrower than :data:`ROW_RUNS_MIN_WIDTH`: the columns of the reach disk plus one
     each side, each pixel tested (:func:`mixed_run`); returns the pixels changed."""
     a, b = disk_columns(half_px, c.col_fr, c_lo, c_hi)
-    col = (c.col_base + a) % c.n
+    col = wrap(c.col_base + a, c.n)
     num_updates = 0
     while a <= b:  # at most two pieces: up to the last grid column, then from column 0
         m = min(b - a + 1, c.n - col)
@@ -212,7 +233,7 @@ def _short_row(c, erow, jrow, tid_row, tb_row, half_px, dy2, plane_row_m, c_lo, 
 def _form_run(c, erow, jrow, tid_row, tb_row, uplift_m, a, b, kind, dy2, plane_row_m):
     """Form the offsets ``[a, b]`` of a row, all of one ``kind`` (0 exterior, 1 blending,
     2 interior), in at most two pieces (up to the last grid column, then from column 0)."""
-    col = (c.col_base + a) % c.n
+    col = wrap(c.col_base + a, c.n)
     while a <= b:
         m = min(b - a + 1, c.n - col)
         if kind == 2:
@@ -275,7 +296,7 @@ def _far_row(c, erow, tid_row, tb_row, uplift_m, dy2, b_lo, b_hi, near_lo, near_
         if a > b:
             continue
         num_updates += b - a + 1
-        col = (c.col_base + a) % c.n
+        col = wrap(c.col_base + a, c.n)
         while a <= b:
             m = min(b - a + 1, c.n - col)
             rim_run(erow, uplift_m, col, m, a, c.col_fr, dy2, c.r2_crater, c.rim_height_m, c.half_drop)
@@ -348,7 +369,7 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
     drow0 = int(np.floor(row_c + 0.5) - row_f)
     reach_px = form.reach_m / pixel_size_m
     r2_crater = (radius_m / pixel_size_m) ** 2
-    c = _Form(n, int(col_f) % n, col_c - col_f, int(np.floor(col_c + 0.5) - col_f), reach_px * reach_px, r2_crater,
+    c = _Form(n, wrap(int(col_f), n), col_c - col_f, int(np.floor(col_c + 0.5) - col_f), reach_px * reach_px, r2_crater,
               1.0 / r2_crater, blend_px * blend_px, form.rim_height_m, 0.5 * form.rim_drop,
               pixel_size_m * form.plane_dzdx, form.depth_m, form.floor_m, blend_px,
               blend_px - radius_m / pixel_size_m, form.blend_exponent)
@@ -365,7 +386,7 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
         dy2 = dy * dy
         if dy2 > c.r2_reach:
             continue
-        row = int(row_f + k) % n
+        row = wrap(int(row_f + k), n)
         plane_row_m = z0_m + (k - drow0) * row_step_m
         half_px = np.sqrt(c.r2_reach - dy2)
         if 2.0 * half_px + 3.0 < ROW_RUNS_MIN_WIDTH:
@@ -380,7 +401,7 @@ def form_crater(elevation_m, ejecta_thickness_m, tag_id, tag_baseline_m, pixel_s
         dy = k - row_fr
         dy2 = dy * dy
         if dy2 <= c.r2_reach:
-            row = int(row_f + k) % n
+            row = wrap(int(row_f + k), n)
             num_updates += _far_row(c, elevation_m[row], tag_id[row], tag_baseline_m[row], uplift_m, dy2, b_lo, b_hi,
                                     c_lo, c_hi, r_lo <= k <= r_hi)
     return num_updates
@@ -416,7 +437,7 @@ def copy_window_in(z, elevation_m, row0, col0, height, width, n):
     diffusion and collapse kernels to load their wrapped window."""
     split = min(width, n - col0)
     for i in range(height):
-        row = (row0 + i) % n
+        row = wrap(row0 + i, n)
         for j in range(split):
             z[i, j] = elevation_m[row, col0 + j]
         for j in range(split, width):
@@ -438,6 +459,6 @@ def window_spec(spec, n, pixel_size_m, x_m, y_m, reach_m, margin_px):
         start = int(np.floor(center_px)) + lo - margin_px
         if size >= n:
             size = n
-        spec[WIN_ROW0 + axis] = start % n
+        spec[WIN_ROW0 + axis] = wrap(start, n)
         spec[WIN_HEIGHT + axis] = size
     spec[WIN_N] = n

@@ -33,6 +33,7 @@ pixels, those with ``r < R`` are bowl pixels, as in ctem-as-coded 2.7 step 2.
 
 import numpy as np
 
+from ctem._kernels.stamp import wrap
 from ctem._numba import jit
 
 #: Half-width of the counting rim as a fraction of the diameter: the tagged disk has
@@ -76,10 +77,10 @@ def _rim_mean_m(elevation_m, pixel_size_m, row_c, col_c, row0, num_rows, col0, n
     rim_sum = 0.0
     num_rim = 0
     for i in range(num_rows):
-        row = (row0 + i) % n
+        row = wrap(row0 + i, n)
         dy_m = _min_image(row - row_c, n) * pixel_size_m
         for j in range(num_cols):
-            col = (col0 + j) % n
+            col = wrap(col0 + j, n)
             dx_m = _min_image(col - col_c, n) * pixel_size_m
             r_m = np.sqrt(dx_m * dx_m + dy_m * dy_m)
             if r_m <= reach_m and r_m >= radius_m:
@@ -196,10 +197,10 @@ def tag_crater(tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m, elevati
     num_dropped = 0
     cut_below_m = cookie_cut_ratio * diameter_m
     for i in range(num_rows):
-        row = (row0 + i) % n
+        row = wrap(row0 + i, n)
         dy_m = _min_image(row - row_c, n) * pixel_size_m
         for j in range(num_cols):
-            col = (col0 + j) % n
+            col = wrap(col0 + j, n)
             dx_m = _min_image(col - col_c, n) * pixel_size_m
             r_m = np.sqrt(dx_m * dx_m + dy_m * dy_m)
             if r_m > reach_m:

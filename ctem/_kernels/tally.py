@@ -48,6 +48,7 @@ import numpy as np
 
 from ctem._kernels.bitcast import borrowed, fetch_add
 from ctem._kernels.fastmath import log10
+from ctem._kernels.stamp import wrap
 from ctem._kernels.tags import footprint_radius_m, wrapped_window
 from ctem._numba import jit
 
@@ -287,7 +288,7 @@ def axis_runs(start, count, n):
     not wrap): visiting them in that order visits the window in increasing grid order."""
     if count >= n:
         return 0, n, 0, 0
-    s = start % n
+    s = wrap(start, n)
     if s + count <= n:
         return s, s + count, 0, 0
     return 0, s + count - n, s, n
