@@ -13,6 +13,13 @@ from tests.ctem._paths import PIX_M
 from tests.reference import stamp as stamp_reference
 
 
+def test_wrap_is_python_modulo_near_and_far_from_the_grid():
+    # the window indices next to the grid (one compare) and far beyond it (the division)
+    for n in (1, 2, 7, 64, 1000):
+        for i in list(range(-3 * n - 2, 3 * n + 3)) + [-(2**40) - 3, 2**40 + 5]:
+            assert stamp.wrap(i, n) == i % n, (i, n)
+
+
 @pytest.mark.parametrize("strict", [False, True])
 def test_row_runs_hold_exactly_the_pixels_of_the_disk(strict, rng):
     """A run is the set the per-pixel test accepts, also for radii that fall on a pixel
