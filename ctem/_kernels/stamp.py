@@ -50,11 +50,12 @@ FORM_DTYPE = np.dtype([("radius_m", np.float64), ("depth_m", np.float64), ("rim_
 def wrap(i, n):
     """``i mod n`` for an integer index `i` and a grid size ``n > 0``: in ``[0, n)``, as Python's ``%``.
 
-    Every periodic index of the kernels goes through here. Almost all of them lie in
-    ``[-n, 2n)`` (a window row or column next to the grid), where one comparison and one
-    addition give the answer; ``%`` on a 64-bit integer is a division, 12-20 cycles on the
-    machines measured (AMD Zen 1 and Zen 3), and a small crater needs some 60 of them.
-    Further out, ``%`` itself. The same integers, so the same bits.
+    The kernels' periodic indices go through here, except where an index is known to
+    overshoot on one side only (``col - n if col >= n``, a column counter reset at ``n``).
+    Almost all lie in ``[-n, 2n)`` (a window row or column next to the grid), where one
+    comparison and one addition give the answer; ``%`` on a 64-bit integer is a division,
+    about 6 ns against 1.3 ns measured apart on a 2-core AMD EPYC (Zen 1), and a small
+    crater needs some 60 of them. Further out, ``%`` itself. The same integers, so the same bits.
     """
     if i >= n:
         i -= n
