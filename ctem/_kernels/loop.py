@@ -2,7 +2,7 @@
 
 Kernel rules (docs/architecture.md): only ndarrays, records, tuples and scalars, everything modified in
 place, no grid allocated (scratch windows are passed in), no random numbers (every draw,
-ray reaches included, is made in Python, in bulk, by :mod:`ctem.run`), only the wrapped
+the rays' included, is made in Python, in bulk, by :mod:`ctem.run`), only the wrapped
 window of each crater is touched (each stage kernel guarantees that). The loop returns to
 Python only at batch ends, which :mod:`ctem.run` places at tally, snapshot and
 checkpoint boundaries. The batch kernels take their array arguments borrowed
@@ -60,7 +60,7 @@ import numpy as np
 from ctem._kernels.bitcast import borrowed
 from ctem._kernels.collapse import collapse_window
 from ctem._kernels.diffusion import diffuse_blanket
-from ctem._kernels.ejecta import add_window, ejecta_window
+from ctem._kernels.ejecta import add_window, ejecta_window, ray_reaches_m
 from ctem._kernels.stamp import (WIN_COL0, WIN_HEIGHT, WIN_ROW0, WIN_SIZE,
                                  WIN_WIDTH, form_crater, mean_plane, window_spec, wrap)
 from ctem._kernels.tags import footprint_radius_m, tag_crater
@@ -141,9 +141,10 @@ def form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     forms : (m,) ``ctem._kernels.stamp.FORM_DTYPE`` ndarray
         Crater form records of ``ctem._kernels.stamp.form_crater``; the plane fields
         are overwritten with each impact's pre-impact mean plane.
-    ejecta : tuple (params, table_index, profiles, ray_reach_m)
+    ejecta : tuple (params, table_index, profiles, ray_u)
         ``params`` (m,) ``EJECTA_DTYPE`` records (``ctem._kernels.ejecta``), ``table_index`` (m,)
-        int64 rows of ``profiles`` (T, P) float64, ``ray_reach_m`` (m, num_rays) float64.
+        int64 rows of ``profiles`` (T, P) float64, ``ray_u`` (m, num_rays) float64: the rays'
+        uniform draws, which ``ctem._kernels.ejecta.ray_reaches_m`` turns into reaches.
         A crater with ``params[i].max_radius_m <= 0`` gets no ejecta.
     options : LoopOptions
         The loop's switches and constants.
@@ -168,9 +169,10 @@ def form_batch_marking(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
      dirty_tiles) = borrowed((elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms, ejecta,
                               scratch, stats, dirty_tiles))
     spec = np.zeros(WIN_SIZE, dtype=np.int64)
+    reach = np.zeros(ejecta[3].shape[1])
     for i in range(impacts.shape[0]):
         form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
-                    ejecta, options, scratch, stats, dirty_tiles, tile_px, spec)
+                    ejecta, options, scratch, stats, dirty_tiles, tile_px, spec, reach)
 
 
 @jit
@@ -190,10 +192,10 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     elevation_m ... tile_px
         As :func:`form_batch_marking`, with the regolith's values in ``impacts``' diameter
         column, ``forms`` and ``ejecta``.
-    layered : tuple (diameter_m, forms, params, table_index, ray_reach_m, burial_depth_m, formable, layer_out, next_id)
+    layered : tuple (diameter_m, forms, params, table_index, burial_depth_m, formable, layer_out, next_id)
         The bedrock's values, shaped as the regolith's: ``diameter_m`` (m,) float64 [m],
         ``forms`` (m,) FORM_DTYPE, ``params`` (m,) EJECTA_DTYPE, ``table_index`` (m,) int64 (rows
-        of the same ``profiles``), ``ray_reach_m`` (m, num_rays); then ``burial_depth_m``
+        of the same ``profiles``; the rays' draws ``ray_u`` serve both layers); then ``burial_depth_m``
         (m,) float64 [m]; ``formable`` (m,) uint8, bit ``LAYER_REGOLITH`` (1) set where the
         impact leaves a resolvable mark in the regolith, bit ``LAYER_BEDROCK`` (2) in the
         bedrock; ``layer_out`` (m,) int8, written: the layer chosen (``LAYER_REGOLITH`` 0 or
@@ -204,7 +206,7 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     Effects
     -------
     Where the bedrock is chosen, its row is copied over the regolith's in ``impacts``
-    (diameter), ``forms``, ``params``, ``table_index`` and ``ray_reach_m``, so that on
+    (diameter), ``forms``, ``params`` and ``table_index``, so that on
     return those arrays hold what was formed. On input ``impacts[i, IMPACT_ID] > 0`` marks an
     impact to be tracked: if it is formed, it gets the id ``next_id`` (written to that
     column) and ``crater_diameter_m[id]`` is set to the diameter formed before it is tagged;
@@ -214,8 +216,9 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
     (elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms, ejecta, scratch, stats,
      dirty_tiles, layered) = borrowed((elevation_m, ejecta_thickness_m, tags, crater_diameter_m, impacts, forms,
                                        ejecta, scratch, stats, dirty_tiles, layered))
-    next_id = layered[8]
+    next_id = layered[7]
     spec = np.zeros(WIN_SIZE, dtype=np.int64)
+    reach = np.zeros(ejecta[3].shape[1])
     for i in range(impacts.shape[0]):
         tracked = impacts[i, IMPACT_ID] > 0.0
         if not choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impacts, forms, ejecta, layered,
@@ -224,7 +227,7 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m,
         if tracked:
             next_id[0] += 1
         form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
-                    ejecta, options, scratch, stats, dirty_tiles, tile_px, spec)
+                    ejecta, options, scratch, stats, dirty_tiles, tile_px, spec, reach)
 
 
 @jit
@@ -232,8 +235,8 @@ def choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, la
     """The layer impact `i` forms in (:func:`form_batch_layered`'s rule: the bedrock where its
     excavation depth exceeds the ejecta cover at its centre pixel); where it is the bedrock,
     the bedrock's rows are copied over the regolith's in `impacts`, `forms` and `ejecta`."""
-    alt_diameter_m, alt_forms, alt_params, alt_index, alt_rays, burial_depth_m = layered[:6]
-    ej_params, table_index, _, ray_reach_m = ejecta
+    alt_diameter_m, alt_forms, alt_params, alt_index, burial_depth_m = layered[:5]
+    ej_params, table_index = ejecta[:2]
     n = ejecta_thickness_m.shape[0]
     row = wrap(int(np.floor(impacts[i, IMPACT_Y_M] / pixel_size_m + 0.5)), n)
     col = wrap(int(np.floor(impacts[i, IMPACT_X_M] / pixel_size_m + 0.5)), n)
@@ -243,7 +246,6 @@ def choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, la
         forms[i] = alt_forms[i]
         ej_params[i] = alt_params[i]
         table_index[i] = alt_index[i]
-        ray_reach_m[i, :] = alt_rays[i, :]
     return layer
 
 
@@ -253,7 +255,7 @@ def choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impact
     ``layer_out``; returns whether the impact is formed in it. One not formed gets id 0 and
     ``layer_out >= LAYER_NOT_FORMED``; one formed and to be tracked (id column > 0) gets the
     id `crater_id`, and its diameter is set in `crater_diameter_m`."""
-    formable, layer_out = layered[6], layered[7]
+    formable, layer_out = layered[5], layered[6]
     layer = choose_layer(i, ejecta_thickness_m, pixel_size_m, impacts, forms, ejecta, layered)
     if (formable[i] >> layer) & 1 == 0:
         layer_out[i] = layer + LAYER_NOT_FORMED
@@ -268,11 +270,12 @@ def choose_formed(i, ejecta_thickness_m, crater_diameter_m, pixel_size_m, impact
 
 @jit
 def form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts, forms,
-                ejecta, options, scratch, stats, dirty_tiles, tile_px, spec):
+                ejecta, options, scratch, stats, dirty_tiles, tile_px, spec, reach):
     """Form impact `i` of a batch (the stages of the module docstring) and mark its tiles;
-    arguments as :func:`form_batch_marking`, `spec` a (WIN_SIZE,) int64 scratch."""
+    arguments as :func:`form_batch_marking`, `spec` a (WIN_SIZE,) int64 scratch, `reach` a
+    float64 scratch of at least ``num_rays`` (the ray reaches, ``ray_reaches_m``)."""
     tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m = tags
-    ej_params, table_index, profiles, ray_reach_m = ejecta
+    ej_params, table_index, profiles, ray_u = ejecta
     window, kappa, work = scratch
     n = elevation_m.shape[0]
     cookie = options.cookie_cut_ratio
@@ -302,7 +305,7 @@ def form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pix
         window_spec(spec, n, pixel_size_m, x_m, y_m, ej_params[i].max_radius_m, 1)
         stats[STAT_EJECTA_PIXELS] += ejecta_window(window, spec, pixel_size_m, x_m, y_m,
                                                    ej_params[i], profiles[table_index[i]],
-                                                   ray_reach_m[i])
+                                                   ray_reaches_m(ej_params[i], ray_u[i], reach))
         if soften > 0.0:
             stats[STAT_DIFFUSION_SUBSTEPS] += diffuse_blanket(elevation_m, spec, window, soften, pixel_size_m,
                                                               kappa, work)

@@ -232,12 +232,15 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
     thread_stats[:, :] = 0
     t_window, t_kappa, t_work = thread_scratch
     spec = np.zeros(WIN_SIZE, dtype=np.int64)
+    num_rays = ejecta[3].shape[1]
+    reach = np.zeros(num_rays)
     # one cache line and more apart: threads writing neighbouring words of one line would
     # make it bounce between cores at every window computed (false sharing)
     specs = np.zeros((num_threads, PAD_WORDS), dtype=np.int64)
+    reaches = np.zeros((num_threads, PAD_WORDS * (1 + num_rays // PAD_WORDS)))
     ids = np.zeros(2, dtype=np.int64)
     if use_layers:
-        ids[0] = layered[8][0]
+        ids[0] = layered[7][0]
     taken = np.zeros(wave_start.shape[0], dtype=np.int64)  # by wave: impacts taken by the threads so far
     # by thread: tracked craters formed in the wave, when the threads choose the layers (padded rows)
     counts = np.zeros((num_threads, PAD_WORDS), dtype=np.int64)
@@ -253,9 +256,9 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
         k = lo
         while k < hi and big[order[k]] != 0:
             i = order[k]
-            if not (use_layers and layered[7][i] >= LAYER_NOT_FORMED):
+            if not (use_layers and layered[6][i] >= LAYER_NOT_FORMED):
                 form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
-                            forms, ejecta, options, scratch, thread_stats[0], dirty_tiles, tile_px, spec)
+                            forms, ejecta, options, scratch, thread_stats[0], dirty_tiles, tile_px, spec, reach)
             k += 1
         count = hi - k
         blocks = min(num_threads if wave_parallel[w] != 0 else 1, count)
@@ -263,6 +266,7 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
             local = (t_window[t], t_kappa[t], t_work[t])
             local_stats = thread_stats[t]
             local_spec = specs[t]
+            local_reach = reaches[t]
             while True:  # each thread takes the wave's next impact until none is left
                 q = fetch_add(taken, w, 1)
                 if q >= count:
@@ -275,28 +279,28 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
                         continue
                     if tracked:
                         counts[t, 0] += 1
-                elif use_layers and layered[7][i] >= LAYER_NOT_FORMED:
+                elif use_layers and layered[6][i] >= LAYER_NOT_FORMED:
                     continue
                 form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
-                            forms, ejecta, options, local, local_stats, dirty_tiles, tile_px, local_spec)
+                            forms, ejecta, options, local, local_stats, dirty_tiles, tile_px, local_spec,
+                            local_reach)
         if in_thread:
             for t in range(num_threads):
                 ids[1] += counts[t, 0]
                 counts[t, 0] = 0
     if use_layers:
-        layered[8][0] = ids[0] + ids[1]
+        layered[7][0] = ids[0] + ids[1]
     for t in range(num_threads):
         for s in range(STAT_SIZE):
             stats[s] += thread_stats[t, s]
 
 
-def no_layers(rays):
+def no_layers():
     """A `layered` argument of :func:`form_waves` for a batch without layers (never read),
     of the types a layered batch passes, so that both use one compiled kernel."""
     one = np.zeros(1)
     return (one, np.zeros(1, dtype=FORM_DTYPE), np.zeros(1, dtype=EJECTA_DTYPE), np.zeros(1, dtype=np.int64),
-            np.zeros((1, rays.shape[1])), one, np.zeros(1, dtype=np.uint8), np.zeros(1, dtype=np.int8),
-            np.zeros(1, dtype=np.int64))
+            one, np.zeros(1, dtype=np.uint8), np.zeros(1, dtype=np.int8), np.zeros(1, dtype=np.int64))
 
 
 def union_reach_m(impacts, forms, ej_params, options, pixel_size_m, alt=None):

@@ -406,16 +406,16 @@ class EjectaModel:
             else np.zeros((1, 3))
 
     def arrays(self, chunk: dict, sel: np.ndarray, forms: np.ndarray, target=None):
-        """``(params, table_index, ray_reach_m)`` of the selected impacts, in `target` (default:
-        the model's); `chunk` holds the diameters in that target. The tables of every target
-        share one :meth:`profiles` array."""
+        """``(params, table_index)`` of the selected impacts, in `target` (default: the model's);
+        `chunk` holds the diameters in that target. The tables of every target share one
+        :meth:`profiles` array. The rays' reaches are made by the compiled loop from the
+        chunk's ``rays_u`` (:func:`ctem._kernels.ejecta.ray_reaches_m`)."""
 
         m = int(sel.sum())
         params = np.zeros(m, dtype=ek.EJECTA_DTYPE)
         index = np.zeros(m, dtype=np.int64)
-        rays = np.zeros((m, chunk["rays_u"].shape[1]))
         if not self.cfg.ejecta.enabled or m == 0:
-            return params, index, rays
+            return params, index
         t = self.target if target is None else target
         radius = 0.5 * chunk["diameter_m"][sel]
         rt = 0.5 * chunk["transient_diameter_m"][sel]
@@ -451,10 +451,7 @@ class EjectaModel:
         params["inner_radius_m"] = radius
         params["continuous_radius_m"] = cont
         params["max_radius_m"] = np.where(ok, lmax, 0.0)
-        np.compress(sel, chunk["rays_u"], axis=0, out=rays)  # rays = cont + (lmax - cont) u, in place
-        rays *= (lmax - cont)[:, None]
-        rays += cont[:, None]
-        return params, index, rays
+        return params, index
 
 
 

@@ -262,19 +262,22 @@ class _Run:
         or, on a layered target or with untracked craters, ``((forms, ejecta), (alt_forms,
         alt_ejecta))`` of the regolith and the bedrock (each layer's rows only where the impact
         can form in it, zero elsewhere: :meth:`_records_where`), the same arrays twice on one
-        layer. Every record depends on its own impact only, so the rows of a segment are a
-        slice of these (:meth:`form_segment`), the values those of records made for the
-        segment; a chunk drawn ahead has them made in the drawing thread."""
+        layer. ``ejecta`` is ``(params, table_index, ray_u)``, the last the rays' draws of the
+        impacts (the rows of ``chunk["rays_u"]``), one array that both layers share. Every
+        record depends on its own impact only, so the rows of a segment are a slice of these
+        (:meth:`form_segment`), the values those of records made for the segment; a chunk
+        drawn ahead has them made in the drawing thread."""
         ok, flags, tracked_all, _ = prep
+        ray_u = np.compress(ok, chunk["rays_u"], axis=0)
         if self.regolith is None and tracked_all is None:
-            return self._records(chunk, ok, None)
+            return self._records(chunk, ok, None, ray_u)
         if self.regolith is None:  # one layer: the "regolith" is the target itself, the bedrock never chosen
-            own = self._records(chunk, ok, self.target)
+            own = self._records(chunk, ok, self.target, ray_u)
             return own, own
         reg_chunk = {**chunk, **chunk["regolith"]}
         flags_ok = flags[ok]
-        return (self._records_where(reg_chunk, ok, flags_ok, loop.LAYER_REGOLITH, self.regolith),
-                self._records_where(chunk, ok, flags_ok, loop.LAYER_BEDROCK, None))
+        return (self._records_where(reg_chunk, ok, flags_ok, loop.LAYER_REGOLITH, self.regolith, ray_u),
+                self._records_where(chunk, ok, flags_ok, loop.LAYER_BEDROCK, None, ray_u))
 
     def draw_ahead(self, position: int, end: int) -> None:
         """Start drawing the random chunks from the one that holds `position` (at most
@@ -396,39 +399,47 @@ class _Run:
         state.num_untracked += m - ids.size
         impacts[tracked[sel], loop.IMPACT_ID] = ids
         impacts[:, loop.IMPACT_DIAMETER_M] = chunk["diameter_m"][sel]
-        forms, (ej_params, ej_index, rays) = _rows(records, rows)
+        forms, (ej_params, ej_index, ray_u) = _rows(records, rows)
         lay, cache = state.layers, state.tally_cache
         parallel.form_batch(state.surface.elevation_m, state.surface.ejecta_thickness_m,
                            (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
                            lay.crater_diameter_m, px, impacts, forms,
-                           (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options,
+                           (ej_params, ej_index, self.ejecta_model.profiles(), ray_u), self.options,
                            self._scratch(ej_params, chunk["diameter_m"][sel]), state.stats,
                            cache.dirty_tiles, cache.tile_px)
 
-    def _records(self, chunk: dict, sel: np.ndarray, target):
-        """Form records and ejecta arrays of the selected impacts, sized by `chunk` in `target`."""
+    def _records(self, chunk: dict, sel: np.ndarray, target, ray_u: np.ndarray):
+        """Form records and ejecta arrays ``(params, table_index, ray_u)`` of the selected
+        impacts, sized by `chunk` in `target`; `ray_u` is their rays' draws."""
+        forms, ejecta = self._layer_records(chunk, sel, target)
+        return forms, (*ejecta, ray_u)
+
+    def _layer_records(self, chunk: dict, sel: np.ndarray, target):
+        """Form records and ``(params, table_index)`` of the selected impacts, sized by `chunk`
+        in `target`."""
         forms = form_records(chunk["diameter_m"][sel], transition_diameter_m=self.transition_m,
                              pixel_size_m=self.cfg.surface.pixel_size_m, side_m=self.cfg.surface.side_m,
                              blend_exponent=self.cfg.degradation.rim_blend_exponent)
         return forms, self.ejecta_model.arrays(chunk, sel, forms, target)
 
-    def _records_where(self, chunk: dict, sel: np.ndarray, flags: np.ndarray, layer: int, target):
+    def _records_where(self, chunk: dict, sel: np.ndarray, flags: np.ndarray, layer: int, target,
+                       ray_u: np.ndarray):
         """:meth:`_records` of the selected impacts, made only where `flags` (one per selected
         impact, bits as :func:`ctem._kernels.loop.form_batch_layered`'s ``formable``) has the bit
         of `layer`; the other rows are zero (no form, no ejecta)."""
         need = ((flags >> layer) & 1).astype(bool)
         if need.all():
-            return self._records(chunk, sel, target)
+            return self._records(chunk, sel, target, ray_u)
         sub = np.zeros_like(sel)
         sub[np.flatnonzero(sel)[need]] = True
-        part_forms, part_ejecta = self._records(chunk, sub, target)
+        part_forms, part_ejecta = self._layer_records(chunk, sub, target)
 
         def widen(part):  # the rows of `sub` back in their places among the selected impacts
             out = np.zeros((need.size,) + part.shape[1:], dtype=part.dtype)
             out[need] = part
             return out
 
-        return widen(part_forms), tuple(widen(p) for p in part_ejecta)
+        return widen(part_forms), (*(widen(p) for p in part_ejecta), ray_u)
 
     def _scratch(self, *reaches):
         """Kernel scratch as large as the widest ejecta or collapse window of `reaches`
@@ -455,18 +466,18 @@ class _Run:
         else:
             reg = chunk["regolith"]
         impacts[:, loop.IMPACT_DIAMETER_M] = reg["diameter_m"][sel]
-        (forms, (ej_params, ej_index, rays)), (alt_forms, (alt_params, alt_index, alt_rays)) = records
+        (forms, (ej_params, ej_index, ray_u)), (alt_forms, (alt_params, alt_index, _)) = records
         scratch = self._scratch(ej_params, alt_params, reg["diameter_m"][sel], chunk["diameter_m"][sel])
         layer_out = np.zeros(m, dtype=np.int8)
         next_id = np.array([state.num_craters + 1], dtype=np.int64)
-        layered = (np.ascontiguousarray(chunk["diameter_m"][sel]), alt_forms, alt_params, alt_index, alt_rays,
+        layered = (np.ascontiguousarray(chunk["diameter_m"][sel]), alt_forms, alt_params, alt_index,
                    np.full(m, -1.0) if one_layer else layers.burial_depth_m(reg["transient_diameter_m"][sel]),
                    np.ascontiguousarray(flags), layer_out, next_id)
         lay, cache = state.layers, state.tally_cache
         parallel.form_batch(state.surface.elevation_m, state.surface.ejecta_thickness_m,
                            (lay.tag_id, lay.tag_is_rim, lay.tag_baseline_m, lay.tag_original_depth_m),
                            lay.crater_diameter_m, px, impacts, forms,
-                           (ej_params, ej_index, self.ejecta_model.profiles(), rays), self.options,
+                           (ej_params, ej_index, self.ejecta_model.profiles(), ray_u), self.options,
                            scratch, state.stats, cache.dirty_tiles, cache.tile_px, layered)
         bedrock = (layer_out & 1) == loop.LAYER_BEDROCK
         formed = layer_out < loop.LAYER_NOT_FORMED
@@ -554,7 +565,7 @@ class _Run:
 
 
 def _rows(records, rows: slice):
-    """The rows `rows` of ``(forms, (params, table_index, ray_reach_m))`` (views: the loop writes
+    """The rows `rows` of ``(forms, (params, table_index, ray_u))`` (views: the loop writes
     into them)."""
     forms, ejecta = records
     return forms[rows], tuple(part[rows] for part in ejecta)

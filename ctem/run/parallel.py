@@ -68,17 +68,17 @@ def form_batch(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
             loop.form_batch_layered(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_size_m, impacts,
                                     forms, ejecta, options, scratch, stats, dirty_tiles, tile_px, layered)
         return
-    ej_params, _, _, rays = ejecta
+    ej_params = ejecta[0]
     n = elevation_m.shape[0]
     side = min(scratch[0].shape[0], THREAD_WINDOW_PX)
     if layered is None:
         order, wave_start, big, rank, wave_parallel, area_px = waves.schedule(
             impacts, forms, ej_params, options, pixel_size_m, n, thread_window_px=side)
-        layered_arg, use_layers = waves.no_layers(rays), False
+        layered_arg, use_layers = waves.no_layers(), False
     else:
         order, wave_start, big, rank, wave_parallel, area_px = waves.schedule(
             impacts, forms, ej_params, options, pixel_size_m, n, alt=(layered[0], layered[1], layered[2]),
-            tracked=impacts[:, loop.IMPACT_ID] > 0.0, formable=layered[6], thread_window_px=side)
+            tracked=impacts[:, loop.IMPACT_ID] > 0.0, formable=layered[5], thread_window_px=side)
         layered_arg, use_layers = layered, True
     num_waves = wave_start.size - 1
     if m < MIN_MEAN_WAVE * num_waves and area_px < waves.PARALLEL_MIN_WINDOW_PX * num_waves:

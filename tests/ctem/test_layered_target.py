@@ -180,14 +180,14 @@ def test_each_layers_records_are_made_only_where_the_impact_can_form_in_it(monke
     made = []
     lean = run_loop._Run._records_where
 
-    def counting(self, chunk, sel, flags, layer, target):
+    def counting(self, chunk, sel, flags, layer, target, ray_u):
         made.append((layer, int(((flags >> layer) & 1).sum()), int(sel.sum())))
-        return lean(self, chunk, sel, flags, layer, target)
+        return lean(self, chunk, sel, flags, layer, target, ray_u)
 
     monkeypatch.setattr(run_loop._Run, "_records_where", counting)
     sparse = simulate(cfg)
     monkeypatch.setattr(run_loop._Run, "_records_where",
-                        lambda self, chunk, sel, flags, layer, target: self._records(chunk, sel, target))
+                        lambda self, chunk, sel, flags, layer, target, ray_u: self._records(chunk, sel, target, ray_u))
     every = simulate(cfg)
     np.testing.assert_array_equal(sparse.state.surface.elevation_m, every.state.surface.elevation_m)
     np.testing.assert_array_equal(sparse.state.surface.ejecta_thickness_m, every.state.surface.ejecta_thickness_m)
@@ -257,7 +257,7 @@ def test_ejecta_tables_follow_each_impacts_rounded_strength_term_in_order_of_fir
              "impact_velocity_m_s": vel, "impact_angle_deg": ang, "rays_u": rng.random((m, 8))}
     forms = form_records(chunk["diameter_m"], transition_diameter_m=1e4, pixel_size_m=3.6, side_m=64 * 3.6)
     model = EjectaModel(cfg, target)
-    _, index, _ = model.arrays(chunk, np.ones(m, dtype=bool), forms)
+    _, index = model.arrays(chunk, np.ones(m, dtype=bool), forms)
     # the rule one impact at a time (the loop this replaced)
     rt, rg = 0.5 * chunk["transient_diameter_m"], chunk["gravity_transient_radius_m"]
     yt = scaling.transition_strength_pa(di, vel, ang, target)
@@ -283,7 +283,7 @@ def test_ejecta_tables_follow_each_impacts_rounded_strength_term_in_order_of_fir
     assert len(model.tables) > 5
     # a strengthless layer: every impact takes the one gravity table
     regolith = regolith_target(cfg.target, target.gravity_m_s2)
-    _, index, _ = model.arrays(chunk, np.ones(m, dtype=bool), forms, regolith)
+    _, index = model.arrays(chunk, np.ones(m, dtype=bool), forms, regolith)
     assert {by_index.get(i, None) for i in index} == {None} and len(set(index.tolist())) == 1
     assert {v: k for k, v in model.keys.items()}[int(index[0])] == (regolith.mu, 0.0, 1.0)
 
@@ -334,11 +334,12 @@ def test_compiled_layered_batch_equals_the_twin(rng):
         impacts[:, 2] = per_layer["regolith"]["diameter_m"]
         impacts[::2, 3] = 1.0  # every other impact to be tracked (ids given by the loop), the others not
         layers.crater_diameter_m[1:m // 2 + 1] = -1.0  # set by the loop
-        forms, params, index, rays = (a.copy() for a in arrays["regolith"])
+        forms, params, index = (a.copy() for a in arrays["regolith"])
+        rays = chunk["rays_u"].copy()  # the rays' draws, one row per impact for both layers
         alt = tuple(a.copy() for a in arrays["bedrock"])
         layer_out = np.full(m, -1, dtype=np.int8)
         next_id = np.array([1], dtype=np.int64)
-        layered = (per_layer["bedrock"]["diameter_m"].copy(), alt[0], alt[1], alt[2], alt[3], burial, flags, layer_out,
+        layered = (per_layer["bedrock"]["diameter_m"].copy(), alt[0], alt[1], alt[2], burial, flags, layer_out,
                    next_id)
         stats = np.zeros(loop.STAT_SIZE, dtype=np.int64)
         tags = (layers.tag_id, layers.tag_is_rim, layers.tag_baseline_m, layers.tag_original_depth_m)

@@ -84,7 +84,8 @@ def test_compiled_batch_equals_one_impact_at_a_time_twin(rng, centre):
     impacts[:, 3] = np.arange(1, m + 1)
     forms = form_records(impacts[:, 2], transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
     model = EjectaModel(cfg, resolve_target(cfg))
-    params, index, rays = model.arrays(chunk, sel, forms)
+    params, index = model.arrays(chunk, sel, forms)
+    rays = chunk["rays_u"][sel]
     options = loop.LoopOptions(cookie_cut_ratio=1.0, soften_factor=2.5, ejecta=True, collapse=True,
                                critical_tangent=0.7, collapse_tolerance_m=1e-6, collapse_max_iter=1000)
     states = []

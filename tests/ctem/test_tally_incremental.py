@@ -160,7 +160,8 @@ def test_marked_tiles_cover_every_change_of_a_batch(rng):
     sel = np.ones(m, dtype=bool)
     forms = form_records(d_m, transition_diameter_m=1e4, pixel_size_m=px, side_m=n * px)
     model = EjectaModel(cfg, target)
-    params, index, rays = model.arrays(chunk, sel, forms)
+    params, index = model.arrays(chunk, sel, forms)
+    rays = chunk["rays_u"][sel]
     layers = TagLayers.empty(n, num_layers=4, max_num_craters=2 * m)
     z = rng.normal(0.0, 0.3, (n, n))
     ej = np.zeros((n, n))

@@ -207,17 +207,17 @@ def test_two_threads_give_the_one_thread_bits_on_two_layers_with_barriers(waves_
     alt_forms, _ = _forms_and_options(np.column_stack([impacts[:, :2], alt_d, impacts[:, 3:]]), n, px)
     formable = rng.choice(np.array([3, 3, 3, 3, 3, 3, 1, 2, 0], dtype=np.uint8), m)
     burial = rng.uniform(0.0, 0.6, m)
-    layered = (alt_d, alt_forms, np.zeros(m, dtype=EJECTA_DTYPE), np.zeros(m, dtype=np.int64), np.zeros((m, 1)), burial,
+    layered = (alt_d, alt_forms, np.zeros(m, dtype=EJECTA_DTYPE), np.zeros(m, dtype=np.int64), burial,
                formable, np.zeros(m, dtype=np.int8), np.array([1], dtype=np.int64))
     state = _state(n, m, rng)
     one = _run(1, n, px, impacts, forms, options, *state, layered=layered)
     two = _run(2, n, px, impacts, forms, options, *state, layered=layered)
     _same(one, two)
-    layer_out = one[7][7]
+    layer_out = one[7][6]
     assert (layer_out == loop.LAYER_BEDROCK).any() and (layer_out == loop.LAYER_REGOLITH).any()
     assert (layer_out >= loop.LAYER_NOT_FORMED).any()
     assert (tracked & ((formable & 3) != 3)).sum() > 10  # barriers were exercised
-    assert one[7][8][0] == 1 + int((one[4][:, loop.IMPACT_ID] > 0).sum())  # next id after the formed ones
+    assert one[7][7][0] == 1 + int((one[4][:, loop.IMPACT_ID] > 0).sum())  # next id after the formed ones
     assert waves_always == [m]
     assert by_threads[0] > 10 and before[0] > 10
 

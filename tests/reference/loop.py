@@ -50,8 +50,8 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tag_layers, crater_diame
                        forms, ejecta_arrays, options, scratch, stats, layered):
     """Same arguments and effects as :func:`ctem._kernels.loop.form_batch_layered` without the
     tile grid: the layer of each impact from the cover at its centre pixel at that moment."""
-    alt_d, alt_forms, alt_params, alt_index, alt_rays, burial_m, formable, layer_out, next_id = layered
-    params, index, _, rays = ejecta_arrays
+    alt_d, alt_forms, alt_params, alt_index, burial_m, formable, layer_out, next_id = layered
+    params, index = ejecta_arrays[:2]
     n = elevation_m.shape[0]
     for i in range(impacts.shape[0]):
         row = int(np.floor(impacts[i, IMPACT_Y_M] / pixel_size_m + 0.5)) % n
@@ -62,7 +62,6 @@ def form_batch_layered(elevation_m, ejecta_thickness_m, tag_layers, crater_diame
             forms[i] = alt_forms[i]
             params[i] = alt_params[i]
             index[i] = alt_index[i]
-            rays[i] = alt_rays[i]
         if not (int(formable[i]) >> layer) & 1:
             layer_out[i] = layer + LAYER_NOT_FORMED
             impacts[i, IMPACT_ID] = 0
@@ -81,7 +80,7 @@ def _form_impact(i, elevation_m, ejecta_thickness_m, tag_layers, crater_diameter
                  forms, ejecta_arrays, options, stats):
     """Impact `i`: plane, form, ejecta with blanketing diffusion, tag (id > 0 only), collapse."""
     tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m = tag_layers
-    params, index, profiles, rays = ejecta_arrays
+    params, index, profiles, ray_u = ejecta_arrays
     n = elevation_m.shape[0]
     x_m, y_m, d_m = impacts[i, IMPACT_X_M], impacts[i, IMPACT_Y_M], impacts[i, IMPACT_DIAMETER_M]
     plane = stamp.mean_plane(elevation_m, pixel_size_m, x_m, y_m, 0.5 * d_m)
@@ -91,8 +90,10 @@ def _form_impact(i, elevation_m, ejecta_thickness_m, tag_layers, crater_diameter
     if options.ejecta and params[i]["max_radius_m"] > 0:
         spec = window_spec(n, pixel_size_m, x_m, y_m, params[i]["max_radius_m"], 1)
         window = np.zeros((spec[WIN_HEIGHT], spec[WIN_WIDTH]))
+        cont_m = params[i]["continuous_radius_m"]
+        rays_m = cont_m + (params[i]["max_radius_m"] - cont_m) * ray_u[i]  # uniform in [l_c, l_max)
         stats[STAT_EJECTA_PIXELS] += ejecta.ejecta_window(window, spec, pixel_size_m, x_m, y_m, params[i],
-                                                          profiles[index[i]], rays[i])
+                                                          profiles[index[i]], rays_m)
         if options.soften_factor > 0:
             kappa = options.soften_factor * window / pixel_size_m
             stats[STAT_DIFFUSION_SUBSTEPS] += diffusion.diffuse_window(elevation_m, spec, kappa, None)
