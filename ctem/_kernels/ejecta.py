@@ -475,20 +475,19 @@ def ejecta_window(window, spec, pixel_size_m, x_m, y_m, params, profile, ray_rea
 def ray_reaches_m(params, ray_u, out):
     """The reach of each ray [m], ``l_c + (l_max - l_c) u`` with ``u`` uniform in [0, 1) (the
     v1.1 20-ray splat, ctem-as-coded 2.4; :func:`ctem.ejecta.draw_ray_reaches_m` in Python,
-    the same operations), written into ``out[:N]`` and returned as that view.
+    the same operations), written into `out`.
 
     `params` is the crater's :data:`EJECTA_DTYPE` record (``l_c`` its
-    ``continuous_radius_m``, ``l_max`` its ``max_radius_m``), `ray_u` its ``(N,)`` draws.
+    ``continuous_radius_m``, ``l_max`` its ``max_radius_m``), `ray_u` its ``(N,)`` draws, `out`
+    an ``(N,)`` float64 scratch.
     The impact loop makes the reaches here, crater by crater, so that the drawing threads
     keep one row of draws per impact for both layers of a layered target instead of an
     array of reaches per layer (``ctem.run.loop``).
     """
     cont_m = params.continuous_radius_m
     span_m = params.max_radius_m - cont_m
-    num_rays = ray_u.shape[0]
-    for j in range(num_rays):
+    for j in range(ray_u.shape[0]):
         out[j] = cont_m + span_m * ray_u[j]
-    return out[:num_rays]
 
 
 @jit

@@ -273,7 +273,8 @@ def form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pix
                 ejecta, options, scratch, stats, dirty_tiles, tile_px, spec, reach):
     """Form impact `i` of a batch (the stages of the module docstring) and mark its tiles;
     arguments as :func:`form_batch_marking`, `spec` a (WIN_SIZE,) int64 scratch, `reach` a
-    float64 scratch of at least ``num_rays`` (the ray reaches, ``ray_reaches_m``)."""
+    (num_rays,) float64 scratch (the ray reaches, ``ray_reaches_m``), both of the calling
+    thread alone (their owners' reference counts change at every call)."""
     tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m = tags
     ej_params, table_index, profiles, ray_u = ejecta
     window, kappa, work = scratch
@@ -303,9 +304,10 @@ def form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pix
                                        tag_baseline_m, pixel_size_m, x_m, y_m, form)
     if do_ejecta and ej_params[i].max_radius_m > 0.0:
         window_spec(spec, n, pixel_size_m, x_m, y_m, ej_params[i].max_radius_m, 1)
+        ray_reaches_m(ej_params[i], ray_u[i], reach)
         stats[STAT_EJECTA_PIXELS] += ejecta_window(window, spec, pixel_size_m, x_m, y_m,
                                                    ej_params[i], profiles[table_index[i]],
-                                                   ray_reaches_m(ej_params[i], ray_u[i], reach))
+                                                   reach)
         if soften > 0.0:
             stats[STAT_DIFFUSION_SUBSTEPS] += diffuse_blanket(elevation_m, spec, window, soften, pixel_size_m,
                                                               kappa, work)

@@ -266,7 +266,7 @@ def form_waves(elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pixel_s
             local = (t_window[t], t_kappa[t], t_work[t])
             local_stats = thread_stats[t]
             local_spec = specs[t]
-            local_reach = reaches[t]
+            local_reach = reaches[t, :num_rays]
             while True:  # each thread takes the wave's next impact until none is left
                 q = fetch_add(taken, w, 1)
                 if q >= count:
