@@ -270,3 +270,19 @@ def test_run_coverage_from_sorted_spans_equals_ray_coverage(num_rays, rng):
             ejecta_rays.run_coverage(run, cover, run.size, cont_m, table, num_spans, num_rays)
             want = ejecta_reference.ray_coverage(reach_m, cont_m, run)
             np.testing.assert_allclose(cover, want, rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("num_rays", [1, 8, 20])
+def test_ray_reaches_from_the_draws_are_those_drawn_in_python(num_rays, rng):
+    # the impact loop makes each crater's reaches from its rays' uniform draws; they are
+    # ctem.ejecta.draw_ray_reaches_m's, bit for bit, for the same draws (l_c + (l_max - l_c) u)
+    for diameter_m in (0.9, 7.0, 90.0):
+        _, blanket, _, _ = _blanket_and_spec(64, diameter_m, 31.5, 20.25, rng)
+        state = rng.bit_generator.state
+        want = ejecta.draw_ray_reaches_m(blanket, rng=rng, num_rays=num_rays)
+        rng.bit_generator.state = state
+        u = rng.random(num_rays)
+        got = np.full(num_rays, np.nan)
+        ejecta_kernel.ray_reaches_m(blanket.kernel_record(), u, got)
+        assert np.array_equal(got, want)
+        assert (got >= blanket.continuous_radius_m).all() and (got < blanket.max_radius_m).all()
