@@ -480,6 +480,7 @@ def ray_reaches_m(params, ray_u, out):
     `params` is the crater's :data:`EJECTA_DTYPE` record (``l_c`` its
     ``continuous_radius_m``, ``l_max`` its ``max_radius_m``), `ray_u` its ``(N,)`` draws, `out`
     an ``(N,)`` float64 scratch.
+
     The impact loop makes the reaches here, crater by crater, so that the drawing threads
     keep one row of draws per impact for both layers of a layered target instead of an
     array of reaches per layer (``ctem.run.loop``).

@@ -273,8 +273,8 @@ def form_impact(i, elevation_m, ejecta_thickness_m, tags, crater_diameter_m, pix
                 ejecta, options, scratch, stats, dirty_tiles, tile_px, spec, reach):
     """Form impact `i` of a batch (the stages of the module docstring) and mark its tiles;
     arguments as :func:`form_batch_marking`, `spec` a (WIN_SIZE,) int64 scratch, `reach` a
-    (num_rays,) float64 scratch (the ray reaches, ``ray_reaches_m``), both of the calling
-    thread alone (their owners' reference counts change at every call)."""
+    (num_rays,) float64 scratch (the ray reaches, ``ray_reaches_m``), both written by the
+    calling thread alone."""
     tag_id, tag_is_rim, tag_baseline_m, tag_original_depth_m = tags
     ej_params, table_index, profiles, ray_u = ejecta
     window, kappa, work = scratch
