@@ -2,8 +2,8 @@
 
 Kernel rules (docs/architecture.md): only ndarrays, records and scalars, outputs modified in
 place, only the wrapped window of the crater, no grid allocated, no random numbers (the
-rays' uniform draws are made by the caller; :func:`ray_reaches_m` turns them into reaches). Twins in ``tests/reference/ejecta.py``. The ray
-geometry is :mod:`ctem._kernels.ejecta_rays`, the profile and its deposition
+rays' uniform draws are made by the caller; :func:`ray_reaches_m` turns them into reaches).
+Twins in ``tests/reference/ejecta.py``. The ray geometry is :mod:`ctem._kernels.ejecta_rays`, the profile and its deposition
 :mod:`ctem._kernels.ejecta_deposit`.
 
 The blanket is computed into a window (see :func:`ctem._kernels.stamp.window_spec`): a

@@ -269,15 +269,20 @@ class _Run:
         drawn ahead has them made in the drawing thread."""
         ok, flags, tracked_all, _ = prep
         ray_u = np.compress(ok, chunk["rays_u"], axis=0)
+
+        def with_rays(records):  # (forms, (params, table_index)) -> (forms, (params, table_index, ray_u))
+            forms, ejecta = records
+            return forms, (*ejecta, ray_u)
+
         if self.regolith is None and tracked_all is None:
-            return self._records(chunk, ok, None, ray_u)
+            return with_rays(self._records(chunk, ok, None))
         if self.regolith is None:  # one layer: the "regolith" is the target itself, the bedrock never chosen
-            own = self._records(chunk, ok, self.target, ray_u)
+            own = with_rays(self._records(chunk, ok, self.target))
             return own, own
         reg_chunk = {**chunk, **chunk["regolith"]}
         flags_ok = flags[ok]
-        return (self._records_where(reg_chunk, ok, flags_ok, loop.LAYER_REGOLITH, self.regolith, ray_u),
-                self._records_where(chunk, ok, flags_ok, loop.LAYER_BEDROCK, None, ray_u))
+        return (with_rays(self._records_where(reg_chunk, ok, flags_ok, loop.LAYER_REGOLITH, self.regolith)),
+                with_rays(self._records_where(chunk, ok, flags_ok, loop.LAYER_BEDROCK, None)))
 
     def draw_ahead(self, position: int, end: int) -> None:
         """Start drawing the random chunks from the one that holds `position` (at most
@@ -408,13 +413,7 @@ class _Run:
                            self._scratch(ej_params, chunk["diameter_m"][sel]), state.stats,
                            cache.dirty_tiles, cache.tile_px)
 
-    def _records(self, chunk: dict, sel: np.ndarray, target, ray_u: np.ndarray):
-        """Form records and ejecta arrays ``(params, table_index, ray_u)`` of the selected
-        impacts, sized by `chunk` in `target`; `ray_u` is their rays' draws."""
-        forms, ejecta = self._layer_records(chunk, sel, target)
-        return forms, (*ejecta, ray_u)
-
-    def _layer_records(self, chunk: dict, sel: np.ndarray, target):
+    def _records(self, chunk: dict, sel: np.ndarray, target):
         """Form records and ``(params, table_index)`` of the selected impacts, sized by `chunk`
         in `target`."""
         forms = form_records(chunk["diameter_m"][sel], transition_diameter_m=self.transition_m,
@@ -422,24 +421,23 @@ class _Run:
                              blend_exponent=self.cfg.degradation.rim_blend_exponent)
         return forms, self.ejecta_model.arrays(chunk, sel, forms, target)
 
-    def _records_where(self, chunk: dict, sel: np.ndarray, flags: np.ndarray, layer: int, target,
-                       ray_u: np.ndarray):
+    def _records_where(self, chunk: dict, sel: np.ndarray, flags: np.ndarray, layer: int, target):
         """:meth:`_records` of the selected impacts, made only where `flags` (one per selected
         impact, bits as :func:`ctem._kernels.loop.form_batch_layered`'s ``formable``) has the bit
         of `layer`; the other rows are zero (no form, no ejecta)."""
         need = ((flags >> layer) & 1).astype(bool)
         if need.all():
-            return self._records(chunk, sel, target, ray_u)
+            return self._records(chunk, sel, target)
         sub = np.zeros_like(sel)
         sub[np.flatnonzero(sel)[need]] = True
-        part_forms, part_ejecta = self._layer_records(chunk, sub, target)
+        part_forms, part_ejecta = self._records(chunk, sub, target)
 
         def widen(part):  # the rows of `sub` back in their places among the selected impacts
             out = np.zeros((need.size,) + part.shape[1:], dtype=part.dtype)
             out[need] = part
             return out
 
-        return widen(part_forms), (*(widen(p) for p in part_ejecta), ray_u)
+        return widen(part_forms), tuple(widen(p) for p in part_ejecta)
 
     def _scratch(self, *reaches):
         """Kernel scratch as large as the widest ejecta or collapse window of `reaches`

@@ -180,14 +180,14 @@ def test_each_layers_records_are_made_only_where_the_impact_can_form_in_it(monke
     made = []
     lean = run_loop._Run._records_where
 
-    def counting(self, chunk, sel, flags, layer, target, ray_u):
+    def counting(self, chunk, sel, flags, layer, target):
         made.append((layer, int(((flags >> layer) & 1).sum()), int(sel.sum())))
-        return lean(self, chunk, sel, flags, layer, target, ray_u)
+        return lean(self, chunk, sel, flags, layer, target)
 
     monkeypatch.setattr(run_loop._Run, "_records_where", counting)
     sparse = simulate(cfg)
     monkeypatch.setattr(run_loop._Run, "_records_where",
-                        lambda self, chunk, sel, flags, layer, target, ray_u: self._records(chunk, sel, target, ray_u))
+                        lambda self, chunk, sel, flags, layer, target: self._records(chunk, sel, target))
     every = simulate(cfg)
     np.testing.assert_array_equal(sparse.state.surface.elevation_m, every.state.surface.elevation_m)
     np.testing.assert_array_equal(sparse.state.surface.ejecta_thickness_m, every.state.surface.ejecta_thickness_m)
