@@ -65,7 +65,8 @@ CASE = textwrap.dedent("""
 def timed_command(cmd, env: dict | None = None) -> tuple[float, float]:
     """Run `cmd` (an argument list) in a fresh process from the project root, with the project
     on ``PYTHONPATH``: its wall time [s] and peak resident memory [MiB] (``os.wait4``). A
-    failure raises with the end of its stderr (kept in a file, so a long one cannot block)."""
+    failure raises a ``RuntimeError`` with the end of its stderr (kept in a file, so a long
+    one cannot block), its wall time and its peak."""
     import tempfile
     import time
 
@@ -75,9 +76,9 @@ def timed_command(cmd, env: dict | None = None) -> tuple[float, float]:
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=err)
         _, status, usage = os.wait4(proc.pid, 0)
         wall = time.perf_counter() - t0
-        if os.waitstatus_to_exitcode(status) != 0:
+        if os.waitstatus_to_exitcode(status) != 0:  # the message, then the wall and peak so far
             err.seek(0)
-            raise RuntimeError(err.read().decode(errors="replace")[-2000:])
+            raise RuntimeError(err.read().decode(errors="replace")[-2000:], wall, usage.ru_maxrss / 1024.0)
     return wall, usage.ru_maxrss / 1024.0
 
 

@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from ctem.config import (CountabilityConfig, ImpactorsConfig, RunSection, SimulationConfig,
+from ctem.config import (CountabilityConfig, ImpactorsConfig, OutputConfig, RunSection, SimulationConfig,
                          SurfaceConfig, TallyConfig, TargetConfig)
 from ctem.errors import UserError
 from ctem.portable import decimal_round
@@ -201,6 +201,11 @@ SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2 = 420.0
 SINUS_MEDII_TRACK_MIN_DIAMETER_M = 7.2
 #: Tallies over a run (a fixed cadence: our choice).
 SINUS_MEDII_NUM_TALLIES = 200
+#: Tallies between two checkpoints: a checkpoint at every tenth of the run, so that an
+#: interrupted test (an hour or more on the paper's grid) continues with ``--resume``
+#: and loses at most a tenth (our choice; a checkpoint of the 1000^2 state is some
+#: 160-250 MB and takes under a second to write).
+SINUS_MEDII_TALLIES_PER_CHECKPOINT = 20
 
 
 def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SINUS_MEDII_PIXEL_SIZE_M,
@@ -223,7 +228,8 @@ def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SI
     0.068 m on dry soil) and end at side/200. The input's production file
     (``impfile MintonLunarProduction.dat``) is not used: the paper states the power law.
     Craters below :data:`SINUS_MEDII_TRACK_MIN_DIAMETER_M` are formed but not tracked; the
-    tallies run at a fixed cadence, :data:`SINUS_MEDII_NUM_TALLIES` over the run. The
+    tallies run at a fixed cadence, :data:`SINUS_MEDII_NUM_TALLIES` over the run, and a
+    checkpoint is written every :data:`SINUS_MEDII_TALLIES_PER_CHECKPOINT` tallies. The
     default `num_impacts` gives `impactors_over_1m_per_km2` (default
     :data:`SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2`) over the grid's area: the same exposure
     on either target and any `grid`, at the same pixel size.
@@ -234,6 +240,7 @@ def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SI
         else TargetConfig(preset="dry-soil")
 
     def config(num):
+        cadence = max(1, int(num) // SINUS_MEDII_NUM_TALLIES)
         return SimulationConfig(
             surface=SurfaceConfig(grid_size=int(grid), pixel_size_m=float(pixel_size_m)),
             target=target,
@@ -242,7 +249,8 @@ def sinus_medii_config(*, grid: int = SINUS_MEDII_GRID, pixel_size_m: float = SI
                 "max_diameter_m": side_m / 200.0, "num_impacts": int(num), "velocity": "lunar-mba",
                 "angle": "isotropic", "track_min_diameter_m": SINUS_MEDII_TRACK_MIN_DIAMETER_M}),
             countability=CountabilityConfig(mode="remove"),
-            tally=TallyConfig(cadence=max(1, int(num) // SINUS_MEDII_NUM_TALLIES), adaptive=False),
+            tally=TallyConfig(cadence=cadence, adaptive=False),
+            output=OutputConfig(checkpoint_every=cadence * SINUS_MEDII_TALLIES_PER_CHECKPOINT),
             run=RunSection(seed=int(seed)),
         )
 

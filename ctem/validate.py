@@ -12,6 +12,13 @@ is that of the countable craters at a tally; ``R_10_60`` is the mean over the fi
 The run's level is the mean of ``R_10_60`` over the last half of its tallies; its value in
 each quarter of the run shows whether the level has settled. The verdict band is Gault's
 five-bin mean within 30 % (its digitised counts carry about 17 %).
+
+Interrupted runs. The test writes a checkpoint every tenth of its run
+(:func:`ctem.sandbox.sinus_medii_config`) and its tally series, after every tally, to
+``validation_series.json`` in the run directory; ``resume`` continues the checkpoint and
+takes up the series where the checkpoint left it (the tallies after the checkpoint are
+made again, at the same positions, with the same numbers), so a resumed test writes the
+``validation.json`` of an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -27,12 +34,14 @@ from ctem.config import SimulationConfig
 from ctem.errors import UserError
 from ctem.io import atomic_write_text, save_figure
 from ctem.rplot import bin_edge_m, rplot_table
-from ctem.run import run_config
+from ctem.run import CHECKPOINT_NAME, run_config
 
 #: R-plot bins of the comparison: ``k`` of ``1 km 2^(k/2)`` (11.05-62.5 m).
 SINUS_MEDII_BINS_K = tuple(range(-13, -8))
 #: Half-width of the verdict band around Gault's five-bin mean (relative).
 SINUS_MEDII_BAND = 0.30
+#: The tally series of a test, in its run directory (what ``resume`` takes up).
+SERIES_NAME = "validation_series.json"
 
 
 def gault_points() -> list[dict]:
@@ -135,32 +144,68 @@ def plot_validation(report: dict, path) -> None:
     save_figure(fig, path, dpi=110)
 
 
-def validate_sinus_medii(cfg: SimulationConfig, out_dir, *, overwrite: bool = False, progress=None) -> dict:
+def _series_json(series: list) -> str:
+    """The tally series ``[(position, R bins, n bins, num_produced)]`` as the JSON of
+    :data:`SERIES_NAME` (floats written exactly: ``json`` gives ``repr``)."""
+    rows = [{"position": int(p), "r": [float(v) for v in r], "n": [int(v) for v in n], "num_produced": int(m)}
+            for p, r, n, m in series]
+    return json.dumps({"series": rows}) + "\n"
+
+
+def read_series(path) -> list:
+    """The tally series written by :func:`validate_sinus_medii` (:data:`SERIES_NAME`).
+
+    Raises
+    ------
+    UserError
+        One line if the file is missing or not a series.
+    """
+    path = Path(path)
+    try:
+        rows = json.loads(path.read_text(encoding="utf-8"))["series"]
+        return [(int(x["position"]), np.array(x["r"], dtype=float), np.array(x["n"], dtype=np.int64),
+                 int(x["num_produced"])) for x in rows]
+    except FileNotFoundError:
+        raise UserError(f"resume: {path.parent} holds no {SERIES_NAME}: it is not a ctem validate run") from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"resume: {path} is not a tally series ({exc.__class__.__name__})") from None
+
+
+def validate_sinus_medii(cfg: SimulationConfig, out_dir, *, resume: bool = False, overwrite: bool = False,
+                         progress=None) -> dict:
     """Run the Sinus Medii test `cfg` into the run directory `out_dir` and write
     ``validation.json`` and ``validation.png`` beside the run's files; return the report.
 
     `cfg` must be in ``mode = "remove"`` (the test compares the countable craters that
     survive the tallies); :func:`ctem.sandbox.sinus_medii_config` gives the default.
+    With `resume` the test continues the checkpoint and the tally series (module
+    docstring) of an interrupted test in `out_dir`; `overwrite` replaces what it holds.
     """
     if cfg.countability.mode != "remove":
         raise UserError("countability.mode: the Sinus Medii test needs 'remove' (got 'measure')")
     area = cfg.surface.side_m**2
-    series = []
+    out = Path(out_dir)
+    # without a checkpoint the run directory refuses to resume, with its own message
+    series = read_series(out / SERIES_NAME) if resume and (out / CHECKPOINT_NAME).is_file() else []
+    resumed = [False]
 
     def on_tally(position, state, res):
+        if not resumed[0]:  # the tallies from the checkpoint on are made again
+            series[:] = [s for s in series if s[0] < position]
+            resumed[0] = True
         d = state.layers.crater_diameter_m[res.crater_id]
         r, n = binned_r(d[res.countable], area)
         series.append((position, r, n, int(state.num_craters)))
+        atomic_write_text(out / SERIES_NAME, _series_json(series))
 
-    run = run_config(cfg, out_dir, overwrite=overwrite, progress=progress, on_tally=on_tally,
+    run = run_config(cfg, out_dir, resume=resume, overwrite=overwrite, progress=progress, on_tally=on_tally,
                      command="ctem validate sinus-medii")
     report = sinus_medii_report(series, run.countable["diameter_m"].to_numpy(), area, run.info["num_impacts"])
     report["countability"] = cfg.countability.file or "paper (MRF15 Eqs. 15-16)"
-    out = Path(out_dir)
     plot_validation(report, out / "validation.png")
     atomic_write_text(out / "validation.json", json.dumps(report, indent=2) + "\n")
     return report
 
 
 __all__ = ["SINUS_MEDII_BINS_K", "SINUS_MEDII_BAND", "gault_points", "binned_r", "quarter_means",
-           "sinus_medii_report", "plot_validation", "validate_sinus_medii"]
+           "sinus_medii_report", "plot_validation", "read_series", "validate_sinus_medii", "SERIES_NAME"]

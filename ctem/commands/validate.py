@@ -1,13 +1,17 @@
-"""``ctem validate sinus-medii [--grid N] [--seed S] --out DIR [--countability FILE] [--overwrite]``.
+"""``ctem validate sinus-medii [--grid N] [--seed S] --out DIR [--countability FILE] [--resume | --overwrite]``.
 
 Checks the engine, and a countability file, against Gault's (1970) Sinus Medii counts
 (MRF15 Fig. 8; ctem.validate): DIR becomes a run directory plus validation.json (our R
 beside Gault's in five sqrt(2) bins from 11 to 62.5 m, the mean R_10_60 over the last
 half of the tallies, its value in each quarter of the run, and the verdict against
-Gault's mean +- 30 %) and validation.png. Run it after ``ctem fit``.
+Gault's mean +- 30 %) and validation.png. Run it after ``ctem fit``. The test writes a
+checkpoint every tenth of its run: an interrupted test continues with --resume (the same
+arguments), which gives the validation.json of an uninterrupted one.
 """
 
 from __future__ import annotations
+
+from ctem.commands.run import add_out_dir_options
 
 
 def register(subparsers):
@@ -22,7 +26,7 @@ def register(subparsers):
     p.add_argument("--num-impacts", type=int, default=None,
                    help="impacts (default: the preset's density of impacts over the grid's area)")
     p.add_argument("--countability", metavar="FILE", default=None, help="countability TOML (ctem fit's output)")
-    p.add_argument("--overwrite", action="store_true", help="replace the run that DIR holds")
+    add_out_dir_options(p)
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
     return p
@@ -40,7 +44,7 @@ def run(args) -> int:
         raise UserError(f"--grid: must be an integer in [16, 20000] (got {grid})")
     kw = {} if args.num_impacts is None else {"num_impacts": args.num_impacts}
     cfg = with_overrides(sinus_medii_config(grid=grid, seed=args.seed, **kw), countability=args.countability)
-    rep = validate_sinus_medii(cfg, args.out, overwrite=args.overwrite,
+    rep = validate_sinus_medii(cfg, args.out, resume=args.resume, overwrite=args.overwrite,
                                progress=False if args.no_progress else None)
     quarters = rep["quarters"]
     if rep["settled"] is None:

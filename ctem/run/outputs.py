@@ -46,7 +46,7 @@ RUN_JSON = "run.json"
 RUN_FILES = frozenset({"config.toml", "dem.tif", "surface.json", "truth.csv", "truth.parquet",
                        RUN_JSON, "rplot.png", "rplot_produced.csv", "rplot_tracked.csv",
                        "rplot_countable.csv", CHECKPOINT_NAME, LOCK_NAME, "validation.json",
-                       "validation.png"})
+                       "validation.png", "validation_series.json"})
 #: Folders a run directory may hold.
 RUN_FOLDERS = frozenset({"snapshots"})
 

@@ -12,7 +12,6 @@ checkpoint too, so a resumed run tallies incrementally at once; a checkpoint wit
 from __future__ import annotations
 
 import dataclasses
-import io as _io
 import zipfile
 from pathlib import Path
 
@@ -21,7 +20,7 @@ import pandas as pd
 
 from ctem.config import SimulationConfig
 from ctem.errors import UserError
-from ctem.io import atomic_write_bytes
+from ctem.io import atomic_writer
 from ctem.surface import Surface
 from ctem.tags import TagLayers
 from ctem.tally import TallyCache, area_scaled_cadence
@@ -127,9 +126,8 @@ class RunState:
                           tally_dirty_tiles=cache.dirty_tiles,
                           tally_settings=np.array([bowl_fraction, min_pixels, sigma_ddof, cache.tile_px],
                                                   dtype=np.float64))
-        buf = _io.BytesIO()
-        np.savez(buf, **arrays)
-        atomic_write_bytes(path, buf.getvalue())
+        with atomic_writer(path) as fh:  # streamed: no copy of the state in memory
+            np.savez(fh, **arrays)
 
     @classmethod
     def load(cls, path, cfg: SimulationConfig, cfg_text: str) -> "RunState":

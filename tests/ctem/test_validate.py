@@ -93,3 +93,63 @@ def test_the_commands_summary_says_whether_the_level_has_settled(tmp_path, capsy
     q3, q4 = (f"{q['mean']:.4f}" for q in rep["quarters"][2:])
     assert f"R_10_60 = {rep['R_10_60']:.3f}" in line and rep["verdict"] in line
     assert ("level settled" in line) if rep["settled"] else (f"level not settled (quarters 3-4: {q3} -> {q4})" in line)
+
+
+def test_an_interrupted_test_resumed_writes_the_report_of_an_uninterrupted_one(tmp_path, monkeypatch):
+    """The test checkpoints every tenth of its run and keeps its tally series on disk: a run
+    stopped between two checkpoints (here by an interrupt at the 50th of its tallies,
+    after the checkpoint of the 40th) and continued with resume gives validation.json
+    byte for byte; the tallies made after the checkpoint are dropped and made again."""
+    import ctem.validate as v
+    from ctem.sandbox import SINUS_MEDII_NUM_TALLIES, SINUS_MEDII_TALLIES_PER_CHECKPOINT
+
+    cfg = sinus_medii_config(grid=48, num_impacts=4000, seed=2)
+    assert cfg.output.checkpoint_every == cfg.tally.cadence * SINUS_MEDII_TALLIES_PER_CHECKPOINT == 400
+    whole = validate_sinus_medii(cfg, tmp_path / "whole", progress=False)
+    # the series holds the tallies during the run, all but the final one
+    assert whole["num_tallies"] == SINUS_MEDII_NUM_TALLIES - 1
+    assert len(v.read_series(tmp_path / "whole" / v.SERIES_NAME)) == SINUS_MEDII_NUM_TALLIES - 1
+
+    calls = {"n": 0}
+    binned = v.binned_r
+
+    def interrupted(*args):
+        calls["n"] += 1
+        if calls["n"] == 50:
+            raise KeyboardInterrupt
+        return binned(*args)
+
+    monkeypatch.setattr(v, "binned_r", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        validate_sinus_medii(cfg, tmp_path / "cut", progress=False)
+    monkeypatch.setattr(v, "binned_r", binned)
+    cut = tmp_path / "cut"
+    assert not (cut / "run.json").exists() and (cut / "checkpoint.npz").is_file()
+    assert len(v.read_series(cut / v.SERIES_NAME)) == 49  # 9 of them after the checkpoint
+    with pytest.raises(UserError, match="^out_dir: .* is not empty"):
+        validate_sinus_medii(cfg, cut, progress=False)
+    # continued by the command, as a user would (the same arguments and --resume)
+    assert main(["validate", "sinus-medii", "--grid", "48", "--num-impacts", "4000", "--seed", "2",
+                 "--out", str(cut), "--resume", "--no-progress"]) == 0
+    assert (cut / "validation.json").read_bytes() == (tmp_path / "whole" / "validation.json").read_bytes()
+    assert (cut / v.SERIES_NAME).read_bytes() == (tmp_path / "whole" / v.SERIES_NAME).read_bytes()
+    # the series is a run file: an overwrite replaces it with the rest
+    validate_sinus_medii(sinus_medii_config(grid=48, num_impacts=600, seed=3), cut, overwrite=True, progress=False)
+    assert json.loads((cut / "run.json").read_text())["complete"] is True
+
+
+def test_resume_refuses_a_directory_it_cannot_continue_with_one_line(tmp_path, capsys):
+    cfg = sinus_medii_config(grid=48, num_impacts=600, seed=2)
+    with pytest.raises(UserError, match="^resume: .* holds no checkpoint"):
+        validate_sinus_medii(cfg, tmp_path / "new", resume=True, progress=False)
+    # a ctem run of the preset's config has a checkpoint but no tally series
+    from ctem.run import CHECKPOINT_NAME, simulate
+
+    simulate(cfg, out_dir=tmp_path / "plain", stop_after=300, progress=False)
+    assert (tmp_path / "plain" / CHECKPOINT_NAME).is_file()
+    with pytest.raises(UserError, match="^resume: .* holds no validation_series.json"):
+        validate_sinus_medii(cfg, tmp_path / "plain", resume=True, progress=False)
+    args = ["validate", "sinus-medii", "--grid", "48", "--num-impacts", "600", "--out", str(tmp_path / "x")]
+    with pytest.raises(SystemExit) as exc:
+        main(args + ["--resume", "--overwrite"])
+    assert exc.value.code == 2 and "--overwrite: not allowed with argument --resume" in capsys.readouterr().err
