@@ -6,7 +6,8 @@ preset :func:`ctem.sandbox.sinus_medii_config` (3.6 m/px) on two seeds, for the 
 soil, Ybar 0.18 MPa), at the default exposure on 512^2 px (the smallest grid on which the
 level is to be judged). A run takes minutes to tens of minutes, so the run directories are
 kept under ``build/validation/`` (or
-``$CTEM_VALIDATION_RUNS``) and reused when their config.toml is the config of this script;
+``$CTEM_VALIDATION_RUNS``) and reused when their config.toml is the config of this script
+but for ``[output]`` (a run written with other checkpoints or snapshots has the same surface);
 a missing one is run. Every number below is read from those runs' validation.json and
 run.json. Figures: ``docs/figures/sinus_medii_*.png``.
 """
@@ -50,9 +51,12 @@ def _run(layered: bool, seed: int, grid: int = GRID, exposure=None):
     cfg = sinus_medii_config(grid=grid, seed=seed, layered=layered, **kw)
     tag = "" if exposure is None else f"-e{exposure:g}"
     out = runs_dir() / f"sinus-medii-{'two' if layered else 'one'}-layer-{grid}{tag}-s{seed}"
+    def surface_config(c):  # [output] (checkpoints, snapshots, R-plots) leaves the surface as it is
+        return base_config(c).replace(output=type(c.output)()).to_dict()
+
     same = False
     if (out / "validation.json").is_file() and (out / "run.json").is_file():
-        same = base_config(load_config(out / "config.toml")).to_dict() == base_config(cfg).to_dict()
+        same = surface_config(load_config(out / "config.toml")) == surface_config(cfg)
     if not same:
         validate_sinus_medii(cfg, out, overwrite=True, progress=False)
     return (json.loads((out / "validation.json").read_text()), json.loads((out / "run.json").read_text()), cfg)
