@@ -30,9 +30,13 @@ SEEDS = (1, 2)
 TARGETS = (("two-layer", "regolith over bedrock (the stored input; default)", True),
            ("one-layer", "one dry-soil layer, Ybar 0.18 MPa (the paper's wording)", False))
 #: Other grids or exposures, to show whether the level has settled: (target key, layered, grid,
-#: seed, impactors > 1 m per km^2 or None for the default). The default grid at the default
-#: exposure; its runs at the first exposure (280) are in docs/performance.md.
-OTHERS: tuple = (("two-layer", True, 1000, 1, None),)
+#: seed, impactors > 1 m per km^2 or None for the default, a note on the run or ""). The default
+#: grid and the paper's 2000^2 at the default exposure; their runs at the first exposure (280)
+#: are in docs/performance.md.
+OTHERS: tuple = (("two-layer", True, 1000, 1, None, ""),
+                 ("two-layer", True, 2000, 1, None,
+                  "its wall holds 15 min in which the process was stopped (SIGSTOP) while the tests ran; "
+                  "it ran alone on the 2-core Zen 1 machine otherwise (docs/performance.md)"))
 
 
 def runs_dir() -> Path:
@@ -112,10 +116,13 @@ def section() -> str:
         for seed in SEEDS:
             rep, info, cfg = _run(layered, seed)
             results.append((key, label, seed, rep, info, cfg))
-    for key, layered, grid, seed, exposure in OTHERS:
+    notes = []
+    for key, layered, grid, seed, exposure, note in OTHERS:
         rep, info, cfg = _run(layered, seed, grid, exposure)
         per_km2 = SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2 if exposure is None else exposure
         longer.append((f"{key}, {grid}^2, {per_km2:g} per km^2", key, seed, rep, info, cfg))
+        if note:
+            notes.append(f"The {grid}^2 run: {note}.")
     gault = results[0][3]["R_10_60_gault"]
     band = results[0][3]["band"]
     lines = [
@@ -139,7 +146,7 @@ def section() -> str:
         "weaker layer (init_domain.f90). The exposure is our choice: "
         f"{SINUS_MEDII_IMPACTORS_OVER_1M_PER_KM2:g} impactors larger than 1 m per km^2 (the same on both targets); "
         f"the table gives {GRID}^2 runs at it, each on the machine's cores (the same bits on any number of "
-        "threads), and runs of the default 1000^2 grid. The paper gives no exposure. The real mare has had "
+        "threads), and runs of the default 1000^2 grid and of the paper's 2000^2. The paper gives no exposure. The real mare has had "
         "far more: Neukum et al. (2001)'s chronology gives 0.008-0.017 craters larger than 1 km per km^2 at "
         "its 3.63-3.79 Gyr, which the test's own law (N ~ D_i^-3.25, a 60 m impactor for a 1 km crater in "
         "the bedrock) carries to some 5000-11000 impactors larger than 1 m per km^2. The test needs only the "
@@ -167,7 +174,8 @@ def section() -> str:
                      f"{info.get('num_untracked', 0)} | {reg} | {info['num_skipped']} | {half.mean():.3f} | "
                      f"{half.std(ddof=1):.3f} | {q} | {'yes' if rep['settled'] else 'no'} | "
                      f"{info['timings_s'].get('wall', info['timings_s']['total']) / 60:.0f} |")
-    lines += ["", "| run | R_10_60, mean of the seeds | spread between seeds | Gault | verdict (band) |",
+    lines += [""] + ([" ".join(notes), ""] if notes else [])
+    lines += ["| run | R_10_60, mean of the seeds | spread between seeds | Gault | verdict (band) |",
               "|---|---|---|---|---|"]
     labels = {key: label for key, label, _ in TARGETS}
     for k, halves in per_target.items():
