@@ -34,6 +34,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_runs import machine, timed_command  # noqa: E402  (the benchmarks' one machine line)
 
+from ctem.run import CHECKPOINT_NAME  # noqa: E402
+from ctem.validate import SERIES_NAME  # noqa: E402
+
 
 def one_run(grid: int, seed: int, out: Path, segments: list | None = None) -> dict:
     """One ``ctem validate sinus-medii`` command in a fresh process: wall, peak, run.json, report.
@@ -52,10 +55,10 @@ def one_run(grid: int, seed: int, out: Path, segments: list | None = None) -> di
     try:
         wall, peak_mb = timed_command(cmd)
     except RuntimeError as exc:
-        if not (out / "checkpoint.npz").is_file():
+        if not (out / CHECKPOINT_NAME).is_file():
             raise
         _, wall, peak_mb = exc.args
-        series = json.loads((out / "validation_series.json").read_text())["series"]
+        series = json.loads((out / SERIES_NAME).read_text())["series"]
         segments.append({"wall_s": wall, "peak_mb": peak_mb, "interrupted": True})
         return {"grid": grid, "seed": seed, "interrupted": True, "segments": segments,
                 "last_tally_position": series[-1]["position"] if series else 0}

@@ -35,13 +35,14 @@ from ctem.errors import UserError
 from ctem.io import atomic_write_text, save_figure
 from ctem.rplot import bin_edge_m, rplot_table
 from ctem.run import CHECKPOINT_NAME, run_config
+from ctem.run.outputs import VALIDATION_SERIES_NAME
 
 #: R-plot bins of the comparison: ``k`` of ``1 km 2^(k/2)`` (11.05-62.5 m).
 SINUS_MEDII_BINS_K = tuple(range(-13, -8))
 #: Half-width of the verdict band around Gault's five-bin mean (relative).
 SINUS_MEDII_BAND = 0.30
 #: The tally series of a test, in its run directory (what ``resume`` takes up).
-SERIES_NAME = "validation_series.json"
+SERIES_NAME = VALIDATION_SERIES_NAME
 
 
 def gault_points() -> list[dict]:

@@ -42,11 +42,13 @@ from ctem.run.state import CHECKPOINT_NAME
 LOCK_NAME = ".ctem-run.lock"
 #: The completion marker: written last.
 RUN_JSON = "run.json"
+#: The tally series of a ``ctem validate`` run (:mod:`ctem.validate`).
+VALIDATION_SERIES_NAME = "validation_series.json"
 #: Files a run directory may hold (anything else makes an overwrite refuse).
 RUN_FILES = frozenset({"config.toml", "dem.tif", "surface.json", "truth.csv", "truth.parquet",
                        RUN_JSON, "rplot.png", "rplot_produced.csv", "rplot_tracked.csv",
                        "rplot_countable.csv", CHECKPOINT_NAME, LOCK_NAME, "validation.json",
-                       "validation.png", "validation_series.json"})
+                       "validation.png", VALIDATION_SERIES_NAME})
 #: Folders a run directory may hold.
 RUN_FOLDERS = frozenset({"snapshots"})
 
