@@ -86,35 +86,47 @@ _EST_OUT, _EST_IN, _EST_UNDECIDED = 0, 1, 2
 
 
 @jit(inline="always")
-def ray_estimate(dy, dx, l_m, cont_m, ray_reach_m, sector):
-    """:func:`in_ray` from the azimuth estimate alone: :data:`_EST_OUT`, :data:`_EST_IN` or
-    :data:`_EST_UNDECIDED` (within ``2 AZIMUTH_TOLERANCE`` of a sector edge, at the origin, or
-    so close to the ray's edge that the estimate's error could change the answer).
+def estimate_answer(phi, frac, sector_ok, l_m, cont_m, span_m, centre, sector, inv_half_sector):
+    """The ray test's answer from the azimuth estimate, ``(outside, inside)``, both False where
+    the estimate cannot tell; the one rule of :func:`ray_estimate` and :func:`classify_run`.
 
+    `phi` is :func:`azimuth_estimate`, `frac` the fractional part of ``phi / sector`` and
+    `sector_ok` whether the pixel lies in the sector whose ray spans ``span_m = L_j - l_c``
+    [m] about the centre line at azimuth `centre` [rad] (``inv_half_sector = 2 / sector``).
+    The estimate decides unless ``phi`` is within ``2 AZIMUTH_TOLERANCE`` of a sector edge or
+    ``l_m`` is so close to the ray's edge that the estimate's error could change the answer.
     A decided answer is the exact formula's: the estimate is within ``AZIMUTH_TOLERANCE / 4``
     of ``arctan2 + pi`` and the margins allow ``2 AZIMUTH_TOLERANCE``, so the few 1e-16 by
-    which multiplying by ``1 / sector`` differs from dividing cannot change it. No branch:
-    every step is a select, so that the pixels of a row overlap in the processor; inlined,
-    the reciprocals leave the caller's loop.
+    which multiplying by a reciprocal differs from dividing cannot change it. No branch.
     """
-    num_rays = ray_reach_m.shape[0]
-    inv_sector = 1.0 / sector
-    inv_half_sector = 2.0 * inv_sector
-    phi = azimuth_estimate(dy, dx)
-    q = phi * inv_sector
-    j = np.int64(q) if q > 0.0 else np.int64(0)
-    frac = q - np.float64(j)
-    jc = min(j, num_rays - 1)
-    decided = (phi >= 0.0) & (min(frac, 1.0 - frac) * sector > 2.0 * AZIMUTH_TOLERANCE) & (j < num_rays)
-    span_m = ray_reach_m[jc] - cont_m
+    decided = sector_ok & (min(frac, 1.0 - frac) * sector > 2.0 * AZIMUTH_TOLERANCE)
     rounding_m = 1e-12 * (abs(cont_m) + abs(span_m))
     beyond = l_m > cont_m + span_m + rounding_m  # beyond the ray's reach, whatever u
-    u = abs(phi - (np.float64(jc) + 0.5) * sector) * inv_half_sector
+    u = abs(phi - centre) * inv_half_sector
     limit_m = cont_m + span_m * (1.0 - u)
     margin_m = abs(span_m) * (2.0 * AZIMUTH_TOLERANCE * inv_half_sector) + rounding_m
     outside = beyond | (l_m > limit_m + margin_m)
     inside = (~beyond) & (l_m < limit_m - margin_m)
-    return _EST_OUT if (decided & outside) else (_EST_IN if (decided & inside) else _EST_UNDECIDED)
+    return decided & outside, decided & inside
+
+
+@jit(inline="always")
+def ray_estimate(dy, dx, l_m, cont_m, ray_reach_m, sector):
+    """:func:`in_ray` from the azimuth estimate alone (:func:`estimate_answer` in the pixel's
+    own sector): :data:`_EST_OUT`, :data:`_EST_IN` or :data:`_EST_UNDECIDED` (also at the
+    origin). No branch: every step is a select, so that the pixels of a row overlap in the
+    processor; inlined, the reciprocals leave the caller's loop.
+    """
+    num_rays = ray_reach_m.shape[0]
+    inv_sector = 1.0 / sector
+    phi = azimuth_estimate(dy, dx)
+    q = phi * inv_sector
+    j = np.int64(q) if q > 0.0 else np.int64(0)
+    jc = min(j, num_rays - 1)
+    outside, inside = estimate_answer(phi, q - np.float64(j), (phi >= 0.0) & (j < num_rays), l_m, cont_m,
+                                      ray_reach_m[jc] - cont_m, (np.float64(jc) + 0.5) * sector, sector,
+                                      2.0 * inv_sector)
+    return _EST_OUT if outside else (_EST_IN if inside else _EST_UNDECIDED)
 
 
 @jit(inline="always")
@@ -223,15 +235,12 @@ def classify_run(lm_run, code_run, count, col_first, col_fr, dy, pixel_size_m, r
     (``-1``: every ray pixel), or too close to the ray's edge; :func:`decide_run` decides
     it. Returns the number of undecided pixels.
     The arithmetic is the scalar path's (``dx = col - frac``, ``r^2 = dx^2 + dy^2``,
-    ``l = sqrt(r^2) * pixel``, :func:`azimuth_estimate` and the decided branches of
-    :func:`in_ray`, which answer as ``arctan2`` would), written with selects and with
-    one span per call so that the loop vectorises.
+    ``l = sqrt(r^2) * pixel``, :func:`azimuth_estimate` and :func:`estimate_answer`, whose
+    decided answers are those of ``arctan2``), written with selects and with one span per
+    call so that the loop vectorises.
     """
-    half_sector = 0.5 * sector
+    inv_sector = 1.0 / sector
     dy2 = dy * dy
-    rounding_m = 1e-12 * (abs(cont_m) + abs(span_m))
-    reach_m = cont_m + span_m + rounding_m
-    margin_m = abs(span_m) * (2.0 * AZIMUTH_TOLERANCE / half_sector) + rounding_m
     centre = (sector_index + 0.5) * sector
     num_undecided = 0
     for t in range(count):
@@ -239,15 +248,11 @@ def classify_run(lm_run, code_run, count, col_first, col_fr, dy, pixel_size_m, r
         r2 = dx * dx + dy2
         lm = np.sqrt(r2) * pixel_size_m
         phi = azimuth_estimate(dy, dx)
-        q = phi / sector
+        q = phi * inv_sector
         jq = np.int64(q)
-        frac = q - np.float64(jq)
-        decided = (min(frac, 1.0 - frac) * sector > 2.0 * AZIMUTH_TOLERANCE) & (jq == sector_index)
-        u = abs(phi - centre) / half_sector
-        limit_m = cont_m + span_m * (1.0 - u)
-        outside = (lm > reach_m) | (lm > limit_m + margin_m)
-        inside = (lm <= reach_m) & (lm < limit_m - margin_m)
-        ray = _RAY if (decided & inside) else (_NONE if (decided & outside) else _UNDECIDED)
+        outside, inside = estimate_answer(phi, q - np.float64(jq), jq == sector_index, lm, cont_m, span_m, centre,
+                                          sector, 2.0 * inv_sector)
+        ray = _RAY if inside else (_NONE if outside else _UNDECIDED)
         zone = _CONTINUOUS if lm <= cont_m else (_NONE if lm > ray_limit_m else ray)
         code = zone if ((r2 >= r2_in) & (r2 <= r2_max)) else _NONE
         code_run[t] = code
