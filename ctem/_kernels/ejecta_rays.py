@@ -86,19 +86,21 @@ _EST_OUT, _EST_IN, _EST_UNDECIDED = 0, 1, 2
 
 
 @jit(inline="always")
-def estimate_answer(phi, frac, sector_ok, l_m, cont_m, span_m, centre, sector, inv_half_sector):
+def estimate_answer(phi, frac, sector_ok, l_m, cont_m, span_m, centre, sector):
     """The ray test's answer from the azimuth estimate, ``(outside, inside)``, both False where
     the estimate cannot tell; the one rule of :func:`ray_estimate` and :func:`classify_run`.
 
     `phi` is :func:`azimuth_estimate`, `frac` the fractional part of ``phi / sector`` and
     `sector_ok` whether the pixel lies in the sector whose ray spans ``span_m = L_j - l_c``
-    [m] about the centre line at azimuth `centre` [rad] (``inv_half_sector = 2 / sector``).
+    [m] about the centre line at azimuth `centre` [rad].
     The estimate decides unless ``phi`` is within ``2 AZIMUTH_TOLERANCE`` of a sector edge or
     ``l_m`` is so close to the ray's edge that the estimate's error could change the answer.
     A decided answer is the exact formula's: the estimate is within ``AZIMUTH_TOLERANCE / 4``
     of ``arctan2 + pi`` and the margins allow ``2 AZIMUTH_TOLERANCE``, so the few 1e-16 by
-    which multiplying by a reciprocal differs from dividing cannot change it. No branch.
+    which multiplying by a reciprocal differs from dividing cannot change it. No branch;
+    inlined, the reciprocal leaves the caller's loop.
     """
+    inv_half_sector = 2.0 / sector
     decided = sector_ok & (min(frac, 1.0 - frac) * sector > 2.0 * AZIMUTH_TOLERANCE)
     rounding_m = 1e-12 * (abs(cont_m) + abs(span_m))
     beyond = l_m > cont_m + span_m + rounding_m  # beyond the ray's reach, whatever u
@@ -124,8 +126,7 @@ def ray_estimate(dy, dx, l_m, cont_m, ray_reach_m, sector):
     j = np.int64(q) if q > 0.0 else np.int64(0)
     jc = min(j, num_rays - 1)
     outside, inside = estimate_answer(phi, q - np.float64(j), (phi >= 0.0) & (j < num_rays), l_m, cont_m,
-                                      ray_reach_m[jc] - cont_m, (np.float64(jc) + 0.5) * sector, sector,
-                                      2.0 * inv_sector)
+                                      ray_reach_m[jc] - cont_m, (np.float64(jc) + 0.5) * sector, sector)
     return _EST_OUT if outside else (_EST_IN if inside else _EST_UNDECIDED)
 
 
@@ -251,7 +252,7 @@ def classify_run(lm_run, code_run, count, col_first, col_fr, dy, pixel_size_m, r
         q = phi * inv_sector
         jq = np.int64(q)
         outside, inside = estimate_answer(phi, q - np.float64(jq), jq == sector_index, lm, cont_m, span_m, centre,
-                                          sector, 2.0 * inv_sector)
+                                          sector)
         ray = _RAY if inside else (_NONE if outside else _UNDECIDED)
         zone = _CONTINUOUS if lm <= cont_m else (_NONE if lm > ray_limit_m else ray)
         code = zone if ((r2 >= r2_in) & (r2 <= r2_max)) else _NONE

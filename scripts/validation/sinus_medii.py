@@ -43,11 +43,18 @@ def runs_dir() -> Path:
     return Path(os.environ.get("CTEM_VALIDATION_RUNS", ROOT / "build" / "validation"))
 
 
+def _surface_config(cfg) -> dict:
+    """`cfg` as the surface sees it: without provenance and ``[output]`` (checkpoints, snapshots and
+    R-plots leave the surface as it is)."""
+    from ctem.run.outputs import base_config
+
+    return base_config(cfg).replace(output=type(cfg.output)()).to_dict()
+
+
 def _run(layered: bool, seed: int, grid: int = GRID, exposure=None):
     """``(report, run.json, config)`` of one run (`exposure`: impactors > 1 m per km^2; default:
     the preset's), reused from its directory or made now."""
     from ctem.config import load_config
-    from ctem.run.outputs import base_config
     from ctem.sandbox import sinus_medii_config
     from ctem.validate import validate_sinus_medii
 
@@ -55,12 +62,9 @@ def _run(layered: bool, seed: int, grid: int = GRID, exposure=None):
     cfg = sinus_medii_config(grid=grid, seed=seed, layered=layered, **kw)
     tag = "" if exposure is None else f"-e{exposure:g}"
     out = runs_dir() / f"sinus-medii-{'two' if layered else 'one'}-layer-{grid}{tag}-s{seed}"
-    def surface_config(c):  # [output] (checkpoints, snapshots, R-plots) leaves the surface as it is
-        return base_config(c).replace(output=type(c.output)()).to_dict()
-
     same = False
     if (out / "validation.json").is_file() and (out / "run.json").is_file():
-        same = surface_config(load_config(out / "config.toml")) == surface_config(cfg)
+        same = _surface_config(load_config(out / "config.toml")) == _surface_config(cfg)
     if not same:
         validate_sinus_medii(cfg, out, overwrite=True, progress=False)
     return (json.loads((out / "validation.json").read_text()), json.loads((out / "run.json").read_text()), cfg)
